@@ -1,0 +1,36 @@
+//! `p2t info`: a preset's parameters.
+
+use anyhow::Result;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Environment preset: pendulum, double-pendulum or pendulum-gravity.
+    #[arg(long, default_value = "pendulum")]
+    pub env: String,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let (preset, c) = super::env_config(&args.env)?;
+    let list = |v: &[f64]| {
+        v.iter()
+            .map(|x| format!("{x}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    println!("environment   {preset}");
+    println!("links         {}", c.links);
+    println!("gravity       {} m/s²", c.gravity);
+    println!("length        {} m", list(&c.length));
+    println!("mass          {} kg", list(&c.mass));
+    println!("friction      {} N·m·s/rad", list(&c.friction));
+    println!("torque limit  ±{} N·m", list(&c.u_max));
+    println!(
+        "control       {} s per period (zero-order hold), RK4 with {} sub-steps",
+        c.dt, c.substeps
+    );
+    println!(
+        "image         {0}×{0} grayscale, values in [0, 1]",
+        c.image_side
+    );
+    Ok(())
+}

@@ -1,0 +1,46 @@
+//! The definition of the command-line interface and the glue to the library; no method lives
+//! here.
+
+mod info;
+mod render;
+mod simulate;
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+
+use crate::env::{EnvConfig, Preset};
+
+/// p2t — pixels to torques: learn a feedback controller from camera images alone.
+#[derive(Debug, Parser)]
+#[command(name = "p2t", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands, one per stage of the method.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Simulate a system under a given torque sequence and write its trajectory as CSV.
+    Simulate(simulate::Args),
+    /// Render a pose as PNG, or a simulated trajectory as an animated GIF.
+    Render(render::Args),
+    /// Show a preset's parameters.
+    Info(info::Args),
+}
+
+/// Parses the command line and runs the chosen subcommand.
+pub fn run() -> Result<()> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Simulate(args) => simulate::run(args),
+        Command::Render(args) => render::run(args),
+        Command::Info(args) => info::run(args),
+    }
+}
+
+/// Resolves an `--env` name to its preset configuration.
+pub(crate) fn env_config(name: &str) -> Result<(Preset, EnvConfig)> {
+    let preset: Preset = name.parse()?;
+    Ok((preset, preset.env_config()))
+}

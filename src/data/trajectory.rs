@@ -1,0 +1,143 @@
+//! A simulated trajectory and its CSV form, `t,q1[,q2],w1[,w2],u1[,u2]`.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use super::csv::parse_rows;
+use crate::env::Env;
+use crate::{Error, Result};
+
+/// True states at every period boundary and the torques applied from each.
+///
+/// `states[i]` is the state at `t = i·dt`; `controls[i]` the (clamped) torque applied from
+/// then on, zero on the last row, so both have one row per period boundary.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trajectory {
+    pub links: usize,
+    pub dt: f64,
+    pub states: Vec<Vec<f64>>,
+    pub controls: Vec<Vec<f64>>,
+}
+
+impl Trajectory {
+    /// Runs `env` from `init` under `controls` (one row per period).
+    pub fn simulate(env: &mut dyn Env, init: &[f64], controls: &[Vec<f64>]) -> Result<Self> {
+        env.reset(init)?;
+        let mut trajectory = Trajectory::starting_at(env);
+        for u in controls {
+            trajectory.record_step(env, u)?;
+        }
+        Ok(trajectory)
+    }
+
+    /// A trajectory holding only `env`'s current state.
+    pub fn starting_at(env: &dyn Env) -> Self {
+        Trajectory {
+            links: env.n_controls(),
+            dt: env.dt(),
+            states: vec![env.state().to_vec()],
+            controls: vec![vec![0.0; env.n_controls()]],
+        }
+    }
+
+    /// Applies `u` to `env` and records the applied torque and the resulting state.
+    pub fn record_step(&mut self, env: &mut dyn Env, u: &[f64]) -> Result<()> {
+        let applied = env.step(u)?;
+        if let Some(last) = self.controls.last_mut() {
+            *last = applied;
+        }
+        self.states.push(env.state().to_vec());
+        self.controls.push(vec![0.0; self.links]);
+        Ok(())
+    }
+
+    /// Number of control periods.
+    pub fn steps(&self) -> usize {
+        self.states.len().saturating_sub(1)
+    }
+
+    /// Absolute link angles at row `i` (for two links: `q1`, `q1 + q2`).
+    pub fn absolute_angles(&self, i: usize) -> Vec<f64> {
+        let s = &self.states[i];
+        let mut acc = 0.0;
+        (0..self.links)
+            .map(|k| {
+                acc += s[k];
+                acc
+            })
+            .collect()
+    }
+
+    /// The CSV header for `links` links.
+    pub fn header(links: usize) -> String {
+        let names = |p: &'static str| (1..=links).map(move |k| format!("{p}{k}"));
+        std::iter::once("t".to_string())
+            .chain(names("q"))
+            .chain(names("w"))
+            .chain(names("u"))
+            .collect::<Vec<_>>()
+            .join(",")
+    }
+
+    /// The CSV text: the header, then one row per period boundary.
+    pub fn to_csv(&self) -> String {
+        let mut out = Trajectory::header(self.links);
+        out.push('\n');
+        for (i, (s, u)) in self.states.iter().zip(&self.controls).enumerate() {
+            let _ = write!(out, "{}", round_time(i as f64 * self.dt));
+            for v in s.iter().chain(u) {
+                let _ = write!(out, ",{v}");
+            }
+            out.push('\n');
+        }
+        out
+    }
+
+    /// Writes the CSV form to `path`.
+    pub fn write_csv(&self, path: &Path) -> Result<()> {
+        std::fs::write(path, self.to_csv()).map_err(|e| Error::io(path, e))
+    }
+
+    /// Reads a CSV written by [`Trajectory::write_csv`] (or `p2t simulate`); the header decides
+    /// the number of links.
+    pub fn read_csv(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let header = text.lines().next().unwrap_or("").trim();
+        let links = [1, 2]
+            .into_iter()
+            .find(|&l| Trajectory::header(l) == header)
+            .ok_or_else(|| Error::Parse {
+                path: path.to_path_buf(),
+                line: 1,
+                message: format!(
+                    "expected the header '{}' or '{}', found '{header}'",
+                    Trajectory::header(1),
+                    Trajectory::header(2)
+                ),
+            })?;
+        let rows = parse_rows(path, &text, 1 + 3 * links)?;
+        if rows.is_empty() {
+            return Err(Error::Parse {
+                path: path.to_path_buf(),
+                line: 2,
+                message: "no rows after the header".into(),
+            });
+        }
+        let dt = if rows.len() > 1 {
+            rows[1][0] - rows[0][0]
+        } else {
+            0.0
+        };
+        Ok(Trajectory {
+            links,
+            dt,
+            states: rows.iter().map(|r| r[1..1 + 2 * links].to_vec()).collect(),
+            controls: rows.iter().map(|r| r[1 + 2 * links..].to_vec()).collect(),
+        })
+    }
+}
+
+/// Period boundaries are multiples of `dt`; rounding to nanoseconds hides `0.6000000000000001`.
+fn round_time(t: f64) -> f64 {
+    (t * 1e9).round() / 1e9
+}

@@ -1,0 +1,195 @@
+//! Physical parameters of an environment and the named presets of §2.
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
+
+use crate::{Error, Result};
+
+/// The named systems of §2.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Preset {
+    /// One link in a horizontal plane (g = 0), the paper's single pendulum.
+    Pendulum,
+    /// Two links in a horizontal plane, a torque at each joint, the paper's double pendulum.
+    DoublePendulum,
+    /// The single link under gravity: the classic swing-up, much harder for the method.
+    PendulumGravity,
+}
+
+impl Preset {
+    /// Every preset, in the order `--help` lists them.
+    pub const ALL: [Preset; 3] = [
+        Preset::Pendulum,
+        Preset::DoublePendulum,
+        Preset::PendulumGravity,
+    ];
+
+    /// The name used on the command line and in config files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::Pendulum => "pendulum",
+            Preset::DoublePendulum => "double-pendulum",
+            Preset::PendulumGravity => "pendulum-gravity",
+        }
+    }
+
+    /// The physical parameters of this preset (§2's table).
+    pub fn env_config(self) -> EnvConfig {
+        match self {
+            Preset::Pendulum => EnvConfig::single_link(0.0),
+            Preset::PendulumGravity => EnvConfig::single_link(9.81),
+            Preset::DoublePendulum => EnvConfig {
+                links: 2,
+                gravity: 0.0,
+                length: vec![1.0, 1.0],
+                mass: vec![1.0, 1.0],
+                friction: vec![1.0, 1.0],
+                u_max: vec![6.0, 6.0],
+                dt: 0.2,
+                substeps: 10,
+                image_side: 48,
+                line_width: 2.5,
+            },
+        }
+    }
+}
+
+impl fmt::Display for Preset {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Preset {
+    type Err = Error;
+
+    fn from_str(s: &str) -> Result<Self> {
+        Preset::ALL
+            .into_iter()
+            .find(|p| p.name() == s)
+            .ok_or_else(|| {
+                let known: Vec<_> = Preset::ALL.iter().map(|p| p.name()).collect();
+                Error::invalid(format!(
+                    "unknown environment '{s}' (known: {})",
+                    known.join(", ")
+                ))
+            })
+    }
+}
+
+/// Physical and camera parameters of a one- or two-link arm of uniform rods (§2).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnvConfig {
+    /// Number of links: 1 or 2.
+    pub links: usize,
+    /// Gravitational acceleration in m/s² (0 for the paper's planar systems).
+    pub gravity: f64,
+    /// Length of each link in metres.
+    pub length: Vec<f64>,
+    /// Mass of each link in kilograms.
+    pub mass: Vec<f64>,
+    /// Viscous friction of each joint in N·m·s/rad.
+    pub friction: Vec<f64>,
+    /// Torque limit of each joint in N·m; larger torques saturate.
+    pub u_max: Vec<f64>,
+    /// Control period in seconds (the camera's frame interval).
+    pub dt: f64,
+    /// RK4 sub-steps per control period.
+    pub substeps: usize,
+    /// Side of the square camera image in pixels.
+    pub image_side: usize,
+    /// Drawn width of a link in pixels.
+    pub line_width: f64,
+}
+
+impl EnvConfig {
+    fn single_link(gravity: f64) -> Self {
+        EnvConfig {
+            links: 1,
+            gravity,
+            length: vec![1.0],
+            mass: vec![1.0],
+            friction: vec![1.0],
+            u_max: vec![6.0],
+            dt: 0.2,
+            substeps: 10,
+            image_side: 40,
+            line_width: 2.5,
+        }
+    }
+
+    /// Rejects parameters that make no physical sense, naming the field.
+    pub fn validate(&self) -> Result<()> {
+        if !(1..=2).contains(&self.links) {
+            return Err(Error::invalid(format!(
+                "links must be 1 or 2, got {}",
+                self.links
+            )));
+        }
+        let per_link = [
+            ("length", &self.length, false),
+            ("mass", &self.mass, false),
+            ("friction", &self.friction, true),
+            ("u_max", &self.u_max, true),
+        ];
+        for (name, values, zero_ok) in per_link {
+            if values.len() != self.links {
+                return Err(Error::invalid(format!(
+                    "{name} needs one value per link ({}), got {}",
+                    self.links,
+                    values.len()
+                )));
+            }
+            for &v in values.iter() {
+                let ok = v.is_finite() && if zero_ok { v >= 0.0 } else { v > 0.0 };
+                if !ok {
+                    let bound = if zero_ok { "≥ 0" } else { "> 0" };
+                    return Err(Error::invalid(format!(
+                        "{name} must be finite and {bound}, got {v}"
+                    )));
+                }
+            }
+        }
+        if !(self.gravity.is_finite() && self.gravity >= 0.0) {
+            return Err(Error::invalid(format!(
+                "gravity must be finite and ≥ 0, got {}",
+                self.gravity
+            )));
+        }
+        if !(self.dt.is_finite() && self.dt > 0.0) {
+            return Err(Error::invalid(format!(
+                "dt must be finite and > 0, got {}",
+                self.dt
+            )));
+        }
+        if self.substeps == 0 {
+            return Err(Error::invalid("substeps must be at least 1, got 0"));
+        }
+        if !(8..=512).contains(&self.image_side) {
+            return Err(Error::invalid(format!(
+                "image_side must be between 8 and 512 pixels, got {}",
+                self.image_side
+            )));
+        }
+        if !(self.line_width.is_finite() && self.line_width > 0.0) {
+            return Err(Error::invalid(format!(
+                "line_width must be finite and > 0, got {}",
+                self.line_width
+            )));
+        }
+        Ok(())
+    }
+
+    /// Dimension of the true state: an angle and a rate per link.
+    pub fn state_dim(&self) -> usize {
+        2 * self.links
+    }
+
+    /// The state the method starts every episode from: at rest, hanging "down".
+    pub fn rest_state(&self) -> Vec<f64> {
+        vec![0.0; self.state_dim()]
+    }
+}

@@ -1,0 +1,166 @@
+//! The two-link arm: two uniform rods, a torque at each joint (§2).
+
+use super::{check_finite_state, rk4_step, saturate, wrapped_error_deg, Env, EnvConfig, Renderer};
+use crate::{Error, Result};
+use std::f64::consts::PI;
+
+/// Two uniform rods in series; `q1` is the absolute angle of link 1 from "down", `q2` the angle
+/// of link 2 relative to link 1. Manipulator equation `M(q) q̈ + c(q, q̇) + G(q) = u − B q̇`
+/// with centres of mass at mid-link and `I = m l²/12` about them (§2).
+///
+/// ## Reference
+/// The paper's planar double pendulum (§5.2): links of 1 m and 1 kg, friction 1 N·m·s/rad.
+#[derive(Debug, Clone)]
+pub struct DoublePendulum {
+    config: EnvConfig,
+    renderer: Renderer,
+    state: [f64; 4],
+}
+
+/// Mass matrix, velocity terms and gravity terms at one configuration.
+struct Dynamics {
+    m: [[f64; 2]; 2],
+    c: [f64; 2],
+    g: [f64; 2],
+}
+
+impl DoublePendulum {
+    /// An arm at rest, hanging down. Fails unless `config` describes two links.
+    pub fn new(config: EnvConfig) -> Result<Self> {
+        config.validate()?;
+        if config.links != 2 {
+            return Err(Error::invalid(format!(
+                "a double pendulum has 2 links, the configuration has {}",
+                config.links
+            )));
+        }
+        let renderer = Renderer::new(&config);
+        Ok(DoublePendulum {
+            config,
+            renderer,
+            state: [0.0; 4],
+        })
+    }
+
+    fn dynamics(&self, x: &[f64; 4]) -> Dynamics {
+        let c = &self.config;
+        let (l1, m1, m2) = (c.length[0], c.mass[0], c.mass[1]);
+        let (lc1, lc2) = (c.length[0] / 2.0, c.length[1] / 2.0);
+        let i1 = m1 * c.length[0].powi(2) / 12.0;
+        let i2 = m2 * c.length[1].powi(2) / 12.0;
+        let (q1, q2, w1, w2) = (x[0], x[1], x[2], x[3]);
+        let m11 = i1 + i2 + m1 * lc1 * lc1 + m2 * (l1 * l1 + lc2 * lc2 + 2.0 * l1 * lc2 * q2.cos());
+        let m12 = i2 + m2 * (lc2 * lc2 + l1 * lc2 * q2.cos());
+        let m22 = i2 + m2 * lc2 * lc2;
+        let h = m2 * l1 * lc2 * q2.sin();
+        let g = c.gravity;
+        Dynamics {
+            m: [[m11, m12], [m12, m22]],
+            c: [-h * w2 * (2.0 * w1 + w2), h * w1 * w1],
+            g: [
+                (m1 * lc1 + m2 * l1) * g * q1.sin() + m2 * lc2 * g * (q1 + q2).sin(),
+                m2 * lc2 * g * (q1 + q2).sin(),
+            ],
+        }
+    }
+
+    /// `[q̇1, q̇2, q̈1, q̈2]` under the torques `u`.
+    fn derivative(&self, x: &[f64; 4], u: &[f64]) -> [f64; 4] {
+        let d = self.dynamics(x);
+        let b = &self.config.friction;
+        let rhs = [
+            u[0] - b[0] * x[2] - d.c[0] - d.g[0],
+            u[1] - b[1] * x[3] - d.c[1] - d.g[1],
+        ];
+        let det = d.m[0][0] * d.m[1][1] - d.m[0][1] * d.m[1][0];
+        let a1 = (d.m[1][1] * rhs[0] - d.m[0][1] * rhs[1]) / det;
+        let a2 = (d.m[0][0] * rhs[1] - d.m[1][0] * rhs[0]) / det;
+        [x[2], x[3], a1, a2]
+    }
+
+    /// Total mechanical energy `q̇ᵀ M q̇ / 2 + V(q)`, with `V = 0` when both links hang down.
+    pub fn energy(&self) -> f64 {
+        let c = &self.config;
+        let d = self.dynamics(&self.state);
+        let w = [self.state[2], self.state[3]];
+        let kinetic = 0.5
+            * (d.m[0][0] * w[0] * w[0] + 2.0 * d.m[0][1] * w[0] * w[1] + d.m[1][1] * w[1] * w[1]);
+        let (q1, q2) = (self.state[0], self.state[1]);
+        let (lc1, lc2) = (c.length[0] / 2.0, c.length[1] / 2.0);
+        let potential = (c.mass[0] * lc1 + c.mass[1] * c.length[0]) * c.gravity * (1.0 - q1.cos())
+            + c.mass[1] * lc2 * c.gravity * (1.0 - (q1 + q2).cos());
+        kinetic + potential
+    }
+
+    /// The configuration this arm was built from.
+    pub fn config(&self) -> &EnvConfig {
+        &self.config
+    }
+}
+
+impl Env for DoublePendulum {
+    fn n_controls(&self) -> usize {
+        2
+    }
+
+    fn state_dim(&self) -> usize {
+        4
+    }
+
+    fn torque_limits(&self) -> &[f64] {
+        &self.config.u_max
+    }
+
+    fn dt(&self) -> f64 {
+        self.config.dt
+    }
+
+    fn image_side(&self) -> usize {
+        self.config.image_side
+    }
+
+    fn reset(&mut self, state: &[f64]) -> Result<()> {
+        if state.len() != 4 {
+            return Err(Error::invalid(format!(
+                "a double pendulum's state is (q1, q2, w1, w2), got {} value(s)",
+                state.len()
+            )));
+        }
+        check_finite_state(state, "initial state")?;
+        self.state = [state[0], state[1], state[2], state[3]];
+        Ok(())
+    }
+
+    fn step(&mut self, torques: &[f64]) -> Result<Vec<f64>> {
+        let applied = saturate(torques, &self.config.u_max)?;
+        let h = self.config.dt / self.config.substeps as f64;
+        let mut x = self.state;
+        for _ in 0..self.config.substeps {
+            x = rk4_step(|s| self.derivative(s, &applied), &x, h);
+        }
+        check_finite_state(&x, "state after step")?;
+        self.state = x;
+        Ok(applied)
+    }
+
+    fn state(&self) -> &[f64] {
+        &self.state
+    }
+
+    fn render(&self) -> Vec<f32> {
+        self.renderer
+            .render(&[self.state[0], self.state[0] + self.state[1]])
+    }
+
+    fn target_frame(&self) -> Vec<f32> {
+        self.renderer.render(&[PI, PI])
+    }
+
+    /// Errors of the *absolute* angles of both links to "up" (§7).
+    fn angle_errors_deg(&self) -> Vec<f64> {
+        vec![
+            wrapped_error_deg(self.state[0], PI),
+            wrapped_error_deg(self.state[0] + self.state[1], PI),
+        ]
+    }
+}

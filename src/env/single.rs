@@ -1,0 +1,126 @@
+//! The single link: a uniform rod on a motorised joint (§2).
+
+use super::{check_finite_state, rk4_step, saturate, wrapped_error_deg, Env, EnvConfig, Renderer};
+use crate::{Error, Result};
+
+/// A uniform rod of length `l` and mass `m` turning about one end:
+/// `(m l²/3) θ̈ = u − b ω − (m g l / 2) sin θ`, with θ = 0 hanging down.
+///
+/// ## Reference
+/// The pendulum of the authors' PILCO scenarios, with the paper's l = 1 m, m = 1 kg,
+/// b = 1 N·m·s/rad and dt = 0.2 s (paper §5.1).
+#[derive(Debug, Clone)]
+pub struct Pendulum {
+    config: EnvConfig,
+    renderer: Renderer,
+    state: [f64; 2],
+}
+
+impl Pendulum {
+    /// A pendulum at rest, hanging down. Fails unless `config` describes one link.
+    pub fn new(config: EnvConfig) -> Result<Self> {
+        config.validate()?;
+        if config.links != 1 {
+            return Err(Error::invalid(format!(
+                "a pendulum has 1 link, the configuration has {}",
+                config.links
+            )));
+        }
+        let renderer = Renderer::new(&config);
+        Ok(Pendulum {
+            config,
+            renderer,
+            state: [0.0; 2],
+        })
+    }
+
+    /// Moment of inertia about the pivot, `m l² / 3`.
+    fn inertia(&self) -> f64 {
+        self.config.mass[0] * self.config.length[0].powi(2) / 3.0
+    }
+
+    /// `[θ̇, ω̇]` under the torque `u`.
+    fn derivative(&self, x: &[f64; 2], u: f64) -> [f64; 2] {
+        let c = &self.config;
+        let gravity_torque = c.mass[0] * c.gravity * c.length[0] / 2.0 * x[0].sin();
+        [
+            x[1],
+            (u - c.friction[0] * x[1] - gravity_torque) / self.inertia(),
+        ]
+    }
+
+    /// Total mechanical energy: kinetic `I ω²/2` plus potential `m g (l/2)(1 − cos θ)`.
+    pub fn energy(&self) -> f64 {
+        let c = &self.config;
+        let [theta, omega] = self.state;
+        0.5 * self.inertia() * omega * omega
+            + c.mass[0] * c.gravity * c.length[0] / 2.0 * (1.0 - theta.cos())
+    }
+
+    /// The configuration this pendulum was built from.
+    pub fn config(&self) -> &EnvConfig {
+        &self.config
+    }
+}
+
+impl Env for Pendulum {
+    fn n_controls(&self) -> usize {
+        1
+    }
+
+    fn state_dim(&self) -> usize {
+        2
+    }
+
+    fn torque_limits(&self) -> &[f64] {
+        &self.config.u_max
+    }
+
+    fn dt(&self) -> f64 {
+        self.config.dt
+    }
+
+    fn image_side(&self) -> usize {
+        self.config.image_side
+    }
+
+    fn reset(&mut self, state: &[f64]) -> Result<()> {
+        if state.len() != 2 {
+            return Err(Error::invalid(format!(
+                "a pendulum's state is (q1, w1), got {} value(s)",
+                state.len()
+            )));
+        }
+        check_finite_state(state, "initial state")?;
+        self.state = [state[0], state[1]];
+        Ok(())
+    }
+
+    fn step(&mut self, torques: &[f64]) -> Result<Vec<f64>> {
+        let applied = saturate(torques, &self.config.u_max)?;
+        let h = self.config.dt / self.config.substeps as f64;
+        let mut x = self.state;
+        for _ in 0..self.config.substeps {
+            x = rk4_step(|s| self.derivative(s, applied[0]), &x, h);
+        }
+        check_finite_state(&x, "state after step")?;
+        self.state = x;
+        Ok(applied)
+    }
+
+    fn state(&self) -> &[f64] {
+        &self.state
+    }
+
+    fn render(&self) -> Vec<f32> {
+        self.renderer.render(&[self.state[0]])
+    }
+
+    fn target_frame(&self) -> Vec<f32> {
+        self.renderer.render(&[std::f64::consts::PI])
+    }
+
+    fn angle_errors_deg(&self) -> Vec<f64> {
+        vec![wrapped_error_deg(self.state[0], std::f64::consts::PI)]
+    }
+}

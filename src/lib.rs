@@ -1,0 +1,29 @@
+//! # p2t — pixels to torques
+//!
+//! Learns a closed-loop feedback controller for a physical system from camera images alone,
+//! after Assael, Wahlström, Schön & Deisenroth (2015), *Data-Efficient Learning of Feedback
+//! Policies from Image Pixels using Deep Dynamical Models*.
+//!
+//! A frame travels through the crate in the order of the method:
+//!
+//! ```text
+//! env (simulate, render) ─frames,u─▶ data (episodes, triples) ─▶ pca ─▶ ddm (encoder, decoder,
+//! predictor; joint training) ─▶ control (latent NMPC, ε-greedy) ─▶ learn (Algorithm 1) ─▶ report
+//! ```
+//!
+//! - [`env`]: the single and double pendulum (uniform rods, friction, torque limits, RK4) and
+//!   the renderer that turns a state into the grayscale image the learner sees.
+//! - [`data`]: trajectories and datasets, and the CSV formats of the command-line tool.
+//! - [`report`]: images, animations and figures.
+//!
+//! The `p2t` binary is a thin shell over these modules (`src/cli`). Section numbers in comments
+//! (`§3`) refer to the design notes; equation numbers (`eq. 6`) to the paper.
+
+pub mod cli;
+pub mod data;
+pub mod env;
+pub mod error;
+pub mod nn;
+pub mod report;
+
+pub use error::{Error, Result};
