@@ -1,0 +1,183 @@
+//! `p2t simulate`, `p2t render` and `p2t info` end to end, including their bad-input errors.
+
+use assert_cmd::Command;
+use std::path::Path;
+
+fn p2t() -> Command {
+    Command::cargo_bin("p2t").unwrap()
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> std::path::PathBuf {
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// Runs a command that must fail and returns its stderr, checking it is one line and no panic.
+fn one_line_error(cmd: &mut Command) -> String {
+    let out = cmd.output().unwrap();
+    assert!(!out.status.success(), "expected failure");
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    assert!(!stderr.contains("panicked"), "panic: {stderr}");
+    assert_eq!(stderr.trim_end().lines().count(), 1, "not one line: {stderr}");
+    stderr
+}
+
+#[test]
+fn simulate_writes_one_row_per_period_boundary() {
+    let dir = tempfile::tempdir().unwrap();
+    let controls = write(dir.path(), "u.csv", "u1\n1\n-9\n0.5\n");
+    let out = dir.path().join("traj.csv");
+    p2t()
+        .args(["simulate", "--env", "pendulum", "--init", "0.1,0"])
+        .arg("--controls")
+        .arg(&controls)
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .success();
+    let text = std::fs::read_to_string(&out).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines[0], "t,q1,w1,u1");
+    assert_eq!(lines.len(), 5);
+    assert!(lines[1].starts_with("0,0.1,0,1"), "{}", lines[1]);
+    let row2: Vec<f64> = lines[2].split(',').map(|v| v.parse().unwrap()).collect();
+    assert_eq!(row2[0], 0.2);
+    assert_eq!(row2[3], -6.0, "the torque is clamped to the limit");
+    assert!(lines[4].ends_with(",0"), "no torque after the last boundary");
+}
+
+#[test]
+fn simulate_two_links_without_header() {
+    let dir = tempfile::tempdir().unwrap();
+    let controls = write(dir.path(), "u.csv", "1,2\n3,-4\n");
+    let out = dir.path().join("traj.csv");
+    p2t()
+        .args(["simulate", "--env", "double-pendulum", "--init", "0,0,0,0"])
+        .arg("--controls")
+        .arg(&controls)
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .success();
+    let text = std::fs::read_to_string(&out).unwrap();
+    assert!(text.starts_with("t,q1,q2,w1,w2,u1,u2\n0,0,0,0,0,1,2\n"), "{text}");
+    assert_eq!(text.lines().count(), 4);
+}
+
+#[test]
+fn render_writes_a_png_of_the_camera_size() {
+    let dir = tempfile::tempdir().unwrap();
+    for (env, angles, side) in [("pendulum", "1.0", 40), ("double-pendulum", "1.0,-0.5", 48)] {
+        let out = dir.path().join(format!("{env}.png"));
+        p2t()
+            .args(["render", "--env", env, "--angles", angles])
+            .arg("--out")
+            .arg(&out)
+            .assert()
+            .success();
+        let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&out).unwrap()));
+        let reader = decoder.read_info().unwrap();
+        let info = reader.info();
+        assert_eq!((info.width, info.height), (side, side));
+        assert_eq!(info.color_type, png::ColorType::Grayscale);
+        assert_eq!(info.bit_depth, png::BitDepth::Eight);
+    }
+}
+
+#[test]
+fn render_animates_a_simulated_trajectory() {
+    let dir = tempfile::tempdir().unwrap();
+    let controls = write(dir.path(), "u.csv", "6\n6\n6\n");
+    let traj = dir.path().join("traj.csv");
+    p2t()
+        .args(["simulate", "--controls"])
+        .arg(&controls)
+        .arg("--out")
+        .arg(&traj)
+        .assert()
+        .success();
+    let gif = dir.path().join("anim.gif");
+    p2t()
+        .args(["render", "--scale", "2", "--trajectory"])
+        .arg(&traj)
+        .arg("--out")
+        .arg(&gif)
+        .assert()
+        .success();
+    let mut options = gif::DecodeOptions::new();
+    options.set_color_output(gif::ColorOutput::Indexed);
+    let mut decoder = options.read_info(std::fs::File::open(&gif).unwrap()).unwrap();
+    assert_eq!((decoder.width(), decoder.height()), (80, 80));
+    let mut frames = 0;
+    while decoder.read_next_frame().unwrap().is_some() {
+        frames += 1;
+    }
+    assert_eq!(frames, 4, "one frame per period boundary");
+}
+
+#[test]
+fn info_shows_the_preset() {
+    let out = p2t().args(["info", "--env", "pendulum-gravity"]).output().unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("9.81"), "{text}");
+    assert!(text.contains("40×40"), "{text}");
+}
+
+#[test]
+fn bad_input_gets_a_one_line_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.csv");
+    let good = write(dir.path(), "good.csv", "1\n2\n");
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (vec!["info".into(), "--env".into(), "cartpole".into()], "known: pendulum, double-pendulum, pendulum-gravity"),
+        (
+            vec!["simulate".into(), "--controls".into(), write(dir.path(), "cols.csv", "1\n2,3\n").display().to_string()],
+            "cols.csv:2: expected 1 column(s), found 2",
+        ),
+        (
+            vec!["simulate".into(), "--controls".into(), write(dir.path(), "word.csv", "u1\n1\nabc\n").display().to_string()],
+            "word.csv:3: field 1: 'abc' is not a number",
+        ),
+        (
+            vec!["simulate".into(), "--controls".into(), write(dir.path(), "nan.csv", "1\nNaN\n").display().to_string()],
+            "nan.csv:2: field 1: 'NaN' is not finite",
+        ),
+        (
+            vec!["simulate".into(), "--controls".into(), write(dir.path(), "inf.csv", "inf\n").display().to_string()],
+            "inf.csv:1: field 1: 'inf' is not finite",
+        ),
+        (
+            vec!["simulate".into(), "--controls".into(), dir.path().join("missing.csv").display().to_string()],
+            "missing.csv",
+        ),
+        (
+            vec!["simulate".into(), "--init".into(), "0,1,2".into(), "--controls".into(), good.display().to_string()],
+            "--init: pendulum expects 2 values",
+        ),
+        (
+            vec!["simulate".into(), "--init".into(), "0,x".into(), "--controls".into(), good.display().to_string()],
+            "--init: value 2: 'x' is not a number",
+        ),
+        (
+            vec!["render".into(), "--env".into(), "double-pendulum".into(), "--angles".into(), "1".into()],
+            "double-pendulum has 2 joint(s)",
+        ),
+        (
+            vec!["render".into(), "--trajectory".into(), good.display().to_string()],
+            "expected the header",
+        ),
+    ];
+    for (args, expected) in cases {
+        let mut cmd = p2t();
+        cmd.args(&args).arg("--out").arg(&out);
+        if args[0] == "info" {
+            cmd = p2t();
+            cmd.args(&args);
+        }
+        let err = one_line_error(&mut cmd);
+        assert!(err.contains(expected), "{args:?}: expected '{expected}' in: {err}");
+    }
+    assert!(!out.exists(), "nothing is written on bad input");
+}
