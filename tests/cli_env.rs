@@ -19,7 +19,11 @@ fn one_line_error(cmd: &mut Command) -> String {
     assert!(!out.status.success(), "expected failure");
     let stderr = String::from_utf8(out.stderr).unwrap();
     assert!(!stderr.contains("panicked"), "panic: {stderr}");
-    assert_eq!(stderr.trim_end().lines().count(), 1, "not one line: {stderr}");
+    assert_eq!(
+        stderr.trim_end().lines().count(),
+        1,
+        "not one line: {stderr}"
+    );
     stderr
 }
 
@@ -44,7 +48,10 @@ fn simulate_writes_one_row_per_period_boundary() {
     let row2: Vec<f64> = lines[2].split(',').map(|v| v.parse().unwrap()).collect();
     assert_eq!(row2[0], 0.2);
     assert_eq!(row2[3], -6.0, "the torque is clamped to the limit");
-    assert!(lines[4].ends_with(",0"), "no torque after the last boundary");
+    assert!(
+        lines[4].ends_with(",0"),
+        "no torque after the last boundary"
+    );
 }
 
 #[test]
@@ -61,7 +68,10 @@ fn simulate_two_links_without_header() {
         .assert()
         .success();
     let text = std::fs::read_to_string(&out).unwrap();
-    assert!(text.starts_with("t,q1,q2,w1,w2,u1,u2\n0,0,0,0,0,1,2\n"), "{text}");
+    assert!(
+        text.starts_with("t,q1,q2,w1,w2,u1,u2\n0,0,0,0,0,1,2\n"),
+        "{text}"
+    );
     assert_eq!(text.lines().count(), 4);
 }
 
@@ -76,7 +86,8 @@ fn render_writes_a_png_of_the_camera_size() {
             .arg(&out)
             .assert()
             .success();
-        let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&out).unwrap()));
+        let decoder =
+            png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&out).unwrap()));
         let reader = decoder.read_info().unwrap();
         let info = reader.info();
         assert_eq!((info.width, info.height), (side, side));
@@ -107,7 +118,9 @@ fn render_animates_a_simulated_trajectory() {
         .success();
     let mut options = gif::DecodeOptions::new();
     options.set_color_output(gif::ColorOutput::Indexed);
-    let mut decoder = options.read_info(std::fs::File::open(&gif).unwrap()).unwrap();
+    let mut decoder = options
+        .read_info(std::fs::File::open(&gif).unwrap())
+        .unwrap();
     assert_eq!((decoder.width(), decoder.height()), (80, 80));
     let mut frames = 0;
     while decoder.read_next_frame().unwrap().is_some() {
@@ -118,7 +131,10 @@ fn render_animates_a_simulated_trajectory() {
 
 #[test]
 fn info_shows_the_preset() {
-    let out = p2t().args(["info", "--env", "pendulum-gravity"]).output().unwrap();
+    let out = p2t()
+        .args(["info", "--env", "pendulum-gravity"])
+        .output()
+        .unwrap();
     assert!(out.status.success());
     let text = String::from_utf8(out.stdout).unwrap();
     assert!(text.contains("9.81"), "{text}");
@@ -131,41 +147,92 @@ fn bad_input_gets_a_one_line_error() {
     let out = dir.path().join("out.csv");
     let good = write(dir.path(), "good.csv", "1\n2\n");
     let cases: Vec<(Vec<String>, &str)> = vec![
-        (vec!["info".into(), "--env".into(), "cartpole".into()], "known: pendulum, double-pendulum, pendulum-gravity"),
         (
-            vec!["simulate".into(), "--controls".into(), write(dir.path(), "cols.csv", "1\n2,3\n").display().to_string()],
+            vec!["info".into(), "--env".into(), "cartpole".into()],
+            "known: pendulum, double-pendulum, pendulum-gravity",
+        ),
+        (
+            vec![
+                "simulate".into(),
+                "--controls".into(),
+                write(dir.path(), "cols.csv", "1\n2,3\n")
+                    .display()
+                    .to_string(),
+            ],
             "cols.csv:2: expected 1 column(s), found 2",
         ),
         (
-            vec!["simulate".into(), "--controls".into(), write(dir.path(), "word.csv", "u1\n1\nabc\n").display().to_string()],
+            vec![
+                "simulate".into(),
+                "--controls".into(),
+                write(dir.path(), "word.csv", "u1\n1\nabc\n")
+                    .display()
+                    .to_string(),
+            ],
             "word.csv:3: field 1: 'abc' is not a number",
         ),
         (
-            vec!["simulate".into(), "--controls".into(), write(dir.path(), "nan.csv", "1\nNaN\n").display().to_string()],
+            vec![
+                "simulate".into(),
+                "--controls".into(),
+                write(dir.path(), "nan.csv", "1\nNaN\n")
+                    .display()
+                    .to_string(),
+            ],
             "nan.csv:2: field 1: 'NaN' is not finite",
         ),
         (
-            vec!["simulate".into(), "--controls".into(), write(dir.path(), "inf.csv", "inf\n").display().to_string()],
+            vec![
+                "simulate".into(),
+                "--controls".into(),
+                write(dir.path(), "inf.csv", "inf\n").display().to_string(),
+            ],
             "inf.csv:1: field 1: 'inf' is not finite",
         ),
         (
-            vec!["simulate".into(), "--controls".into(), dir.path().join("missing.csv").display().to_string()],
+            vec![
+                "simulate".into(),
+                "--controls".into(),
+                dir.path().join("missing.csv").display().to_string(),
+            ],
             "missing.csv",
         ),
         (
-            vec!["simulate".into(), "--init".into(), "0,1,2".into(), "--controls".into(), good.display().to_string()],
+            vec![
+                "simulate".into(),
+                "--init".into(),
+                "0,1,2".into(),
+                "--controls".into(),
+                good.display().to_string(),
+            ],
             "--init: pendulum expects 2 values",
         ),
         (
-            vec!["simulate".into(), "--init".into(), "0,x".into(), "--controls".into(), good.display().to_string()],
+            vec![
+                "simulate".into(),
+                "--init".into(),
+                "0,x".into(),
+                "--controls".into(),
+                good.display().to_string(),
+            ],
             "--init: value 2: 'x' is not a number",
         ),
         (
-            vec!["render".into(), "--env".into(), "double-pendulum".into(), "--angles".into(), "1".into()],
+            vec![
+                "render".into(),
+                "--env".into(),
+                "double-pendulum".into(),
+                "--angles".into(),
+                "1".into(),
+            ],
             "double-pendulum has 2 joint(s)",
         ),
         (
-            vec!["render".into(), "--trajectory".into(), good.display().to_string()],
+            vec![
+                "render".into(),
+                "--trajectory".into(),
+                good.display().to_string(),
+            ],
             "expected the header",
         ),
     ];
@@ -177,7 +244,10 @@ fn bad_input_gets_a_one_line_error() {
             cmd.args(&args);
         }
         let err = one_line_error(&mut cmd);
-        assert!(err.contains(expected), "{args:?}: expected '{expected}' in: {err}");
+        assert!(
+            err.contains(expected),
+            "{args:?}: expected '{expected}' in: {err}"
+        );
     }
     assert!(!out.exists(), "nothing is written on bad input");
 }

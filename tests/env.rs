@@ -100,7 +100,10 @@ fn rk4_error_shrinks_sixteenfold_when_the_step_halves() {
     let coarse = (final_angle(2) - reference).abs();
     let fine = (final_angle(4) - reference).abs();
     let ratio = coarse / fine;
-    assert!((12.0..20.0).contains(&ratio), "error ratio {ratio} ({coarse:e} / {fine:e})");
+    assert!(
+        (12.0..20.0).contains(&ratio),
+        "error ratio {ratio} ({coarse:e} / {fine:e})"
+    );
 }
 
 #[test]
@@ -121,7 +124,10 @@ fn constant_torque_reaches_the_terminal_rate() {
             env.step(&[u]).unwrap();
         }
         let rate = env.state()[1];
-        assert!((rate - expected).abs() < 1e-6, "u = {u}: rate {rate}, expected {expected}");
+        assert!(
+            (rate - expected).abs() < 1e-6,
+            "u = {u}: rate {rate}, expected {expected}"
+        );
     }
 }
 
@@ -146,7 +152,10 @@ fn invalid_configurations_are_rejected_with_the_field_named() {
     let err = DoublePendulum::new(c).unwrap_err().to_string();
     assert!(err.contains("mass"), "{err}");
     let err = "cartpole".parse::<Preset>().unwrap_err().to_string();
-    assert!(err.contains("pendulum, double-pendulum, pendulum-gravity"), "{err}");
+    assert!(
+        err.contains("pendulum, double-pendulum, pendulum-gravity"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -160,6 +169,7 @@ fn errors_are_measured_to_the_upright_target() {
     arm.reset(&[std::f64::consts::PI, 0.0, 0.0, 0.0]).unwrap();
     let e = arm.angle_errors_deg();
     assert!(e[0] < 1e-9 && e[1] < 1e-9, "{e:?}");
-    arm.reset(&[std::f64::consts::PI, std::f64::consts::PI, 0.0, 0.0]).unwrap();
+    arm.reset(&[std::f64::consts::PI, std::f64::consts::PI, 0.0, 0.0])
+        .unwrap();
     assert!((arm.angle_errors_deg()[1] - 180.0).abs() < 1e-9);
 }

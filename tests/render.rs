@@ -15,7 +15,10 @@ fn centroid_direction(frame: &[f32], side: usize) -> f64 {
         total += v as f64;
     }
     // "down" is +y in the image and angle 0; "right" is +x and 90°.
-    (sx / total).atan2(sy / total).to_degrees().rem_euclid(360.0)
+    (sx / total)
+        .atan2(sy / total)
+        .to_degrees()
+        .rem_euclid(360.0)
 }
 
 fn angle_gap(a: f64, b: f64) -> f64 {
@@ -31,8 +34,11 @@ fn frames_have_the_camera_shape_and_range() {
         let frame = env.render();
         assert_eq!(frame.len(), config.image_side * config.image_side);
         assert!(frame.iter().all(|v| (0.0..=1.0).contains(v)));
-        assert!(frame.iter().any(|&v| v == 1.0), "the link is drawn at full intensity");
-        assert!(frame.iter().filter(|&&v| v == 0.0).count() > frame.len() / 2, "background is black");
+        assert!(frame.contains(&1.0), "the link is drawn at full intensity");
+        assert!(
+            frame.iter().filter(|&&v| v == 0.0).count() > frame.len() / 2,
+            "background is black"
+        );
     }
     assert_eq!(Preset::Pendulum.env_config().image_side, 40);
     assert_eq!(Preset::DoublePendulum.env_config().image_side, 48);
@@ -44,7 +50,10 @@ fn the_centroid_points_along_the_link() {
     for degrees in [0.0f64, 45.0, 90.0, 135.0, 180.0, 250.0, 300.0] {
         env.reset(&[degrees.to_radians(), 0.0]).unwrap();
         let seen = centroid_direction(&env.render(), 40);
-        assert!(angle_gap(seen, degrees) < 3.0, "angle {degrees}: centroid at {seen}");
+        assert!(
+            angle_gap(seen, degrees) < 3.0,
+            "angle {degrees}: centroid at {seen}"
+        );
     }
 }
 
@@ -54,11 +63,17 @@ fn the_down_pose_is_below_the_pivot_and_the_target_above() {
     let frame = env.render();
     let lower: f32 = frame[20 * 40..].iter().sum();
     let upper: f32 = frame[..20 * 40].iter().sum();
-    assert!(lower > 10.0 * upper, "down: lower half {lower}, upper half {upper}");
+    assert!(
+        lower > 10.0 * upper,
+        "down: lower half {lower}, upper half {upper}"
+    );
     let target = env.target_frame();
     let lower: f32 = target[20 * 40..].iter().sum();
     let upper: f32 = target[..20 * 40].iter().sum();
-    assert!(upper > 10.0 * lower, "target: upper half {upper}, lower half {lower}");
+    assert!(
+        upper > 10.0 * lower,
+        "target: upper half {upper}, lower half {lower}"
+    );
 }
 
 #[test]
