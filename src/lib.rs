@@ -20,6 +20,7 @@
 //! (`§3`) refer to the design notes; equation numbers (`eq. 6`) to the paper.
 
 pub mod cli;
+pub mod config;
 pub mod data;
 pub mod env;
 pub mod error;

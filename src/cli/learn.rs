@@ -1,0 +1,222 @@
+//! `p2t learn`: the adaptive loop from pixels, one seed or many.
+
+use std::path::{Path, PathBuf};
+use std::time::SystemTime;
+
+use anyhow::{bail, Context, Result};
+
+use crate::env::Preset;
+use crate::learn::{
+    learn, parse_seeds, timestamp_utc, Aggregate, Display, LearnConfig, RunDir, RunProgress,
+    RunState, Summary,
+};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Environment preset: pendulum, double-pendulum or pendulum-gravity.
+    #[arg(long)]
+    pub env: Option<String>,
+    /// Seed of every random stream of the run.
+    #[arg(long, conflicts_with = "seeds")]
+    pub seed: Option<u64>,
+    /// Several seeds, run in parallel on the available cores: `1..10` (inclusive) or `1,4,7`.
+    #[arg(long)]
+    pub seeds: Option<String>,
+    /// Controlled trials after the random one (preset default: 10, or 7 for two links).
+    #[arg(long)]
+    pub trials: Option<usize>,
+    /// Run folder (created if missing; must be empty). Default: runs/<env>-seed<N>-<time>/.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// A TOML file with any part of the run configuration (see a run's config.toml).
+    #[arg(long, conflicts_with = "resume")]
+    pub config: Option<PathBuf>,
+    /// Override one configuration value, e.g. `--set train.max_steps=5000` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE", conflicts_with = "resume")]
+    pub overrides: Vec<String>,
+    /// Continue the run in this folder after its last completed trial (with --trials, up to
+    /// that many trials).
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["env", "seed", "seeds", "out"])]
+    pub resume: Option<PathBuf>,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    if let Some(dir) = &args.resume {
+        return resume(dir, args.trials);
+    }
+    let config = resolve_config(&args)?;
+    match &args.seeds {
+        Some(text) => run_seeds(config, &parse_seeds(text)?, args.out.as_deref()),
+        None => {
+            let out = args.out.clone().unwrap_or_else(|| {
+                default_dir(&format!("{}-seed{}", config.preset, config.seed))
+            });
+            let run = RunDir::create(&out)?;
+            eprintln!("p2t learn: {} seed {} -> {}", config.preset, config.seed, out.display());
+            let summary = learn(&config, &run, &mut RunProgress::new(format!("seed {}", config.seed), Display::auto()))
+                .with_context(|| format!("run {}", out.display()))?;
+            print_summary(&summary, &out);
+            Ok(())
+        }
+    }
+}
+
+/// The preset's defaults, then the config file, then `--set`, then the explicit flags.
+fn resolve_config(args: &Args) -> Result<LearnConfig> {
+    let preset: Preset = match (&args.env, &args.config) {
+        (Some(name), _) => name.parse()?,
+        (None, Some(path)) => preset_of_file(path)?.unwrap_or(Preset::Pendulum),
+        (None, None) => Preset::Pendulum,
+    };
+    let mut config = LearnConfig::for_preset(preset);
+    if let Some(path) = &args.config {
+        let table: toml::Table = crate::config::read_toml(path)?;
+        let sets = flatten("", &toml::Value::Table(table));
+        config = crate::config::apply_overrides(&config, &sets)
+            .with_context(|| format!("{}", path.display()))?;
+    }
+    config = crate::config::apply_overrides(&config, &args.overrides)?;
+    if let Some(seed) = args.seed {
+        config.seed = seed;
+    }
+    if let Some(trials) = args.trials {
+        config.trials = trials;
+    }
+    config.validate()?;
+    Ok(config)
+}
+
+/// The `preset` a config file names, so its defaults apply beneath the file's values.
+fn preset_of_file(path: &Path) -> Result<Option<Preset>> {
+    let table: toml::Table = crate::config::read_toml(path)?;
+    match table.get("preset") {
+        Some(toml::Value::String(name)) => Ok(Some(name.parse()?)),
+        Some(_) => bail!("{}: preset must be a string", path.display()),
+        None => Ok(None),
+    }
+}
+
+/// A TOML tree as `key=value` overrides, so a partial file changes only what it names.
+fn flatten(prefix: &str, value: &toml::Value) -> Vec<String> {
+    match value {
+        toml::Value::Table(t) => t
+            .iter()
+            .flat_map(|(k, v)| {
+                let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                flatten(&key, v)
+            })
+            .collect(),
+        leaf => vec![format!("{prefix}={leaf}")],
+    }
+}
+
+fn resume(dir: &Path, trials: Option<usize>) -> Result<()> {
+    let run = RunDir::open(dir, "config.toml")?;
+    let mut config = RunState::saved_config(&run)?;
+    if let Some(trials) = trials {
+        config.trials = trials;
+        config.validate()?;
+    }
+    eprintln!("p2t learn: resuming {}", dir.display());
+    let summary = learn(&config, &run, &mut RunProgress::new(format!("seed {}", config.seed), Display::auto()))
+        .with_context(|| format!("run {}", dir.display()))?;
+    print_summary(&summary, dir);
+    Ok(())
+}
+
+/// Runs each seed in its own sub-folder, as many at a time as there are cores, then writes
+/// `aggregate.json` and `learning_curves.png` in the parent folder.
+fn run_seeds(config: LearnConfig, seeds: &[u64], out: Option<&Path>) -> Result<()> {
+    let out = out.map(Path::to_path_buf).unwrap_or_else(|| {
+        default_dir(&format!("{}-seeds{}-{}", config.preset, seeds[0], seeds[seeds.len() - 1]))
+    });
+    let parent = RunDir::create(&out)?;
+    let workers = std::thread::available_parallelism().map_or(1, |n| n.get()).min(seeds.len());
+    eprintln!(
+        "p2t learn: {} seeds {:?} on {workers} core(s) -> {}",
+        config.preset,
+        seeds,
+        out.display()
+    );
+    let display = Display::auto();
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let results: Vec<(u64, Result<Summary>)> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..workers)
+            .map(|_| {
+                scope.spawn(|| {
+                    let mut done = Vec::new();
+                    loop {
+                        let i = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+                        let Some(&seed) = seeds.get(i) else { break };
+                        let mut seed_config = config.clone();
+                        seed_config.seed = seed;
+                        // One core per seed: splitting each minibatch as well would only
+                        // oversubscribe the cores (results are identical either way).
+                        seed_config.train.parallel = workers == 1 && config.train.parallel;
+                        let result = RunDir::create(&parent.join(format!("seed-{seed}")))
+                            .and_then(|run| {
+                                learn(&seed_config, &run, &mut RunProgress::new(format!("seed {seed}"), display.clone()))
+                            });
+                        done.push((seed, result));
+                    }
+                    done
+                })
+            })
+            .collect();
+        handles.into_iter().flat_map(|h| h.join().unwrap_or_default()).collect()
+    });
+    let mut summaries = Vec::new();
+    for (seed, result) in results {
+        match result {
+            Ok(summary) => summaries.push(summary),
+            Err(e) => eprintln!("seed {seed} failed: {e}"),
+        }
+    }
+    summaries.sort_by_key(|s| s.seed);
+    if summaries.is_empty() {
+        bail!("every seed failed");
+    }
+    let aggregate = Aggregate::from_summaries(&summaries);
+    parent.write("aggregate.json", serde_json::to_string_pretty(&aggregate)?.as_bytes())?;
+    crate::learn::write_learning_curves(&parent.join("learning_curves.png"), &summaries, &aggregate)?;
+    print_seed_table(&summaries, &out);
+    if summaries.len() < seeds.len() {
+        bail!("{} of {} seeds failed", seeds.len() - summaries.len(), seeds.len());
+    }
+    Ok(())
+}
+
+fn default_dir(name: &str) -> PathBuf {
+    PathBuf::from("runs").join(format!("{name}-{}", timestamp_utc(SystemTime::now())))
+}
+
+fn print_summary(summary: &Summary, out: &Path) {
+    println!("trial  frames  test error (deg)");
+    for t in &summary.trials {
+        let mark = if t.test_error_deg < crate::learn::SUCCESS_DEG { "  < 10°" } else { "" };
+        println!("{:>5}  {:>6}  {:>8.2}{mark}", t.trial, t.frames, t.test_error_deg);
+    }
+    match summary.first_success_trial {
+        Some(k) => println!(
+            "first success at trial {k} ({} frames); {:.0} s in all; results in {}",
+            summary.frames_to_success.unwrap_or(0),
+            summary.wall_seconds,
+            out.display()
+        ),
+        None => println!(
+            "no trial reached 10°; {:.0} s in all; results in {}",
+            summary.wall_seconds,
+            out.display()
+        ),
+    }
+}
+
+fn print_seed_table(summaries: &[Summary], out: &Path) {
+    println!("seed  first success  final error (deg)  wall (s)");
+    for s in summaries {
+        let first = s.first_success_trial.map_or("-".to_string(), |k| k.to_string());
+        let last = s.final_error_deg.map_or("-".to_string(), |e| format!("{e:.2}"));
+        println!("{:>4}  {:>13}  {:>17}  {:>8.0}", s.seed, first, last, s.wall_seconds);
+    }
+    println!("aggregate in {}", out.join("aggregate.json").display());
+}

@@ -1,0 +1,165 @@
+//! Configuration files and `--set key=value` overrides, for any serde configuration struct.
+//!
+//! A configuration is edited as a TOML tree: the struct is serialised, each override replaces
+//! one existing leaf (an unknown key is an error that names it and lists its siblings), and the
+//! tree is deserialised back so the struct's own `deny_unknown_fields` and types apply.
+
+use serde::de::DeserializeOwned;
+use serde::Serialize;
+use std::path::Path;
+
+use crate::{Error, Result};
+
+/// Reads a TOML configuration file into `T`.
+pub fn read_toml<T: DeserializeOwned>(path: &Path) -> Result<T> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    toml::from_str(&text).map_err(|e| Error::Parse {
+        path: path.to_path_buf(),
+        line: line_of(&text, e.span().map_or(0, |s| s.start)),
+        message: e.message().trim().to_string(),
+    })
+}
+
+/// Renders `value` as TOML.
+pub fn to_toml<T: Serialize>(value: &T) -> Result<String> {
+    toml::to_string_pretty(value)
+        .map_err(|e| Error::invalid(format!("cannot write configuration: {e}")))
+}
+
+/// Applies `key=value` overrides (dotted keys for nested tables, e.g. `train.batch_size=64`).
+pub fn apply_overrides<T: Serialize + DeserializeOwned>(
+    base: &T,
+    overrides: &[String],
+) -> Result<T> {
+    let mut tree =
+        toml::Value::try_from(base).map_err(|e| Error::invalid(format!("configuration: {e}")))?;
+    for item in overrides {
+        let (key, raw) = item
+            .split_once('=')
+            .ok_or_else(|| Error::invalid(format!("--set expects key=value, got '{item}'")))?;
+        set_leaf(&mut tree, key.trim(), raw.trim())?;
+    }
+    tree.try_into()
+        .map_err(|e: toml::de::Error| Error::invalid(format!("--set: {}", e.message().trim())))
+}
+
+/// Replaces the leaf at dotted `key` with `raw`, parsed as a TOML value of the leaf's type.
+fn set_leaf(tree: &mut toml::Value, key: &str, raw: &str) -> Result<()> {
+    let mut node = tree;
+    let parts: Vec<&str> = key.split('.').collect();
+    for (depth, part) in parts.iter().enumerate() {
+        let table = node.as_table_mut().ok_or_else(|| {
+            Error::invalid(format!(
+                "unknown key '{key}': '{}' is not a table",
+                parts[..depth].join(".")
+            ))
+        })?;
+        if !table.contains_key(*part) {
+            let mut known: Vec<&String> = table.keys().collect();
+            known.sort();
+            let known: Vec<&str> = known.iter().map(|k| k.as_str()).collect();
+            return Err(Error::invalid(format!(
+                "unknown key '{key}' (known{}: {})",
+                if depth == 0 {
+                    String::new()
+                } else {
+                    format!(" in {}", parts[..depth].join("."))
+                },
+                known.join(", ")
+            )));
+        }
+        node = table
+            .get_mut(*part)
+            .ok_or_else(|| Error::invalid(format!("unknown key '{key}'")))?;
+    }
+    *node = parse_like(node, raw).map_err(|m| Error::invalid(format!("--set {key}: {m}")))?;
+    Ok(())
+}
+
+/// Parses `raw` as TOML and coerces it to the type of `current` where that is lossless
+/// (an integer for a float field; a bare word for a string field).
+fn parse_like(current: &toml::Value, raw: &str) -> std::result::Result<toml::Value, String> {
+    let parsed = format!("v = {raw}")
+        .parse::<toml::Table>()
+        .ok()
+        .and_then(|mut t| t.remove("v"));
+    match (current, parsed) {
+        (toml::Value::String(_), Some(toml::Value::String(s))) => Ok(toml::Value::String(s)),
+        (toml::Value::String(_), _) => Ok(toml::Value::String(raw.to_string())),
+        (toml::Value::Float(_), Some(toml::Value::Integer(i))) => Ok(toml::Value::Float(i as f64)),
+        (_, Some(v)) if v.same_type(current) => Ok(v),
+        (_, _) => Err(format!("'{raw}' is not of type {}", current.type_str())),
+    }
+}
+
+/// 1-based line number of byte `offset` in `text`.
+fn line_of(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].matches('\n').count() + 1
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde::Deserialize;
+
+    #[derive(Debug, Serialize, Deserialize, PartialEq)]
+    #[serde(deny_unknown_fields)]
+    struct Inner {
+        rate: f64,
+        steps: u64,
+        name: String,
+    }
+
+    #[derive(Debug, Serialize, Deserialize, PartialEq)]
+    #[serde(deny_unknown_fields)]
+    struct Outer {
+        seed: u64,
+        inner: Inner,
+    }
+
+    fn base() -> Outer {
+        Outer {
+            seed: 1,
+            inner: Inner {
+                rate: 0.5,
+                steps: 10,
+                name: "a".into(),
+            },
+        }
+    }
+
+    #[test]
+    fn overrides_replace_leaves() {
+        let sets = [
+            "inner.rate=2".to_string(),
+            "seed=7".into(),
+            "inner.name=bee".into(),
+        ];
+        let c = apply_overrides(&base(), &sets).unwrap();
+        assert_eq!(c.inner.rate, 2.0);
+        assert_eq!(c.seed, 7);
+        assert_eq!(c.inner.name, "bee");
+    }
+
+    #[test]
+    fn unknown_keys_and_bad_values_are_named() {
+        let err = apply_overrides(&base(), &["inner.rat=2".to_string()])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("unknown key 'inner.rat'") && err.contains("rate, steps"),
+            "{err}"
+        );
+        let err = apply_overrides(&base(), &["inner.steps=many".to_string()])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("inner.steps") && err.contains("not of type integer"),
+            "{err}"
+        );
+        let err = apply_overrides(&base(), &["seed".to_string()])
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("key=value"), "{err}");
+    }
+}

@@ -1,0 +1,132 @@
+//! Statistics over several seeds of the same configuration (`aggregate.json`).
+
+use serde::{Deserialize, Serialize};
+
+use super::records::{Summary, SUCCESS_DEG};
+use crate::{Error, Result};
+
+/// Parses a seed list: `1..10` (inclusive, as a person reads it), `1..=10`, or `1,4,7`.
+pub fn parse_seeds(text: &str) -> Result<Vec<u64>> {
+    let bad = || {
+        Error::invalid(format!(
+            "--seeds expects a range like 1..10 or a list like 1,4,7, got '{text}'"
+        ))
+    };
+    let number = |s: &str| s.trim().parse::<u64>().map_err(|_| bad());
+    let seeds: Vec<u64> = if let Some((a, b)) = text.split_once("..") {
+        let (a, b) = (number(a)?, number(b.trim_start_matches('='))?);
+        if b < a {
+            return Err(Error::invalid(format!(
+                "--seeds range {text} is empty (the end is below the start)"
+            )));
+        }
+        (a..=b).collect()
+    } else {
+        text.split(',').map(number).collect::<Result<_>>()?
+    };
+    let mut sorted = seeds.clone();
+    sorted.sort_unstable();
+    sorted.dedup();
+    if sorted.len() != seeds.len() {
+        return Err(Error::invalid(format!("--seeds lists a seed twice: '{text}'")));
+    }
+    if seeds.is_empty() {
+        return Err(bad());
+    }
+    Ok(seeds)
+}
+
+/// Error statistics of one trial index across seeds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrialStats {
+    pub trial: usize,
+    /// Frames trained on (the same for every seed).
+    pub frames: usize,
+    /// Seeds that reached this trial.
+    pub runs: usize,
+    pub median_error_deg: f64,
+    /// First and third quartile of the test error.
+    pub q1_error_deg: f64,
+    pub q3_error_deg: f64,
+    pub min_error_deg: f64,
+    pub max_error_deg: f64,
+    /// Fraction of seeds whose test error at this trial is below 10°.
+    pub success_rate: f64,
+}
+
+/// `aggregate.json`: every seed's outcome and the per-trial statistics.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Aggregate {
+    pub env: String,
+    pub seeds: Vec<u64>,
+    pub per_trial: Vec<TrialStats>,
+    /// Per seed: first successful trial (null if never).
+    pub first_success_trial: Vec<Option<usize>>,
+    /// Per seed: error of its last trial.
+    pub final_error_deg: Vec<Option<f64>>,
+    pub wall_seconds: Vec<f64>,
+}
+
+impl Aggregate {
+    /// Statistics over the summaries of several seeds.
+    pub fn from_summaries(summaries: &[Summary]) -> Self {
+        let trials = summaries.iter().map(|s| s.trials.len()).max().unwrap_or(0);
+        let per_trial = (0..trials)
+            .map(|i| {
+                let runs: Vec<_> = summaries.iter().filter_map(|s| s.trials.get(i)).collect();
+                let mut errors: Vec<f64> = runs.iter().map(|t| t.test_error_deg).collect();
+                errors.sort_by(f64::total_cmp);
+                TrialStats {
+                    trial: runs[0].trial,
+                    frames: runs[0].frames,
+                    runs: runs.len(),
+                    median_error_deg: quantile(&errors, 0.5),
+                    q1_error_deg: quantile(&errors, 0.25),
+                    q3_error_deg: quantile(&errors, 0.75),
+                    min_error_deg: errors[0],
+                    max_error_deg: errors[errors.len() - 1],
+                    success_rate: errors.iter().filter(|&&e| e < SUCCESS_DEG).count() as f64
+                        / errors.len() as f64,
+                }
+            })
+            .collect();
+        Aggregate {
+            env: summaries.first().map(|s| s.env.clone()).unwrap_or_default(),
+            seeds: summaries.iter().map(|s| s.seed).collect(),
+            per_trial,
+            first_success_trial: summaries.iter().map(|s| s.first_success_trial).collect(),
+            final_error_deg: summaries.iter().map(|s| s.final_error_deg).collect(),
+            wall_seconds: summaries.iter().map(|s| s.wall_seconds).collect(),
+        }
+    }
+}
+
+/// Linear-interpolation quantile of sorted values.
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    let pos = q * (sorted.len() - 1) as f64;
+    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
+    sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn seed_lists_and_ranges() {
+        assert_eq!(parse_seeds("1..3").unwrap(), vec![1, 2, 3]);
+        assert_eq!(parse_seeds("1..=3").unwrap(), vec![1, 2, 3]);
+        assert_eq!(parse_seeds("5, 2").unwrap(), vec![5, 2]);
+        assert!(parse_seeds("3..1").is_err());
+        assert!(parse_seeds("1,1").is_err());
+        assert!(parse_seeds("a..b").is_err());
+    }
+
+    #[test]
+    fn quantiles_interpolate() {
+        let v = [1.0, 2.0, 3.0, 4.0];
+        assert_eq!(quantile(&v, 0.5), 2.5);
+        assert_eq!(quantile(&v, 0.0), 1.0);
+        assert_eq!(quantile(&v, 1.0), 4.0);
+    }
+}

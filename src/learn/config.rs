@@ -1,0 +1,110 @@
+//! The one configuration of a learning run, saved as `config.toml` in every run folder.
+
+use serde::{Deserialize, Serialize};
+
+use crate::control::NmpcConfig;
+use crate::ddm::{DdmConfig, TrainConfig};
+use crate::env::{EnvConfig, Preset};
+use crate::{Error, Result};
+
+/// Everything that decides a learning run: with the same configuration (seed included) the
+/// same machine produces the same numbers. Defaults come from the preset (§2's table, §7).
+///
+/// ## Reference
+/// Algorithm 1 and §5 of the paper; DESIGN §7.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LearnConfig {
+    /// The preset the defaults came from (informational; the sections below rule).
+    pub preset: Preset,
+    /// Seed of every random stream of the run (exploration, initialisation, minibatches).
+    pub seed: u64,
+    /// Controlled trials after the random one (paper: 10 for the pendulum, 7 for two links).
+    pub trials: usize,
+    /// Episodes per trial, each from rest (5 × 100 steps ≈ the paper's 500 frames per trial).
+    pub episodes_per_trial: usize,
+    /// Control periods per episode (the paper's 100 time steps).
+    pub episode_steps: usize,
+    /// Control periods of the greedy test episode that scores each trial (§7).
+    pub test_steps: usize,
+    /// Test-episode steps at the end whose mean error is the trial's score (§7: 10).
+    pub score_steps: usize,
+    /// Add the target frame to the frames PCA is fitted on, so that its projection is exact.
+    pub pca_include_target: bool,
+    /// Start each trial's training from the previous trial's weights (carried across the PCA
+    /// refit) instead of a fresh orthogonal initialisation.
+    pub warm_start: bool,
+    /// Adam-step cap of warm-started trials (the first trial always uses `train.max_steps`).
+    pub warm_max_steps: usize,
+    /// The physical system and its camera.
+    pub env: EnvConfig,
+    /// Architecture of the deep dynamical model.
+    pub ddm: DdmConfig,
+    /// How the model is trained.
+    pub train: TrainConfig,
+    /// The latent NMPC controller (its `epsilon` is used while collecting data).
+    pub nmpc: NmpcConfig,
+}
+
+impl LearnConfig {
+    /// The defaults of a preset.
+    pub fn for_preset(preset: Preset) -> Self {
+        let (trials, episodes_per_trial) = match preset {
+            Preset::Pendulum => (10, 5),
+            Preset::PendulumGravity => (10, 5),
+            Preset::DoublePendulum => (7, 10),
+        };
+        LearnConfig {
+            preset,
+            seed: 1,
+            trials,
+            episodes_per_trial,
+            episode_steps: 100,
+            test_steps: 100,
+            score_steps: 10,
+            pca_include_target: false,
+            warm_start: false,
+            warm_max_steps: TrainConfig::for_preset(preset).max_steps,
+            env: preset.env_config(),
+            ddm: DdmConfig::for_preset(preset),
+            train: TrainConfig::for_preset(preset),
+            nmpc: NmpcConfig::default(),
+        }
+    }
+
+    /// Rejects a configuration the loop cannot run, naming the key.
+    pub fn validate(&self) -> Result<()> {
+        let at_least_one = [
+            ("trials", self.trials),
+            ("episodes_per_trial", self.episodes_per_trial),
+            ("episode_steps", self.episode_steps),
+            ("test_steps", self.test_steps),
+            ("score_steps", self.score_steps),
+            ("warm_max_steps", self.warm_max_steps),
+        ];
+        for (name, v) in at_least_one {
+            if v == 0 {
+                return Err(Error::invalid(format!("{name} must be at least 1, got 0")));
+            }
+        }
+        if self.score_steps > self.test_steps {
+            return Err(Error::invalid(format!(
+                "score_steps ({}) cannot exceed test_steps ({})",
+                self.score_steps, self.test_steps
+            )));
+        }
+        let section = |name: &str, r: Result<()>| {
+            r.map_err(|e| Error::invalid(format!("{name}.{e}")))
+        };
+        section("env", self.env.validate())?;
+        section("ddm", self.ddm.validate())?;
+        section("train", self.train.validate())?;
+        section("nmpc", self.nmpc.validate())?;
+        Ok(())
+    }
+
+    /// Frames recorded per trial: each episode records its start frame and one per step.
+    pub fn frames_per_trial(&self) -> usize {
+        self.episodes_per_trial * (self.episode_steps + 1)
+    }
+}

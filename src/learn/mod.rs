@@ -1,0 +1,188 @@
+//! The adaptive learning loop (Algorithm 1, DESIGN §7): an agent that has never seen the
+//! system, and never sees its state, learns to move it to the target from pixels alone.
+//!
+//! ```text
+//! trial 0:   random torques ─▶ data
+//! trial k:   fit PCA, train DDM on all data ─▶ greedy test episode (scored, not kept)
+//!            ─▶ ε-greedy NMPC episodes appended to the data
+//! ```
+//!
+//! Everything a run produces lives in its [`RunDir`]; each trial is committed atomically, so a
+//! run killed at any moment resumes after its last completed trial and ends with the same
+//! numbers as an uninterrupted one (every random stream derives from the seed and the trial).
+
+mod aggregate;
+mod config;
+mod episode;
+mod progress;
+mod records;
+mod run_dir;
+mod state;
+
+pub use aggregate::{parse_seeds, Aggregate, TrialStats};
+pub use config::LearnConfig;
+pub use episode::{controlled_episode, score_episode, ControlledEpisode, EpisodeScore};
+pub use progress::{Display, Event, Observer, Quiet, RunProgress};
+pub use records::{trials_csv, Summary, TrialRecord, TrialSummary, SUCCESS_DEG};
+pub use run_dir::{timestamp_utc, write_atomic, RunDir};
+pub use state::{RunState, Stream};
+
+use std::time::Instant;
+
+use crate::control::NmpcController;
+use crate::data::{collect_random, Dataset, Episode};
+use crate::ddm::{train, Ddm, TrainConfig};
+use crate::env::{make_env, Env};
+use crate::pca::Pca;
+use crate::Result;
+
+/// Runs (or continues) the learning loop of `config` in `run` until `config.trials` controlled
+/// trials are done, and returns the summary. A fresh folder starts with the random trial; a
+/// folder with completed trials continues after the last of them.
+pub fn learn(config: &LearnConfig, run: &RunDir, observer: &mut dyn Observer) -> Result<Summary> {
+    config.validate()?;
+    let started = Instant::now();
+    let mut state = RunState::load_or_start(run, config)?;
+    let mut env = make_env(&config.env)?;
+    let target = env.target_frame();
+
+    // Trial 0: follow a random control strategy and record data.
+    let mut data = match state.load_dataset(run)? {
+        Some(data) => data,
+        None => {
+            let data = random_trial(config, env.as_mut(), observer)?;
+            state.commit_random_trial(run, &data, started)?;
+            data
+        }
+    };
+    let mut model = state.load_model(run)?;
+
+    for trial in state.completed_trials + 1..=config.trials {
+        observer.on(Event::TrialStarted {
+            trial,
+            trials: config.trials,
+            frames: data.len(),
+        });
+        // Update the DDM with all data collected so far.
+        let trained = Instant::now();
+        let (ddm, report) = fit_model(config, &data, &target, model.take(), trial, observer)?;
+        let train_seconds = trained.elapsed().as_secs_f64();
+
+        // Greedy test episode (ε = 0, not added to the data): the trial's score.
+        let z_ref = ddm.encode(&target);
+        let mut controller =
+            NmpcController::from_predictor(ddm.predictor(), ddm.u_max(), z_ref.clone(), &config.nmpc)?;
+        controller.set_epsilon(0.0)?;
+        let test = controlled_episode(
+            env.as_mut(),
+            &ddm,
+            &mut controller,
+            config.test_steps,
+            &mut state.rng(Stream::Test, trial, 0),
+            "test",
+            observer,
+        )?;
+        let score = score_episode(&test.episode, env.state_dim() / 2, config.score_steps);
+
+        // ε-greedy NMPC trial, appended to the data.
+        controller.set_epsilon(config.nmpc.epsilon)?;
+        let mut fresh = Vec::with_capacity(config.episodes_per_trial);
+        for e in 0..config.episodes_per_trial {
+            let run_e = controlled_episode(
+                env.as_mut(),
+                &ddm,
+                &mut controller,
+                config.episode_steps,
+                &mut state.rng(Stream::Explore, trial, e as u64),
+                "ε-greedy",
+                observer,
+            )?;
+            fresh.push(run_e.episode);
+        }
+
+        let record = records::trial_record(
+            trial,
+            &data,
+            &ddm,
+            &z_ref,
+            &report,
+            config.train.alpha as f64,
+            train_seconds,
+            &test,
+            &score,
+        );
+        data.extend(fresh)?;
+        state.commit_trial(run, config, &data, &ddm, &test, record.clone(), started)?;
+        observer.on(Event::TrialDone { record: &record });
+        model = Some(ddm);
+    }
+    let summary = state.summary(config);
+    if let Some(ddm) = &model {
+        crate::report::run_figures(run, config, &state, ddm, &data, env.as_mut())?;
+    }
+    Ok(summary)
+}
+
+/// Trial 0: `episodes_per_trial` episodes of uniform random torques.
+fn random_trial(config: &LearnConfig, env: &mut dyn Env, observer: &mut dyn Observer) -> Result<Dataset> {
+    let mut data = Dataset::new(config.env.clone(), Some(config.preset), config.seed)?;
+    let mut rng = state::stream_rng(config.seed, Stream::Explore, 0, 0);
+    let episodes: Vec<Episode> = collect_random(env, config.episodes_per_trial, config.episode_steps, &mut rng)?;
+    data.extend(episodes)?;
+    observer.on(Event::Note {
+        message: &format!("trial 0: {} frames under random torques", data.len()),
+    });
+    Ok(data)
+}
+
+/// PCA on all frames (and the target frame if configured), then the DDM trained on all
+/// triples: from the previous trial's weights carried across the new PCA basis when
+/// `warm_start` is on, otherwise from a fresh orthogonal initialisation.
+fn fit_model(
+    config: &LearnConfig,
+    data: &Dataset,
+    target: &[f32],
+    previous: Option<Ddm>,
+    trial: usize,
+    observer: &mut dyn Observer,
+) -> Result<(Ddm, crate::ddm::TrainReport)> {
+    let d = data.frame_len();
+    let pca = if config.pca_include_target {
+        Pca::fit_with_extra(data.frames(), target, d, config.ddm.pca_dim)?
+    } else {
+        Pca::fit(data.frames(), d, config.ddm.pca_dim)?
+    };
+    let seed = config.seed;
+    let (mut ddm, train_config) = match previous {
+        Some(mut ddm) if config.warm_start => {
+            ddm.refit_pca(pca)?;
+            let tc = TrainConfig {
+                max_steps: config.warm_max_steps,
+                ..config.train.clone()
+            };
+            (ddm, tc)
+        }
+        _ => {
+            let mut rng = state::stream_rng(seed, Stream::Init, trial, 0);
+            let ddm = Ddm::new(
+                &config.ddm,
+                pca,
+                config.env.image_side,
+                config.env.u_max.clone(),
+                Some(config.preset),
+                &mut rng,
+            )?;
+            (ddm, config.train.clone())
+        }
+    };
+    let mut rng = state::stream_rng(seed, Stream::Train, trial, 0);
+    let max_steps = train_config.max_steps;
+    let report = train(&mut ddm, data, &train_config, &mut rng, |epoch| {
+        observer.on(Event::Training {
+            step: epoch.step,
+            max_steps,
+            val_loss: epoch.validation.map(|v| v.total(train_config.alpha as f64)),
+        })
+    })?;
+    Ok((ddm, report))
+}

@@ -1,0 +1,179 @@
+//! Progress of a learning run: bars on a terminal, plain log lines otherwise.
+
+use std::io::IsTerminal;
+use std::time::Instant;
+
+use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+use super::records::TrialRecord;
+
+/// What the learning loop tells its observer.
+#[derive(Debug, Clone, Copy)]
+pub enum Event<'a> {
+    /// A trial begins; `frames` is the data it will train on.
+    TrialStarted { trial: usize, trials: usize, frames: usize },
+    /// Training progress: Adam steps so far out of the cap, latest validation loss.
+    Training { step: usize, max_steps: usize, val_loss: Option<f64> },
+    /// An episode is under way (`label` names it: random, test, ε-greedy).
+    Episode { label: &'a str, step: usize, steps: usize },
+    /// A controlled trial is done.
+    TrialDone { record: &'a TrialRecord },
+    /// A free-form note (data collected, resumed, files written).
+    Note { message: &'a str },
+}
+
+/// Receives the loop's progress events.
+pub trait Observer: Send {
+    fn on(&mut self, event: Event<'_>);
+}
+
+/// Discards every event (for tests and library use).
+pub struct Quiet;
+
+impl Observer for Quiet {
+    fn on(&mut self, _event: Event<'_>) {}
+}
+
+/// How progress is shown.
+#[derive(Debug, Clone)]
+pub enum Display {
+    /// Bars that redraw in place (a terminal).
+    Bars(MultiProgress),
+    /// One line per milestone (a log file or a pipe).
+    Lines,
+}
+
+impl Display {
+    /// Bars when standard error is a terminal, lines otherwise.
+    pub fn auto() -> Self {
+        if std::io::stderr().is_terminal() {
+            Display::Bars(MultiProgress::with_draw_target(ProgressDrawTarget::stderr()))
+        } else {
+            Display::Lines
+        }
+    }
+}
+
+/// The observer of one run; `label` prefixes its lines (e.g. `seed 3`).
+pub struct RunProgress {
+    label: String,
+    display: Display,
+    trial_bar: Option<ProgressBar>,
+    work_bar: Option<ProgressBar>,
+    started: Instant,
+    last_line: Option<Instant>,
+}
+
+impl RunProgress {
+    pub fn new(label: impl Into<String>, display: Display) -> Self {
+        RunProgress {
+            label: label.into(),
+            display,
+            trial_bar: None,
+            work_bar: None,
+            started: Instant::now(),
+            last_line: None,
+        }
+    }
+
+    fn line(&self, text: &str) {
+        let stamp = format!("[{:>7.1}s {}]", self.started.elapsed().as_secs_f64(), self.label);
+        match &self.display {
+            Display::Bars(multi) => {
+                let _ = multi.println(format!("{stamp} {text}"));
+            }
+            Display::Lines => eprintln!("{stamp} {text}"),
+        }
+    }
+
+    /// Plain lines for long work at most every 10 s, so logs stay readable.
+    fn throttled_line(&mut self, text: &str) {
+        if matches!(self.display, Display::Lines) {
+            let due = self.last_line.is_none_or(|t| t.elapsed().as_secs_f64() >= 10.0);
+            if due {
+                self.last_line = Some(Instant::now());
+                self.line(text);
+            }
+        }
+    }
+
+    fn bar(&self, multi: &MultiProgress, len: u64, template: &str) -> ProgressBar {
+        let bar = multi.add(ProgressBar::new(len));
+        if let Ok(style) = ProgressStyle::with_template(template) {
+            bar.set_style(style.progress_chars("=> "));
+        }
+        bar.set_prefix(self.label.clone());
+        bar
+    }
+
+    fn work(&mut self, len: u64, message: String) {
+        if let Display::Bars(multi) = &self.display {
+            let bar = match self.work_bar.take() {
+                Some(bar) => bar,
+                None => self.bar(multi, len, "{prefix:>8} {msg:<28} [{bar:30}] {pos}/{len} {elapsed}"),
+            };
+            bar.set_length(len);
+            bar.set_message(message);
+            self.work_bar = Some(bar);
+        }
+    }
+}
+
+impl Observer for RunProgress {
+    fn on(&mut self, event: Event<'_>) {
+        match event {
+            Event::TrialStarted { trial, trials, frames } => {
+                if let Display::Bars(multi) = &self.display {
+                    if self.trial_bar.is_none() {
+                        let bar = self.bar(multi, trials as u64, "{prefix:>8} trials {bar:30} {pos}/{len} {msg}");
+                        self.trial_bar = Some(bar);
+                    }
+                }
+                if let Some(bar) = &self.trial_bar {
+                    bar.set_position(trial.saturating_sub(1) as u64);
+                    bar.set_message(format!("trial {trial}: training on {frames} frames"));
+                }
+                self.last_line = None;
+                self.line(&format!("trial {trial}/{trials}: training on {frames} frames"));
+            }
+            Event::Training { step, max_steps, val_loss } => {
+                let loss = val_loss.map_or(String::new(), |l| format!(", val loss {l:.4}"));
+                self.work(max_steps as u64, format!("training{loss}"));
+                if let Some(bar) = &self.work_bar {
+                    bar.set_position(step as u64);
+                }
+                self.throttled_line(&format!("  training step {step}/{max_steps}{loss}"));
+            }
+            Event::Episode { label, step, steps } => {
+                self.work(steps as u64, format!("{label} episode"));
+                if let Some(bar) = &self.work_bar {
+                    bar.set_position(step as u64);
+                }
+            }
+            Event::TrialDone { record } => {
+                if let Some(bar) = &self.trial_bar {
+                    bar.set_position(record.trial as u64);
+                }
+                let mark = if record.success() { "success" } else { "" };
+                self.line(&format!(
+                    "trial {}: test error {:.1}° ({} frames, {:.1} s training, {} steps, {:.2} ms/control) {mark}",
+                    record.trial,
+                    record.test_error_deg,
+                    record.frames,
+                    record.train_seconds,
+                    record.train_steps,
+                    record.control_ms_median
+                ));
+            }
+            Event::Note { message } => self.line(message),
+        }
+    }
+}
+
+impl Drop for RunProgress {
+    fn drop(&mut self) {
+        for bar in [self.work_bar.take(), self.trial_bar.take()].into_iter().flatten() {
+            bar.finish_and_clear();
+        }
+    }
+}

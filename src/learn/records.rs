@@ -1,0 +1,243 @@
+//! What a run records per trial (`trials.csv`) and as a whole (`summary.json`).
+
+use serde::{Deserialize, Serialize};
+use std::fmt::Write as _;
+
+use super::episode::{data_max_angles_deg, ControlledEpisode, EpisodeScore};
+use crate::data::Dataset;
+use crate::ddm::{Ddm, LossTerms, TrainReport};
+
+/// The error threshold of a "good" solution (paper Fig. 5: the dashed 10° line).
+pub const SUCCESS_DEG: f64 = 10.0;
+
+/// One controlled trial: the model trained on everything before it, and its greedy test.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrialRecord {
+    /// Trial index, 1 for the first controlled trial.
+    pub trial: usize,
+    /// Frames the model of this trial was trained on.
+    pub frames: usize,
+    /// Wall time of PCA and DDM training, seconds.
+    pub train_seconds: f64,
+    /// Adam steps taken (early stopping may end before the cap).
+    pub train_steps: usize,
+    /// Weight α of the latent term in the totals below.
+    pub alpha: f64,
+    /// Per-term losses of eq. 6 (mean per triple) on the training split at the kept weights.
+    pub train_loss: LossTerms,
+    /// The same on the held-out split (zeros without one).
+    pub val_loss: LossTerms,
+    /// Median wall time of one NMPC decision in the test episode, milliseconds.
+    pub control_ms_median: f64,
+    /// Test error (§7): the larger link error, mean of the last 10 steps, degrees.
+    pub test_error_deg: f64,
+    /// The same per link (one entry per link).
+    pub test_error_link_deg: Vec<f64>,
+    /// Largest angle from "down" (degrees, per link) reached in the test episode.
+    pub test_max_angle_deg: Vec<f64>,
+    /// Largest angle from "down" (degrees, per link) in all data the model was trained on.
+    pub data_max_angle_deg: Vec<f64>,
+    /// Distance from `z_ref` to the nearest training feature, in units of the features' RMS
+    /// spread about their mean: ≫ 1 means the target is an extrapolation.
+    pub target_feature_gap: f64,
+    /// Mean final NMPC cost in the test episode (eq. 7).
+    pub control_cost_mean: f64,
+}
+
+impl TrialRecord {
+    /// Whether the test reached the target (< 10°).
+    pub fn success(&self) -> bool {
+        self.test_error_deg < SUCCESS_DEG
+    }
+}
+
+/// Header of `trials.csv` for `links` links.
+pub fn trials_csv_header(links: usize) -> String {
+    let mut cols: Vec<String> = [
+        "trial",
+        "frames",
+        "train_seconds",
+        "train_steps",
+        "train_loss",
+        "train_r",
+        "train_p",
+        "train_l",
+        "val_loss",
+        "val_r",
+        "val_p",
+        "val_l",
+        "control_ms_median",
+        "test_error_deg",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    if links > 1 {
+        cols.extend((1..=links).map(|k| format!("test_error_link{k}_deg")));
+    }
+    cols.extend((1..=links).map(|k| format!("test_max_angle{k}_deg")));
+    cols.extend((1..=links).map(|k| format!("data_max_angle{k}_deg")));
+    cols.push("target_feature_gap".into());
+    cols.push("control_cost_mean".into());
+    cols.join(",")
+}
+
+/// `trials.csv`: one row per controlled trial.
+pub fn trials_csv(records: &[TrialRecord], links: usize) -> String {
+    let mut out = trials_csv_header(links);
+    out.push('\n');
+    for r in records {
+        let mut row = format!(
+            "{},{},{:.3},{}",
+            r.trial, r.frames, r.train_seconds, r.train_steps
+        );
+        for l in [r.train_loss, r.val_loss] {
+            let _ = write!(
+                row,
+                ",{:.6},{:.6},{:.6},{:.6}",
+                l.total(r.alpha),
+                l.reconstruction,
+                l.prediction,
+                l.consistency
+            );
+        }
+        let _ = write!(row, ",{:.4},{:.3}", r.control_ms_median, r.test_error_deg);
+        if links > 1 {
+            for e in &r.test_error_link_deg {
+                let _ = write!(row, ",{e:.3}");
+            }
+        }
+        for a in r.test_max_angle_deg.iter().chain(&r.data_max_angle_deg) {
+            let _ = write!(row, ",{a:.2}");
+        }
+        let _ = write!(row, ",{:.4},{:.6}", r.target_feature_gap, r.control_cost_mean);
+        out.push_str(&row);
+        out.push('\n');
+    }
+    out
+}
+
+/// One trial's line of `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrialSummary {
+    pub trial: usize,
+    pub frames: usize,
+    pub test_error_deg: f64,
+    pub test_error_link_deg: Vec<f64>,
+    pub train_seconds: f64,
+    pub control_ms_median: f64,
+}
+
+/// `summary.json`: the run at a glance.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    pub env: String,
+    pub seed: u64,
+    /// Trainable parameters of the DDM.
+    pub parameters: usize,
+    pub frames_per_trial: usize,
+    pub trials: Vec<TrialSummary>,
+    /// First controlled trial with a test error below 10°, if any.
+    pub first_success_trial: Option<usize>,
+    /// Frames the model of that trial was trained on.
+    pub frames_to_success: Option<usize>,
+    /// Test error of the last trial, degrees.
+    pub final_error_deg: Option<f64>,
+    /// Wall time of the whole run (summed over resumed parts), seconds.
+    pub wall_seconds: f64,
+}
+
+impl Summary {
+    /// The summary of `records`.
+    pub fn from_records(
+        env: &str,
+        seed: u64,
+        parameters: usize,
+        frames_per_trial: usize,
+        records: &[TrialRecord],
+        wall_seconds: f64,
+    ) -> Self {
+        let first = records.iter().find(|r| r.success());
+        Summary {
+            env: env.to_string(),
+            seed,
+            parameters,
+            frames_per_trial,
+            trials: records
+                .iter()
+                .map(|r| TrialSummary {
+                    trial: r.trial,
+                    frames: r.frames,
+                    test_error_deg: r.test_error_deg,
+                    test_error_link_deg: r.test_error_link_deg.clone(),
+                    train_seconds: r.train_seconds,
+                    control_ms_median: r.control_ms_median,
+                })
+                .collect(),
+            first_success_trial: first.map(|r| r.trial),
+            frames_to_success: first.map(|r| r.frames),
+            final_error_deg: records.last().map(|r| r.test_error_deg),
+            wall_seconds,
+        }
+    }
+}
+
+/// The record of a finished trial. `data` is what the model was trained on (before this
+/// trial's episodes are appended).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn trial_record(
+    trial: usize,
+    data: &Dataset,
+    ddm: &Ddm,
+    z_ref: &[f32],
+    report: &TrainReport,
+    alpha: f64,
+    train_seconds: f64,
+    test: &ControlledEpisode,
+    score: &EpisodeScore,
+) -> TrialRecord {
+    let links = score.link_error_deg.len();
+    TrialRecord {
+        trial,
+        frames: data.len(),
+        train_seconds,
+        train_steps: report.steps,
+        alpha,
+        train_loss: report.train,
+        val_loss: report.validation.unwrap_or_default(),
+        control_ms_median: test.control_ms_median(),
+        test_error_deg: score.error_deg,
+        test_error_link_deg: score.link_error_deg.clone(),
+        test_max_angle_deg: score.max_angle_deg.clone(),
+        data_max_angle_deg: data_max_angles_deg(data.states(), links),
+        target_feature_gap: target_feature_gap(&ddm.encode_batch(data.frames()), z_ref),
+        control_cost_mean: test.mean_cost(),
+    }
+}
+
+/// Distance from `z_ref` to the nearest of the features `z` (row-major, `z_ref.len()` wide),
+/// in units of the features' RMS distance to their mean. Near 0: the target looks like frames
+/// the model has seen; ≫ 1: `z_ref` is an extrapolation (DESIGN §8).
+pub(crate) fn target_feature_gap(z: &[f32], z_ref: &[f32]) -> f64 {
+    let n_z = z_ref.len();
+    let rows = z.len() / n_z.max(1);
+    if rows == 0 {
+        return f64::NAN;
+    }
+    let mut mean = vec![0.0f64; n_z];
+    for row in z.chunks_exact(n_z) {
+        for (m, &v) in mean.iter_mut().zip(row) {
+            *m += v as f64 / rows as f64;
+        }
+    }
+    let dist2 = |row: &[f32], c: &dyn Fn(usize) -> f64| -> f64 {
+        row.iter().enumerate().map(|(i, &v)| (v as f64 - c(i)).powi(2)).sum()
+    };
+    let spread = (z.chunks_exact(n_z).map(|r| dist2(r, &|i| mean[i])).sum::<f64>() / rows as f64).sqrt();
+    let nearest = z
+        .chunks_exact(n_z)
+        .map(|r| dist2(r, &|i| z_ref[i] as f64))
+        .fold(f64::INFINITY, f64::min)
+        .sqrt();
+    nearest / spread.max(f64::MIN_POSITIVE)
+}
