@@ -14,6 +14,8 @@
 //! - [`env`]: the single and double pendulum (uniform rods, friction, torque limits, RK4) and
 //!   the renderer that turns a state into the grayscale image the learner sees.
 //! - [`data`]: trajectories and datasets, and the CSV formats of the command-line tool.
+//! - [`pca`]: the fixed linear front end that reduces frames to their principal components.
+//! - [`nn`]: the small perceptrons, their batched passes and Adam, by hand.
 //! - [`report`]: images, animations and figures.
 //!
 //! The `p2t` binary is a thin shell over these modules (`src/cli`). Section numbers in comments
@@ -24,6 +26,7 @@ pub mod data;
 pub mod env;
 pub mod error;
 pub mod nn;
+pub mod pca;
 pub mod report;
 
 pub use error::{Error, Result};

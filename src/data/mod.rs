@@ -1,7 +1,12 @@
 //! Trajectories and datasets (§3), and the plain-text formats of the command-line tool.
 
 mod csv;
+mod dataset;
+pub mod npy;
 mod trajectory;
 
 pub use csv::{parse_number_list, read_controls_csv};
+pub use dataset::{
+    collect_random, record_episode, Dataset, DatasetMeta, Episode, Triple, DATASET_FORMAT_VERSION,
+};
 pub use trajectory::Trajectory;

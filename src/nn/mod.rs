@@ -1,6 +1,22 @@
 //! Small fully connected networks, written by hand over `matrixmultiply` (§9: for nets this
 //! small, per-operation framework overhead dominates; see DESIGN §9's measurements).
+//!
+//! - [`Mlp`]: the paper's `Linear–ReLU–Linear–ReLU–Linear` perceptron, row-major weights.
+//! - batched passes ([`Mlp::forward_batch`], [`Mlp::backward_batch`]) over a reusable
+//!   [`MlpWorkspace`], one `sgemm` per layer and direction;
+//! - [`Mlp::orthogonal`]: the paper's orthogonal initialisation;
+//! - [`Adam`]: the paper's optimiser;
+//! - flat parameter views for optimisers, checkpoints and gradient checks.
 
+mod adam;
+mod batch;
+mod gemm;
+mod init;
 mod mlp;
+mod params;
 
+pub use adam::{Adam, AdamConfig};
+pub use batch::MlpWorkspace;
+pub(crate) use gemm::sgemm;
+pub use init::orthogonal_matrix;
 pub use mlp::{Linear, Mlp};

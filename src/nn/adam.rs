@@ -1,0 +1,112 @@
+//! The Adam optimiser (Kingma & Ba 2015), as the paper trains the DDM (paper §3.3).
+
+use crate::{Error, Result};
+
+/// Adam's hyper-parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AdamConfig {
+    /// Step size.
+    pub lr: f32,
+    /// Decay of the running mean of gradients.
+    pub beta1: f32,
+    /// Decay of the running mean of squared gradients.
+    pub beta2: f32,
+    /// Added to the root of the second moment so that flat directions take bounded steps.
+    pub eps: f32,
+}
+
+impl Default for AdamConfig {
+    /// Kingma & Ba's defaults with a step of 1e-3.
+    fn default() -> Self {
+        AdamConfig {
+            lr: 1e-3,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+        }
+    }
+}
+
+impl AdamConfig {
+    /// Rejects values for which Adam does not converge or is undefined, naming the field.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.lr.is_finite() && self.lr > 0.0) {
+            return Err(Error::invalid(format!(
+                "lr must be finite and > 0, got {}",
+                self.lr
+            )));
+        }
+        for (name, b) in [("beta1", self.beta1), ("beta2", self.beta2)] {
+            if !(0.0..1.0).contains(&b) {
+                return Err(Error::invalid(format!("{name} must be in [0, 1), got {b}")));
+            }
+        }
+        if !(self.eps.is_finite() && self.eps > 0.0) {
+            return Err(Error::invalid(format!(
+                "eps must be finite and > 0, got {}",
+                self.eps
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// Adam's state for a fixed list of parameter tensors, visited in the same order every step.
+#[derive(Debug, Clone)]
+pub struct Adam {
+    config: AdamConfig,
+    step: u64,
+    m: Vec<f32>,
+    v: Vec<f32>,
+}
+
+impl Adam {
+    /// Fresh moments for `n_params` parameters in total.
+    pub fn new(config: AdamConfig, n_params: usize) -> Self {
+        Adam {
+            config,
+            step: 0,
+            m: vec![0.0; n_params],
+            v: vec![0.0; n_params],
+        }
+    }
+
+    /// Number of updates applied so far.
+    pub fn steps(&self) -> u64 {
+        self.step
+    }
+
+    /// One update `θ ← θ − lr · m̂ / (√v̂ + eps)` of every `(parameters, gradient)` pair, with
+    /// bias-corrected moments. The pairs must cover exactly the `n_params` of [`Adam::new`].
+    pub fn update<'a>(&mut self, tensors: impl IntoIterator<Item = (&'a mut [f32], &'a [f32])>) {
+        self.step += 1;
+        let AdamConfig {
+            lr,
+            beta1,
+            beta2,
+            eps,
+        } = self.config;
+        let t = self.step as i32;
+        let correction1 = 1.0 - beta1.powi(t);
+        let correction2 = 1.0 - beta2.powi(t);
+        let step_size = lr / correction1;
+        let inv_sqrt_c2 = 1.0 / correction2.sqrt();
+        let mut offset = 0;
+        for (params, grads) in tensors {
+            assert_eq!(params.len(), grads.len(), "adam: tensor and gradient sizes");
+            let end = offset + params.len();
+            let (m, v) = (&mut self.m[offset..end], &mut self.v[offset..end]);
+            for (((p, &g), m), v) in params.iter_mut().zip(grads).zip(m).zip(v) {
+                *m = beta1 * *m + (1.0 - beta1) * g;
+                *v = beta2 * *v + (1.0 - beta2) * g * g;
+                *p -= step_size * *m / (v.sqrt() * inv_sqrt_c2 + eps);
+            }
+            offset = end;
+        }
+        assert_eq!(
+            offset,
+            self.m.len(),
+            "adam: parameters do not cover the state"
+        );
+    }
+}

@@ -1,0 +1,239 @@
+//! Principal component analysis of frames (§4), the fixed linear front end of the DDM.
+//!
+//! Frames are centred and projected on the top-`k` right singular vectors of the centred data
+//! matrix, *not* whitened: squared error in PCA space is then squared pixel error inside the
+//! principal subspace, so the DDM's loss (eq. 6) keeps its meaning in pixels.
+//!
+//! ## Reference
+//! Paper §5: "we applied PCA prior to model learning as a pre-processing step" (100 components
+//! for the pendulum, 512 for the double pendulum).
+
+use faer::{Mat, Side};
+
+use crate::nn::sgemm;
+use crate::{Error, Result};
+
+/// A fitted projection `y = C (x − μ)` with orthonormal rows `C` (`k × d`) and its inverse
+/// `x̂ = Cᵀ y + μ`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pca {
+    dim: usize,
+    mean: Vec<f32>,
+    components: Vec<f32>,
+    explained_variance: Vec<f64>,
+    /// `C μ`, subtracted after projecting raw frames so that `x` need not be copied to centre.
+    mean_projected: Vec<f32>,
+}
+
+impl Pca {
+    /// Fits `k` components to the `n × d` row-major `frames`.
+    ///
+    /// Uses the symmetric eigendecomposition of the `d × d` covariance when `n ≥ d` and of the
+    /// `n × n` Gram matrix otherwise, whichever is smaller (both in f64). For 2 000 frames of
+    /// 40×40 this takes about a second here; a thin SVD of the data matrix took several times
+    /// longer. Each component's sign is fixed so that its largest entry is positive, which makes
+    /// a fit a function of the data alone.
+    pub fn fit(frames: &[f32], d: usize, k: usize) -> Result<Self> {
+        Pca::fit_with_extra(frames, &[], d, k)
+    }
+
+    /// Fits on `frames` together with `extra` frames (e.g. the target frame, §8), both
+    /// row-major with `d` values per frame.
+    pub fn fit_with_extra(frames: &[f32], extra: &[f32], d: usize, k: usize) -> Result<Self> {
+        if d == 0 || frames.len() % d != 0 || extra.len() % d != 0 {
+            return Err(Error::invalid(format!(
+                "pca: frame data of {} + {} values is not a whole number of frames of {d}",
+                frames.len(),
+                extra.len()
+            )));
+        }
+        let n = (frames.len() + extra.len()) / d;
+        if k == 0 || k > n.min(d) {
+            return Err(Error::invalid(format!(
+                "pca dim must be between 1 and min(frames, pixels) = {}, got {k}",
+                n.min(d)
+            )));
+        }
+        let row = |i: usize| -> &[f32] {
+            let f = frames.len() / d;
+            if i < f {
+                &frames[i * d..(i + 1) * d]
+            } else {
+                &extra[(i - f) * d..(i - f + 1) * d]
+            }
+        };
+        if (0..n).any(|i| row(i).iter().any(|v| !v.is_finite())) {
+            return Err(Error::NonFinite(
+                "pca: a frame holds NaN or infinity".into(),
+            ));
+        }
+        let mut mean = vec![0.0f64; d];
+        for i in 0..n {
+            mean.iter_mut()
+                .zip(row(i))
+                .for_each(|(m, &v)| *m += v as f64);
+        }
+        mean.iter_mut().for_each(|m| *m /= n as f64);
+        let centred = Mat::<f64>::from_fn(n, d, |i, j| row(i)[j] as f64 - mean[j]);
+        let denominator = (n.max(2) - 1) as f64;
+        let (mut components, variances) = if n >= d {
+            top_eigenvectors(&(centred.transpose() * &centred), k)?
+        } else {
+            // Right singular vectors from the left ones: v = Xᵀu / ‖Xᵀu‖.
+            let (left, variances) = top_eigenvectors(&(&centred * centred.transpose()), k)?;
+            let mut right = vec![0.0f64; k * d];
+            for c in 0..k {
+                let u = &left[c * n..(c + 1) * n];
+                let v = &mut right[c * d..(c + 1) * d];
+                for (i, &ui) in u.iter().enumerate() {
+                    v.iter_mut()
+                        .enumerate()
+                        .for_each(|(j, vj)| *vj += centred[(i, j)] * ui);
+                }
+                let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+                if norm > 0.0 {
+                    v.iter_mut().for_each(|x| *x /= norm);
+                }
+            }
+            (right, variances)
+        };
+        for c in components.chunks_exact_mut(d) {
+            fix_sign(c);
+        }
+        let components: Vec<f32> = components.drain(..).map(|v| v as f32).collect();
+        let mean: Vec<f32> = mean.iter().map(|&m| m as f32).collect();
+        let explained_variance = variances.iter().map(|l| l.max(0.0) / denominator).collect();
+        Ok(Pca::from_parts(d, mean, components, explained_variance))
+    }
+
+    /// A projection from stored parts (a checkpoint): `mean` of `d`, `components` `k × d`.
+    pub fn from_parts(
+        d: usize,
+        mean: Vec<f32>,
+        components: Vec<f32>,
+        explained_variance: Vec<f64>,
+    ) -> Self {
+        let k = explained_variance.len();
+        debug_assert_eq!(mean.len(), d);
+        debug_assert_eq!(components.len(), k * d);
+        let mean_projected = components
+            .chunks_exact(d)
+            .map(|c| c.iter().zip(&mean).map(|(a, b)| a * b).sum())
+            .collect();
+        Pca {
+            dim: d,
+            mean,
+            components,
+            explained_variance,
+            mean_projected,
+        }
+    }
+
+    /// Number of pixels of a frame, `d`.
+    pub fn input_dim(&self) -> usize {
+        self.dim
+    }
+
+    /// Number of components, `k`.
+    pub fn n_components(&self) -> usize {
+        self.explained_variance.len()
+    }
+
+    /// The mean frame `μ`.
+    pub fn mean(&self) -> &[f32] {
+        &self.mean
+    }
+
+    /// The components, `k × d` row-major, orthonormal rows, in order of explained variance.
+    pub fn components(&self) -> &[f32] {
+        &self.components
+    }
+
+    /// Variance of the data along each component, descending.
+    pub fn explained_variance(&self) -> &[f64] {
+        &self.explained_variance
+    }
+
+    /// Projects one frame: `C (x − μ)`.
+    pub fn transform(&self, frame: &[f32]) -> Vec<f32> {
+        self.transform_batch(frame)
+    }
+
+    /// Projects `n` frames (`n × d` row-major) to `n × k`.
+    pub fn transform_batch(&self, frames: &[f32]) -> Vec<f32> {
+        let (d, k) = (self.dim, self.n_components());
+        assert_eq!(frames.len() % d, 0, "pca: frames of {d} pixels expected");
+        let n = frames.len() / d;
+        let mut out = vec![0.0f32; n * k];
+        sgemm(
+            false,
+            true,
+            (n, d, k),
+            1.0,
+            frames,
+            &self.components,
+            0.0,
+            &mut out,
+        );
+        for row in out.chunks_exact_mut(k) {
+            row.iter_mut()
+                .zip(&self.mean_projected)
+                .for_each(|(y, m)| *y -= m);
+        }
+        out
+    }
+
+    /// Maps one point of PCA space back to a frame: `Cᵀ y + μ`.
+    pub fn inverse(&self, y: &[f32]) -> Vec<f32> {
+        self.inverse_batch(y)
+    }
+
+    /// Maps `n` points (`n × k`) back to `n × d` frames.
+    pub fn inverse_batch(&self, y: &[f32]) -> Vec<f32> {
+        let (d, k) = (self.dim, self.n_components());
+        assert_eq!(y.len() % k, 0, "pca: points of {k} components expected");
+        let n = y.len() / k;
+        let mut out: Vec<f32> = self.mean.repeat(n);
+        sgemm(
+            false,
+            false,
+            (n, k, d),
+            1.0,
+            y,
+            &self.components,
+            1.0,
+            &mut out,
+        );
+        out
+    }
+}
+
+/// The eigenvectors of the `k` largest eigenvalues of a symmetric matrix, as rows of a
+/// row-major `k × size` vector, and those eigenvalues, descending.
+fn top_eigenvectors(symmetric: &Mat<f64>, k: usize) -> Result<(Vec<f64>, Vec<f64>)> {
+    let size = symmetric.nrows();
+    let eigen = symmetric
+        .self_adjoint_eigen(Side::Lower)
+        .map_err(|e| Error::invalid(format!("pca: eigendecomposition failed: {e:?}")))?;
+    let (vectors, values) = (eigen.U(), eigen.S().column_vector());
+    // faer sorts eigenvalues ascending: take them from the end.
+    let order: Vec<usize> = (0..k).map(|c| size - 1 - c).collect();
+    let mut rows = vec![0.0f64; k * size];
+    for (c, &col) in order.iter().enumerate() {
+        for i in 0..size {
+            rows[c * size + i] = vectors[(i, col)];
+        }
+    }
+    Ok((rows, order.iter().map(|&c| values[c]).collect()))
+}
+
+/// Flips `v` so that its entry of largest magnitude is positive.
+fn fix_sign(v: &mut [f64]) {
+    let largest = v.iter().copied().fold(
+        0.0f64,
+        |best, x| if x.abs() > best.abs() { x } else { best },
+    );
+    if largest < 0.0 {
+        v.iter_mut().for_each(|x| *x = -*x);
+    }
+}
