@@ -15,6 +15,7 @@
 //!   the renderer that turns a state into the grayscale image the learner sees.
 //! - [`data`]: trajectories and datasets, and the CSV formats of the command-line tool.
 //! - [`pca`]: the fixed linear front end that reduces frames to their principal components.
+//! - [`ddm`]: the deep dynamical model — encoder, decoder, predictor — and its joint training.
 //! - [`nn`]: the small perceptrons, their batched passes and Adam, by hand.
 //! - [`report`]: images, animations and figures.
 //!
@@ -23,6 +24,7 @@
 
 pub mod cli;
 pub mod data;
+pub mod ddm;
 pub mod env;
 pub mod error;
 pub mod nn;

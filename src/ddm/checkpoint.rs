@@ -1,0 +1,271 @@
+//! A trained model on disk: one folder with `weights.safetensors` (every network tensor and the
+//! PCA mean and components) and `model.json` (format version, configurations, sizes, parameter
+//! count, torque limits, preset).
+//!
+//! Tensor names follow PyTorch's `state_dict` (`encoder.0.weight` is `n_out × n_in`), so the
+//! file loads into an equivalent `nn.Sequential` by name.
+
+use std::path::Path;
+
+use safetensors::tensor::{Dtype, SafeTensors, TensorView};
+use serde::{Deserialize, Serialize};
+
+use super::{Ddm, DdmConfig, DdmNets, TrainConfig};
+use crate::env::Preset;
+use crate::nn::Mlp;
+use crate::pca::Pca;
+use crate::{Error, Result};
+
+/// Version of the checkpoint layout; bumped on any incompatible change.
+pub const MODEL_FORMAT_VERSION: u32 = 1;
+
+const WEIGHTS: &str = "weights.safetensors";
+const META: &str = "model.json";
+
+/// Layer widths of the three networks, input first.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct NetSizes {
+    encoder: Vec<usize>,
+    decoder: Vec<usize>,
+    predictor: Vec<usize>,
+}
+
+/// The contents of `model.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ModelMeta {
+    format_version: u32,
+    preset: Option<Preset>,
+    ddm: DdmConfig,
+    train: Option<TrainConfig>,
+    image_side: usize,
+    u_max: Vec<f64>,
+    sizes: NetSizes,
+    n_params: usize,
+}
+
+/// A tensor ready to be written: name, shape, dtype and little-endian bytes.
+struct Owned {
+    name: String,
+    shape: Vec<usize>,
+    dtype: Dtype,
+    bytes: Vec<u8>,
+}
+
+fn f32_tensor(name: String, shape: Vec<usize>, data: &[f32]) -> Owned {
+    Owned {
+        name,
+        shape,
+        dtype: Dtype::F32,
+        bytes: data.iter().flat_map(|v| v.to_le_bytes()).collect(),
+    }
+}
+
+fn net_tensors(prefix: &str, mlp: &Mlp, out: &mut Vec<Owned>) {
+    for (i, layer) in mlp.layers.iter().enumerate() {
+        // Linear layers sit at even indices of Sequential(Linear, ReLU, Linear, ReLU, Linear).
+        let at = 2 * i;
+        out.push(f32_tensor(
+            format!("{prefix}.{at}.weight"),
+            vec![layer.n_out, layer.n_in],
+            &layer.weight,
+        ));
+        out.push(f32_tensor(
+            format!("{prefix}.{at}.bias"),
+            vec![layer.n_out],
+            &layer.bias,
+        ));
+    }
+}
+
+impl Ddm {
+    /// Writes the model into folder `dir` (created if missing).
+    pub fn save(&self, dir: &Path) -> Result<()> {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+        let mut tensors = Vec::new();
+        net_tensors("encoder", &self.nets.encoder, &mut tensors);
+        net_tensors("decoder", &self.nets.decoder, &mut tensors);
+        net_tensors("predictor", &self.nets.predictor, &mut tensors);
+        let (d, k) = (self.pca.input_dim(), self.pca.n_components());
+        tensors.push(f32_tensor("pca.mean".into(), vec![d], self.pca.mean()));
+        tensors.push(f32_tensor(
+            "pca.components".into(),
+            vec![k, d],
+            self.pca.components(),
+        ));
+        tensors.push(Owned {
+            name: "pca.explained_variance".into(),
+            shape: vec![k],
+            dtype: Dtype::F64,
+            bytes: self
+                .pca
+                .explained_variance()
+                .iter()
+                .flat_map(|v| v.to_le_bytes())
+                .collect(),
+        });
+        let weights_path = dir.join(WEIGHTS);
+        let views = tensors
+            .iter()
+            .map(|t| {
+                TensorView::new(t.dtype, t.shape.clone(), &t.bytes).map(|v| (t.name.clone(), v))
+            })
+            .collect::<std::result::Result<Vec<_>, _>>()
+            .map_err(|e| Error::invalid(format!("{}: {e}", weights_path.display())))?;
+        let bytes = safetensors::serialize(views, None)
+            .map_err(|e| Error::invalid(format!("{}: {e}", weights_path.display())))?;
+        std::fs::write(&weights_path, bytes).map_err(|e| Error::io(&weights_path, e))?;
+        let meta = ModelMeta {
+            format_version: MODEL_FORMAT_VERSION,
+            preset: self.preset,
+            ddm: self.config.clone(),
+            train: self.trained_with.clone(),
+            image_side: self.image_side,
+            u_max: self.u_max.clone(),
+            sizes: NetSizes {
+                encoder: self.nets.encoder.sizes(),
+                decoder: self.nets.decoder.sizes(),
+                predictor: self.nets.predictor.sizes(),
+            },
+            n_params: self.n_params(),
+        };
+        let meta_path = dir.join(META);
+        let json = serde_json::to_string_pretty(&meta)
+            .map_err(|e| Error::invalid(format!("{}: {e}", meta_path.display())))?;
+        std::fs::write(&meta_path, json + "\n").map_err(|e| Error::io(&meta_path, e))
+    }
+
+    /// Reads a model folder written by [`Ddm::save`], checking the format version and that every
+    /// tensor has the shape the configuration implies.
+    pub fn load(dir: &Path) -> Result<Ddm> {
+        let meta_path = dir.join(META);
+        let text = std::fs::read_to_string(&meta_path).map_err(|e| Error::io(&meta_path, e))?;
+        let corrupt = |path: &Path, message: String| Error::Corrupt {
+            path: path.to_path_buf(),
+            message,
+        };
+        let meta: ModelMeta =
+            serde_json::from_str(&text).map_err(|e| corrupt(&meta_path, e.to_string()))?;
+        check_meta(&meta).map_err(|m| corrupt(&meta_path, m))?;
+
+        let weights_path = dir.join(WEIGHTS);
+        let bytes = std::fs::read(&weights_path).map_err(|e| Error::io(&weights_path, e))?;
+        let file = SafeTensors::deserialize(&bytes)
+            .map_err(|e| corrupt(&weights_path, format!("not a valid safetensors file: {e}")))?;
+        let read = |name: &str, shape: &[usize], dtype: Dtype| -> Result<Vec<u8>> {
+            let view = file
+                .tensor(name)
+                .map_err(|_| corrupt(&weights_path, format!("tensor '{name}' is missing")))?;
+            if view.dtype() != dtype || view.shape() != shape {
+                return Err(corrupt(
+                    &weights_path,
+                    format!(
+                        "tensor '{name}' is {:?} {:?}, expected {dtype:?} {shape:?}",
+                        view.dtype(),
+                        view.shape()
+                    ),
+                ));
+            }
+            Ok(view.data().to_vec())
+        };
+        let as_f32 = |b: Vec<u8>| -> Vec<f32> {
+            b.chunks_exact(4)
+                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+                .collect()
+        };
+        let read_net = |prefix: &str, sizes: &[usize]| -> Result<Mlp> {
+            let mut mlp = Mlp::zeros(sizes);
+            for (i, layer) in mlp.layers.iter_mut().enumerate() {
+                let at = 2 * i;
+                let w = read(
+                    &format!("{prefix}.{at}.weight"),
+                    &[layer.n_out, layer.n_in],
+                    Dtype::F32,
+                )?;
+                layer.weight = as_f32(w);
+                layer.bias = as_f32(read(
+                    &format!("{prefix}.{at}.bias"),
+                    &[layer.n_out],
+                    Dtype::F32,
+                )?);
+            }
+            Ok(mlp)
+        };
+        let nets = DdmNets {
+            encoder: read_net("encoder", &meta.sizes.encoder)?,
+            decoder: read_net("decoder", &meta.sizes.decoder)?,
+            predictor: read_net("predictor", &meta.sizes.predictor)?,
+        };
+        let (d, k) = (meta.image_side * meta.image_side, meta.ddm.pca_dim);
+        let mean = as_f32(read("pca.mean", &[d], Dtype::F32)?);
+        let components = as_f32(read("pca.components", &[k, d], Dtype::F32)?);
+        let variance = read("pca.explained_variance", &[k], Dtype::F64)?
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]))
+            .collect();
+        let all_finite = nets.params_flat().iter().all(|v| v.is_finite())
+            && mean.iter().chain(&components).all(|v| v.is_finite());
+        if !all_finite {
+            return Err(corrupt(
+                &weights_path,
+                "holds NaN or infinite weights".into(),
+            ));
+        }
+        Ok(Ddm {
+            config: meta.ddm,
+            preset: meta.preset,
+            image_side: meta.image_side,
+            pca: Pca::from_parts(d, mean, components, variance),
+            nets,
+            u_max: meta.u_max,
+            trained_with: meta.train,
+        })
+    }
+}
+
+/// The checks of `model.json` on its own: version, configurations and derived sizes.
+fn check_meta(meta: &ModelMeta) -> std::result::Result<(), String> {
+    if meta.format_version != MODEL_FORMAT_VERSION {
+        return Err(format!(
+            "model format version {} is not the supported {MODEL_FORMAT_VERSION}",
+            meta.format_version
+        ));
+    }
+    meta.ddm.validate().map_err(|e| e.to_string())?;
+    if let Some(train) = &meta.train {
+        train.validate().map_err(|e| e.to_string())?;
+    }
+    if meta.u_max.is_empty() || meta.u_max.iter().any(|&u| !(u.is_finite() && u > 0.0)) {
+        return Err(format!(
+            "u_max {:?} is not a list of limits > 0",
+            meta.u_max
+        ));
+    }
+    let n_u = meta.u_max.len();
+    let expected = NetSizes {
+        encoder: meta.ddm.encoder_sizes().to_vec(),
+        decoder: meta.ddm.decoder_sizes().to_vec(),
+        predictor: meta.ddm.predictor_sizes(n_u).to_vec(),
+    };
+    if meta.sizes != expected {
+        return Err(format!(
+            "network sizes {:?} do not match the configuration, which implies {expected:?}",
+            meta.sizes
+        ));
+    }
+    if meta.n_params != meta.ddm.n_params(n_u) {
+        return Err(format!(
+            "n_params {} does not match the configuration's {}",
+            meta.n_params,
+            meta.ddm.n_params(n_u)
+        ));
+    }
+    if meta.image_side == 0 || meta.image_side * meta.image_side < meta.ddm.pca_dim {
+        return Err(format!(
+            "image_side {} cannot hold {} principal components",
+            meta.image_side, meta.ddm.pca_dim
+        ));
+    }
+    Ok(())
+}

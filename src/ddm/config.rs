@@ -1,0 +1,241 @@
+//! The DDM's architecture and training parameters (§5), as serde structs the run
+//! configuration of `p2t learn` embeds and `--set key=value` overrides.
+
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
+use crate::env::Preset;
+use crate::nn::AdamConfig;
+use crate::{Error, Result};
+
+/// Widths of the encoder, decoder and predictor (paper §5.1, §5.2).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DdmConfig {
+    /// Principal components a frame is reduced to before the encoder (paper §5: 100 for the
+    /// pendulum, 512 for the double pendulum).
+    pub pca_dim: usize,
+    /// Dimension of the latent feature z (paper: 2 per link, enough for a periodic angle).
+    pub z_dim: usize,
+    /// Width of both hidden layers of the encoder and of the decoder (paper: 50, 256).
+    pub hidden: usize,
+    /// Width of both hidden layers of the predictor (paper: 100, 200).
+    pub pred_hidden: usize,
+}
+
+impl Default for DdmConfig {
+    /// The single pendulum's architecture.
+    fn default() -> Self {
+        DdmConfig::for_preset(Preset::Pendulum)
+    }
+}
+
+impl DdmConfig {
+    /// The paper's architecture for a preset: 26 404 parameters for one link, 440 008 for two.
+    pub fn for_preset(preset: Preset) -> Self {
+        match preset {
+            Preset::Pendulum | Preset::PendulumGravity => DdmConfig {
+                pca_dim: 100,
+                z_dim: 2,
+                hidden: 50,
+                pred_hidden: 100,
+            },
+            Preset::DoublePendulum => DdmConfig {
+                pca_dim: 512,
+                z_dim: 4,
+                hidden: 256,
+                pred_hidden: 200,
+            },
+        }
+    }
+
+    /// Rejects zero widths, naming the field.
+    pub fn validate(&self) -> Result<()> {
+        for (name, v) in [
+            ("pca_dim", self.pca_dim),
+            ("z_dim", self.z_dim),
+            ("hidden", self.hidden),
+            ("pred_hidden", self.pred_hidden),
+        ] {
+            if v == 0 {
+                return Err(Error::invalid(format!("{name} must be at least 1, got 0")));
+            }
+        }
+        Ok(())
+    }
+
+    /// Encoder widths `pca_dim × hidden × hidden × z_dim`.
+    pub fn encoder_sizes(&self) -> [usize; 4] {
+        [self.pca_dim, self.hidden, self.hidden, self.z_dim]
+    }
+
+    /// Decoder widths `z_dim × hidden × hidden × pca_dim`.
+    pub fn decoder_sizes(&self) -> [usize; 4] {
+        [self.z_dim, self.hidden, self.hidden, self.pca_dim]
+    }
+
+    /// Predictor widths `(2 z_dim + n_u) × pred_hidden × pred_hidden × z_dim`: its input is
+    /// `(z_{t−1}, z_t, u_t / u_max)` (eq. 3c).
+    pub fn predictor_sizes(&self, n_u: usize) -> [usize; 4] {
+        [
+            2 * self.z_dim + n_u,
+            self.pred_hidden,
+            self.pred_hidden,
+            self.z_dim,
+        ]
+    }
+
+    /// Trainable parameters of the three networks for `n_u` controls.
+    pub fn n_params(&self, n_u: usize) -> usize {
+        let count = |s: [usize; 4]| s.windows(2).map(|w| w[0] * w[1] + w[1]).sum::<usize>();
+        count(self.encoder_sizes()) + count(self.decoder_sizes()) + count(self.predictor_sizes(n_u))
+    }
+
+    /// Sets one field from text, `key=value` style (see [`set_field`]).
+    pub fn set(&mut self, key: &str, value: &str) -> Result<()> {
+        set_field(self, key, value)
+    }
+}
+
+/// How the DDM is trained: the loss of eq. 6, Adam, minibatches, validation and budget.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainConfig {
+    /// Adam step size.
+    pub lr: f32,
+    /// Adam decay of the gradient mean.
+    pub beta1: f32,
+    /// Adam decay of the squared-gradient mean.
+    pub beta2: f32,
+    /// Adam's stabiliser added to the root of the second moment.
+    pub eps: f32,
+    /// Triples per minibatch.
+    pub batch_size: usize,
+    /// Weight α of the latent consistency term L (eq. 6; the paper uses 1).
+    pub alpha: f32,
+    /// Treat the consistency target enc(x_{t+1}) as a constant, so that L trains only the
+    /// predictor and the encoder of x_t, x_{t−1} (the authors' own code does this); the paper's
+    /// eq. 6 differentiates through it (false).
+    pub stop_gradient_target: bool,
+    /// Hard cap on Adam steps.
+    pub max_steps: usize,
+    /// Evaluate the validation loss every this many steps.
+    pub eval_every: usize,
+    /// Stop after this many evaluations without a new best validation loss (0: never stop
+    /// early); the best weights are kept.
+    pub patience: usize,
+    /// Fraction of the triples held out for validation, drawn at random (0: none, then
+    /// training runs to max_steps and keeps the last weights).
+    pub validation_fraction: f64,
+    /// Split each minibatch into two halves computed on two threads; the halves are summed in
+    /// a fixed order, so the result is the same with either setting.
+    pub parallel: bool,
+}
+
+impl Default for TrainConfig {
+    /// Defaults chosen by measurement on `pendulum` (see `TrainConfig::default`'s source and
+    /// DESIGN §8): Adam with lr 1e-3 at batch 128 converges within about 20k steps.
+    fn default() -> Self {
+        TrainConfig {
+            lr: 1e-3,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+            batch_size: 128,
+            alpha: 1.0,
+            stop_gradient_target: false,
+            max_steps: 20_000,
+            eval_every: 200,
+            patience: 15,
+            validation_fraction: 0.1,
+            parallel: true,
+        }
+    }
+}
+
+impl TrainConfig {
+    /// The training defaults for a preset.
+    pub fn for_preset(_preset: Preset) -> Self {
+        TrainConfig::default()
+    }
+
+    /// Adam's parameters.
+    pub fn adam(&self) -> AdamConfig {
+        AdamConfig {
+            lr: self.lr,
+            beta1: self.beta1,
+            beta2: self.beta2,
+            eps: self.eps,
+        }
+    }
+
+    /// Rejects values the training cannot run with, naming the field.
+    pub fn validate(&self) -> Result<()> {
+        self.adam().validate()?;
+        for (name, v) in [
+            ("batch_size", self.batch_size),
+            ("max_steps", self.max_steps),
+            ("eval_every", self.eval_every),
+        ] {
+            if v == 0 {
+                return Err(Error::invalid(format!("{name} must be at least 1, got 0")));
+            }
+        }
+        if !(self.alpha.is_finite() && self.alpha >= 0.0) {
+            return Err(Error::invalid(format!(
+                "alpha must be finite and ≥ 0, got {}",
+                self.alpha
+            )));
+        }
+        if !(0.0..1.0).contains(&self.validation_fraction) {
+            return Err(Error::invalid(format!(
+                "validation_fraction must be in [0, 1), got {}",
+                self.validation_fraction
+            )));
+        }
+        Ok(())
+    }
+
+    /// Sets one field from text, `key=value` style (see [`set_field`]).
+    pub fn set(&mut self, key: &str, value: &str) -> Result<()> {
+        set_field(self, key, value)
+    }
+}
+
+/// Field names of a config struct, in declaration order.
+pub fn field_names<T: Serialize>(config: &T) -> Vec<String> {
+    match serde_json::to_value(config) {
+        Ok(serde_json::Value::Object(map)) => map.keys().cloned().collect(),
+        _ => Vec::new(),
+    }
+}
+
+/// Sets field `key` of a config struct from `value` written as a TOML value (`1e-3`, `true`,
+/// `128`; anything that does not parse as one is taken as a string). An unknown key or a value
+/// of the wrong type is an error naming the key; the result is not validated here.
+pub fn set_field<T: Serialize + DeserializeOwned>(
+    config: &mut T,
+    key: &str,
+    value: &str,
+) -> Result<()> {
+    let mut object = match serde_json::to_value(&*config) {
+        Ok(serde_json::Value::Object(map)) => map,
+        _ => return Err(Error::invalid("configuration is not a table of fields")),
+    };
+    if !object.contains_key(key) {
+        let known: Vec<&str> = object.keys().map(String::as_str).collect();
+        return Err(Error::invalid(format!(
+            "unknown key '{key}' (known: {})",
+            known.join(", ")
+        )));
+    }
+    let parsed = toml::from_str::<toml::Table>(&format!("v = {value}"))
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(value.to_string()));
+    let json = serde_json::to_value(parsed).map_err(|e| Error::invalid(format!("{key}: {e}")))?;
+    object.insert(key.to_string(), json);
+    *config = serde_json::from_value(serde_json::Value::Object(object))
+        .map_err(|e| Error::invalid(format!("{key}={value}: {e}")))?;
+    Ok(())
+}

@@ -1,0 +1,27 @@
+//! The deep dynamical model (§5): a fixed PCA front end, then an encoder to low-dimensional
+//! features, a predictor of the next feature from two features and a torque, and a decoder
+//! back to frames, trained jointly on the loss of eq. 6.
+//!
+//! - [`DdmConfig`], [`TrainConfig`]: architecture and training parameters, per preset.
+//! - [`Ddm`]: `encode`, `decode`, `predict`, open-loop `rollout`; the predictor's weights are
+//!   public for the NMPC's own fused rollout.
+//! - [`train`]: joint training with Adam, validation and early stopping.
+//! - [`JointLoss`]: eq. 6 and its exact gradient over batched passes.
+//! - checkpoints ([`Ddm::save`], [`Ddm::load`]) and the latent sweeps of paper Fig. 4.
+//!
+//! ## Reference
+//! Paper §3 (eq. 3–7) and §5; DESIGN §5.
+
+mod checkpoint;
+mod config;
+mod latent;
+mod loss;
+mod model;
+mod train;
+
+pub use checkpoint::MODEL_FORMAT_VERSION;
+pub use config::{field_names, set_field, DdmConfig, TrainConfig};
+pub use latent::{latent_sweep, winding_number, LatentSweep};
+pub use loss::{JointLoss, LossOptions, LossTerms, TripleBatch};
+pub use model::{Ddm, DdmNets};
+pub use train::{train, EpochReport, StopReason, TrainReport};

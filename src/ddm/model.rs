@@ -1,0 +1,307 @@
+//! The deep dynamical model (paper §3, eq. 3): PCA front end, encoder, decoder and predictor.
+
+use rand::Rng;
+
+use super::DdmConfig;
+use crate::env::Preset;
+use crate::nn::{Mlp, MlpWorkspace};
+use crate::pca::Pca;
+use crate::{Error, Result};
+
+/// The three networks of the DDM. The same type holds their gradients during training.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DdmNets {
+    /// `f_enc`: PCA coefficients → z (eq. 3a).
+    pub encoder: Mlp,
+    /// `f_dec`: z → PCA coefficients (eq. 3b, 3d).
+    pub decoder: Mlp,
+    /// `f_pred`: `(z_{t−1}, z_t, u_t/u_max)` → ẑ_{t+1} (eq. 3c).
+    pub predictor: Mlp,
+}
+
+impl DdmNets {
+    /// Orthogonally initialised networks with zero biases (paper §3.3).
+    pub fn orthogonal<R: Rng + ?Sized>(config: &DdmConfig, n_u: usize, rng: &mut R) -> Self {
+        DdmNets {
+            encoder: Mlp::orthogonal(&config.encoder_sizes(), rng),
+            decoder: Mlp::orthogonal(&config.decoder_sizes(), rng),
+            predictor: Mlp::orthogonal(&config.predictor_sizes(n_u), rng),
+        }
+    }
+
+    /// Networks of zeros shaped like `self` (a gradient accumulator).
+    pub fn zeros_like(&self) -> Self {
+        DdmNets {
+            encoder: Mlp::zeros(&self.encoder.sizes()),
+            decoder: Mlp::zeros(&self.decoder.sizes()),
+            predictor: Mlp::zeros(&self.predictor.sizes()),
+        }
+    }
+
+    /// The networks in their fixed order: encoder, decoder, predictor.
+    pub fn nets(&self) -> [&Mlp; 3] {
+        [&self.encoder, &self.decoder, &self.predictor]
+    }
+
+    /// The networks, mutably, in the order of [`DdmNets::nets`].
+    pub fn nets_mut(&mut self) -> [&mut Mlp; 3] {
+        [&mut self.encoder, &mut self.decoder, &mut self.predictor]
+    }
+
+    /// Trainable parameters of all three networks.
+    pub fn n_params(&self) -> usize {
+        self.nets().iter().map(|n| n.n_params()).sum()
+    }
+
+    /// All parameters, encoder then decoder then predictor, flattened.
+    pub fn params_flat(&self) -> Vec<f32> {
+        self.nets().iter().flat_map(|n| n.params_flat()).collect()
+    }
+
+    /// Overwrites all parameters from the layout of [`DdmNets::params_flat`].
+    pub fn set_params_flat(&mut self, flat: &[f32]) -> Result<()> {
+        if flat.len() != self.n_params() {
+            return Err(Error::invalid(format!(
+                "the DDM has {} parameters, got {} values",
+                self.n_params(),
+                flat.len()
+            )));
+        }
+        let mut offset = 0;
+        for net in self.nets_mut() {
+            let n = net.n_params();
+            net.set_params_flat(&flat[offset..offset + n])?;
+            offset += n;
+        }
+        Ok(())
+    }
+
+    /// Sets every parameter to zero.
+    pub fn fill_zero(&mut self) {
+        self.nets_mut().into_iter().for_each(Mlp::fill_zero);
+    }
+
+    /// `self += other`, network by network.
+    pub fn add_assign(&mut self, other: &DdmNets) {
+        for (a, b) in self.nets_mut().into_iter().zip(other.nets()) {
+            a.add_assign(b);
+        }
+    }
+}
+
+/// A deep dynamical model: frames are projected by a fixed [`Pca`], encoded to low-dimensional
+/// features, predicted forward from two features and a torque, and decoded back to frames.
+///
+/// ## Reference
+/// Paper §3.1, eq. 3: `z_t = f_enc(x_t)`, `x̃_t = f_dec(z_t)`,
+/// `ẑ_{t+1} = f_pred(z_{t−1}, z_t, u_t)`, `x̂_{t+1} = f_dec(ẑ_{t+1})`; DESIGN §5. The
+/// predictor sees the torque divided by its limit (§8), so that all its inputs are O(1).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Ddm {
+    pub(crate) config: DdmConfig,
+    pub(crate) preset: Option<Preset>,
+    pub(crate) image_side: usize,
+    pub(crate) pca: Pca,
+    pub(crate) nets: DdmNets,
+    pub(crate) u_max: Vec<f64>,
+    pub(crate) trained_with: Option<super::TrainConfig>,
+}
+
+impl Ddm {
+    /// A fresh model over a fitted `pca` of `image_side²`-pixel frames, for torques limited to
+    /// `±u_max` (one entry per control), orthogonally initialised from `rng`.
+    pub fn new<R: Rng + ?Sized>(
+        config: &DdmConfig,
+        pca: Pca,
+        image_side: usize,
+        u_max: Vec<f64>,
+        preset: Option<Preset>,
+        rng: &mut R,
+    ) -> Result<Self> {
+        config.validate()?;
+        if pca.n_components() != config.pca_dim {
+            return Err(Error::invalid(format!(
+                "pca_dim is {} but the PCA has {} components",
+                config.pca_dim,
+                pca.n_components()
+            )));
+        }
+        if pca.input_dim() != image_side * image_side {
+            return Err(Error::invalid(format!(
+                "the PCA takes frames of {} pixels, not {image_side}×{image_side}",
+                pca.input_dim()
+            )));
+        }
+        if u_max.is_empty() || u_max.iter().any(|&u| !(u.is_finite() && u > 0.0)) {
+            return Err(Error::invalid(format!(
+                "u_max must hold at least one finite limit > 0, got {u_max:?}"
+            )));
+        }
+        let nets = DdmNets::orthogonal(config, u_max.len(), rng);
+        Ok(Ddm {
+            config: config.clone(),
+            preset,
+            image_side,
+            pca,
+            nets,
+            u_max,
+            trained_with: None,
+        })
+    }
+
+    /// The architecture.
+    pub fn config(&self) -> &DdmConfig {
+        &self.config
+    }
+
+    /// The preset the model was built for, if any.
+    pub fn preset(&self) -> Option<Preset> {
+        self.preset
+    }
+
+    /// Side of the square frames the model reads and writes.
+    pub fn image_side(&self) -> usize {
+        self.image_side
+    }
+
+    /// The PCA front end.
+    pub fn pca(&self) -> &Pca {
+        &self.pca
+    }
+
+    /// Replaces the PCA (e.g. refitted on more data) keeping the networks; its shape must
+    /// match. A refit basis may rotate or flip components, so weights trained on the old one
+    /// are a starting point only.
+    pub fn set_pca(&mut self, pca: Pca) -> Result<()> {
+        if pca.n_components() != self.pca.n_components() || pca.input_dim() != self.pca.input_dim()
+        {
+            return Err(Error::invalid(format!(
+                "a PCA of {}→{} cannot replace one of {}→{}",
+                pca.input_dim(),
+                pca.n_components(),
+                self.pca.input_dim(),
+                self.pca.n_components()
+            )));
+        }
+        self.pca = pca;
+        Ok(())
+    }
+
+    /// The three networks.
+    pub fn nets(&self) -> &DdmNets {
+        &self.nets
+    }
+
+    /// The three networks, mutably (for tools and tests that set weights).
+    pub fn nets_mut(&mut self) -> &mut DdmNets {
+        &mut self.nets
+    }
+
+    /// The predictor `f_pred`, whose input is `(z_{t−1}, z_t, u_t / u_max)`.
+    pub fn predictor(&self) -> &Mlp {
+        &self.nets.predictor
+    }
+
+    /// The torque limits the predictor's control input is divided by.
+    pub fn u_max(&self) -> &[f64] {
+        &self.u_max
+    }
+
+    /// Number of controls.
+    pub fn n_controls(&self) -> usize {
+        self.u_max.len()
+    }
+
+    /// Dimension of z.
+    pub fn z_dim(&self) -> usize {
+        self.config.z_dim
+    }
+
+    /// Trainable parameters of the three networks (the PCA is fitted, not trained).
+    pub fn n_params(&self) -> usize {
+        self.nets.n_params()
+    }
+
+    /// The training configuration of the last [`train`](super::train) on this model.
+    pub fn trained_with(&self) -> Option<&super::TrainConfig> {
+        self.trained_with.as_ref()
+    }
+
+    /// `z = f_enc(PCA(x))` for one frame of `side²` pixels.
+    pub fn encode(&self, frame: &[f32]) -> Vec<f32> {
+        self.encode_batch(frame)
+    }
+
+    /// Encodes `n` frames (`n × side²`) to `n × z_dim`.
+    pub fn encode_batch(&self, frames: &[f32]) -> Vec<f32> {
+        let projected = self.pca.transform_batch(frames);
+        let n = projected.len() / self.config.pca_dim;
+        let mut ws = MlpWorkspace::new();
+        self.nets
+            .encoder
+            .forward_batch(&projected, n, &mut ws)
+            .to_vec()
+    }
+
+    /// `x̃ = PCA⁻¹(f_dec(z))`: the frame a feature stands for.
+    pub fn decode(&self, z: &[f32]) -> Vec<f32> {
+        self.decode_batch(z)
+    }
+
+    /// Decodes `n` features (`n × z_dim`) to `n × side²` frames.
+    pub fn decode_batch(&self, z: &[f32]) -> Vec<f32> {
+        let n = z.len() / self.config.z_dim;
+        let mut ws = MlpWorkspace::new();
+        let coefficients = self.nets.decoder.forward_batch(z, n, &mut ws);
+        self.pca.inverse_batch(coefficients)
+    }
+
+    /// The predictor's control input: each torque divided by its limit.
+    pub fn normalize_control(&self, u: &[f64]) -> Vec<f32> {
+        u.iter()
+            .zip(&self.u_max)
+            .map(|(u, m)| (u / m) as f32)
+            .collect()
+    }
+
+    /// `ẑ_{t+1} = f_pred(z_{t−1}, z_t, u_t / u_max)` for a torque `u` in N·m (eq. 3c).
+    pub fn predict(&self, z_prev: &[f32], z_now: &[f32], u: &[f64]) -> Vec<f32> {
+        let mut input = Vec::with_capacity(self.nets.predictor.n_in());
+        input.extend_from_slice(z_prev);
+        input.extend_from_slice(z_now);
+        input.extend(self.normalize_control(u));
+        self.nets.predictor.forward_one(&input)
+    }
+
+    /// Open-loop prediction: from frames `x_{t−1}`, `x_t` and torques `u_t … u_{t+K−1}`,
+    /// the predicted features `ẑ_{t+1} … ẑ_{t+K}` (each fed back as input; paper Fig. 3).
+    pub fn rollout_latent(
+        &self,
+        frame_prev: &[f32],
+        frame_now: &[f32],
+        controls: &[Vec<f64>],
+    ) -> Vec<Vec<f32>> {
+        let mut z_prev = self.encode(frame_prev);
+        let mut z_now = self.encode(frame_now);
+        let mut out = Vec::with_capacity(controls.len());
+        for u in controls {
+            let z_next = self.predict(&z_prev, &z_now, u);
+            out.push(z_next.clone());
+            z_prev = std::mem::replace(&mut z_now, z_next);
+        }
+        out
+    }
+
+    /// Open-loop predicted frames `x̂_{t+1} … x̂_{t+K}` (see [`Ddm::rollout_latent`]).
+    pub fn rollout(
+        &self,
+        frame_prev: &[f32],
+        frame_now: &[f32],
+        controls: &[Vec<f64>],
+    ) -> Vec<Vec<f32>> {
+        self.rollout_latent(frame_prev, frame_now, controls)
+            .iter()
+            .map(|z| self.decode(z))
+            .collect()
+    }
+}

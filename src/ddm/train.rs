@@ -1,0 +1,362 @@
+//! Joint training of encoder, decoder and predictor (paper §3.2, eq. 7): Adam on minibatches
+//! of triples, a held-out validation split, early stopping on it, and a hard step cap.
+
+use rand::seq::SliceRandom;
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+use super::loss::{JointLoss, LossOptions, LossTerms, TripleBatch};
+use super::{Ddm, DdmNets, TrainConfig};
+use crate::data::{Dataset, Triple};
+use crate::nn::Adam;
+use crate::{Error, Result};
+
+/// Why training ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StopReason {
+    /// `max_steps` Adam steps were taken.
+    MaxSteps,
+    /// The validation loss did not improve in `patience` evaluations.
+    EarlyStop,
+}
+
+/// The loss after one pass over the training triples.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EpochReport {
+    /// 1-based epoch number.
+    pub epoch: usize,
+    /// Adam steps taken so far.
+    pub step: usize,
+    /// Mean loss terms of this epoch's minibatches, as computed during their steps.
+    pub train: LossTerms,
+    /// Validation loss terms at the last evaluation of this epoch, if there was one.
+    pub validation: Option<LossTerms>,
+    /// Best validation total so far (eq. 6 with the training α).
+    pub best_validation: Option<f64>,
+}
+
+/// What a call of [`train`] did.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainReport {
+    /// Adam steps taken.
+    pub steps: usize,
+    /// Epochs begun.
+    pub epochs: usize,
+    /// Why it stopped.
+    pub stop: StopReason,
+    /// Training and validation triples.
+    pub train_triples: usize,
+    pub validation_triples: usize,
+    /// Step whose weights were kept (the best validation, or the last step without one).
+    pub best_step: usize,
+    /// Loss terms of the kept weights on the training triples.
+    pub train: LossTerms,
+    /// Loss terms of the kept weights on the validation triples, if any.
+    pub validation: Option<LossTerms>,
+    /// One entry per epoch.
+    pub history: Vec<EpochReport>,
+}
+
+/// Frames in PCA space, controls divided by their limits, and the triples split in two.
+struct TrainingSet {
+    pca_dim: usize,
+    n_u: usize,
+    projected: Vec<f32>,
+    controls: Vec<f32>,
+    train: Vec<Triple>,
+    validation: Vec<Triple>,
+}
+
+impl TrainingSet {
+    fn new<R: Rng + ?Sized>(ddm: &Ddm, data: &Dataset, fraction: f64, rng: &mut R) -> Result<Self> {
+        if data.frame_len() != ddm.pca.input_dim() {
+            return Err(Error::invalid(format!(
+                "the model reads frames of {} pixels, the dataset holds frames of {}",
+                ddm.pca.input_dim(),
+                data.frame_len()
+            )));
+        }
+        if data.n_controls() != ddm.n_controls() {
+            return Err(Error::invalid(format!(
+                "the model takes {} control(s), the dataset has {}",
+                ddm.n_controls(),
+                data.n_controls()
+            )));
+        }
+        let mut triples = data.triples();
+        if triples.is_empty() {
+            return Err(Error::invalid(
+                "the dataset holds no triple (every episode needs at least 2 frames)",
+            ));
+        }
+        triples.shuffle(rng);
+        let n_val = if fraction > 0.0 && triples.len() >= 2 {
+            ((fraction * triples.len() as f64).round() as usize).clamp(1, triples.len() - 1)
+        } else {
+            0
+        };
+        let train = triples.split_off(n_val);
+        let controls = data
+            .controls()
+            .chunks_exact(ddm.n_controls())
+            .flat_map(|u| ddm.normalize_control(u))
+            .collect();
+        Ok(TrainingSet {
+            pca_dim: ddm.pca.n_components(),
+            n_u: ddm.n_controls(),
+            projected: ddm.pca.transform_batch(data.frames()),
+            controls,
+            train,
+            validation: triples,
+        })
+    }
+
+    /// Gathers `triples` into the fused layout of [`TripleBatch`].
+    fn gather(&self, triples: &[Triple], frames: &mut Vec<f32>, controls: &mut Vec<f32>) {
+        let (p, n_u) = (self.pca_dim, self.n_u);
+        frames.clear();
+        controls.clear();
+        for pick in [|t: &Triple| t.prev, |t: &Triple| t.now, |t: &Triple| t.next] {
+            for t in triples {
+                let row = pick(t);
+                frames.extend_from_slice(&self.projected[row * p..(row + 1) * p]);
+            }
+        }
+        for t in triples {
+            controls.extend_from_slice(&self.controls[t.now * n_u..(t.now + 1) * n_u]);
+        }
+    }
+}
+
+/// One half of a minibatch: its buffers, workspace and gradient.
+struct Worker {
+    frames: Vec<f32>,
+    controls: Vec<f32>,
+    loss: JointLoss,
+    grad: DdmNets,
+}
+
+impl Worker {
+    fn new(nets: &DdmNets) -> Self {
+        Worker {
+            frames: Vec::new(),
+            controls: Vec::new(),
+            loss: JointLoss::new(),
+            grad: nets.zeros_like(),
+        }
+    }
+
+    fn run(
+        &mut self,
+        set: &TrainingSet,
+        triples: &[Triple],
+        nets: &DdmNets,
+        options: LossOptions,
+        scale: f32,
+    ) -> LossTerms {
+        set.gather(triples, &mut self.frames, &mut self.controls);
+        self.grad.fill_zero();
+        let batch = TripleBatch {
+            len: triples.len(),
+            frames: &self.frames,
+            controls: &self.controls,
+        };
+        self.loss
+            .evaluate(nets, batch, options, Some((&mut self.grad, scale)))
+    }
+}
+
+/// Mean loss terms of `nets` over `triples`, in chunks of `chunk`.
+fn mean_loss(
+    set: &TrainingSet,
+    triples: &[Triple],
+    nets: &DdmNets,
+    options: LossOptions,
+    chunk: usize,
+    worker: &mut Worker,
+) -> LossTerms {
+    let mut sum = LossTerms::default();
+    for part in triples.chunks(chunk.max(1)) {
+        set.gather(part, &mut worker.frames, &mut worker.controls);
+        let batch = TripleBatch {
+            len: part.len(),
+            frames: &worker.frames,
+            controls: &worker.controls,
+        };
+        sum = sum.add(&worker.loss.evaluate(nets, batch, options, None));
+    }
+    sum.scaled(1.0 / triples.len().max(1) as f64)
+}
+
+/// Trains `ddm` on the triples of `data`, continuing from its current weights (a fresh
+/// [`Ddm::new`] is a cold start; the learning loop decides which it wants).
+///
+/// Each epoch visits the training triples in a new random order in minibatches of
+/// `batch_size`; every `eval_every` steps the validation loss is evaluated and the best weights
+/// are remembered; training stops after `patience` evaluations without improvement or at
+/// `max_steps`, and the best weights are kept. All random draws (split, order) come from `rng`,
+/// so the same data, configuration and seed give bit-identical weights on the same machine,
+/// with `parallel` on or off. `progress` is called after every epoch.
+///
+/// ## Reference
+/// Paper §3.2 (eq. 6, 7), §3.3 (Adam), DESIGN §5; the validation split and early stopping are
+/// our additions (§5).
+pub fn train<R: Rng + ?Sized>(
+    ddm: &mut Ddm,
+    data: &Dataset,
+    config: &TrainConfig,
+    rng: &mut R,
+    mut progress: impl FnMut(&EpochReport),
+) -> Result<TrainReport> {
+    config.validate()?;
+    let set = TrainingSet::new(ddm, data, config.validation_fraction, rng)?;
+    let options = LossOptions {
+        alpha: config.alpha,
+        stop_gradient_target: config.stop_gradient_target,
+    };
+    let alpha = config.alpha as f64;
+    let mut adam = Adam::new(config.adam(), ddm.n_params());
+    let mut workers = [Worker::new(&ddm.nets), Worker::new(&ddm.nets)];
+    let mut order = set.train.clone();
+    let mut history = Vec::new();
+    let mut best: Option<(f64, usize, DdmNets)> = None;
+    let mut evaluations_without_gain = 0;
+    let mut step = 0;
+    let mut epoch = 0;
+    let stop = 'training: loop {
+        epoch += 1;
+        order.shuffle(rng);
+        let mut epoch_sum = LossTerms::default();
+        let mut epoch_triples = 0;
+        let mut validation = None;
+        let mut stop = None;
+        for minibatch in order.chunks(config.batch_size) {
+            let terms = gradient_step(&set, minibatch, ddm, options, config.parallel, &mut workers);
+            if !terms.is_finite() {
+                return Err(Error::NonFinite(format!(
+                    "training loss at step {} ({terms:?}); try a smaller lr",
+                    step + 1
+                )));
+            }
+            let [first, second] = &mut workers;
+            let grad = &mut first.grad;
+            if minibatch.len() > 1 {
+                grad.add_assign(&second.grad);
+            }
+            let params = ddm
+                .nets
+                .nets_mut()
+                .into_iter()
+                .flat_map(|n| n.tensors_mut());
+            adam.update(params.zip(grad.nets().into_iter().flat_map(|n| n.tensors())));
+            step += 1;
+            epoch_sum = epoch_sum.add(&terms);
+            epoch_triples += minibatch.len();
+            let at_cap = step >= config.max_steps;
+            if !set.validation.is_empty() && (step % config.eval_every == 0 || at_cap) {
+                let v = mean_loss(
+                    &set,
+                    &set.validation,
+                    &ddm.nets,
+                    options,
+                    512,
+                    &mut workers[0],
+                );
+                validation = Some(v);
+                if best.as_ref().is_none_or(|(b, _, _)| v.total(alpha) < *b) {
+                    best = Some((v.total(alpha), step, ddm.nets.clone()));
+                    evaluations_without_gain = 0;
+                } else {
+                    evaluations_without_gain += 1;
+                }
+                if config.patience > 0 && evaluations_without_gain >= config.patience {
+                    stop = Some(StopReason::EarlyStop);
+                }
+            }
+            if at_cap {
+                stop = stop.or(Some(StopReason::MaxSteps));
+            }
+            if stop.is_some() {
+                break;
+            }
+        }
+        let report = EpochReport {
+            epoch,
+            step,
+            train: epoch_sum.scaled(1.0 / epoch_triples.max(1) as f64),
+            validation,
+            best_validation: best.as_ref().map(|(b, _, _)| *b),
+        };
+        progress(&report);
+        history.push(report);
+        if let Some(stop) = stop {
+            break 'training stop;
+        }
+    };
+    let best_step = match best {
+        Some((_, best_step, nets)) => {
+            ddm.nets = nets;
+            best_step
+        }
+        None => step,
+    };
+    ddm.trained_with = Some(config.clone());
+    let train = mean_loss(&set, &set.train, &ddm.nets, options, 512, &mut workers[0]);
+    let validation = (!set.validation.is_empty()).then(|| {
+        mean_loss(
+            &set,
+            &set.validation,
+            &ddm.nets,
+            options,
+            512,
+            &mut workers[0],
+        )
+    });
+    Ok(TrainReport {
+        steps: step,
+        epochs: epoch,
+        stop,
+        train_triples: set.train.len(),
+        validation_triples: set.validation.len(),
+        best_step,
+        train,
+        validation,
+        history,
+    })
+}
+
+/// The summed loss terms of a minibatch with its gradient left in `workers[0]` (and, for the
+/// second half, `workers[1]`, to be added). The split into halves is the same whether or not
+/// they run in parallel, so `parallel` changes speed, never results.
+fn gradient_step(
+    set: &TrainingSet,
+    minibatch: &[Triple],
+    ddm: &Ddm,
+    options: LossOptions,
+    parallel: bool,
+    workers: &mut [Worker; 2],
+) -> LossTerms {
+    let scale = 1.0 / minibatch.len() as f32;
+    let nets = &ddm.nets;
+    let [first, second] = workers;
+    if minibatch.len() < 2 {
+        return first.run(set, minibatch, nets, options, scale);
+    }
+    let (a, b) = minibatch.split_at(minibatch.len().div_ceil(2));
+    let (terms_a, terms_b) = if parallel {
+        std::thread::scope(|s| {
+            let handle = s.spawn(|| second.run(set, b, nets, options, scale));
+            let terms_a = first.run(set, a, nets, options, scale);
+            // A panic in the helper is a bug; surface it here rather than hide it.
+            let terms_b = handle
+                .join()
+                .unwrap_or_else(|e| std::panic::resume_unwind(e));
+            (terms_a, terms_b)
+        })
+    } else {
+        let terms_a = first.run(set, a, nets, options, scale);
+        (terms_a, second.run(set, b, nets, options, scale))
+    };
+    terms_a.add(&terms_b)
+}

@@ -1,0 +1,466 @@
+//! The deep dynamical model (§5): parameter counts, the exact gradient of eq. 6, deterministic
+//! training, what training achieves on the pendulum, checkpoints and configuration.
+
+use p2t::data::{collect_random, Dataset};
+use p2t::ddm::{
+    latent_sweep, train, winding_number, Ddm, DdmConfig, DdmNets, JointLoss, LossOptions,
+    TrainConfig, TripleBatch,
+};
+use p2t::env::{make_env, Preset};
+use p2t::nn::Mlp;
+use p2t::pca::Pca;
+use proptest::prelude::*;
+use proptest::test_runner::FileFailurePersistence;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+fn random_dataset(preset: Preset, episodes: usize, steps: usize, seed: u64) -> Dataset {
+    let config = preset.env_config();
+    let mut env = make_env(&config).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut data = Dataset::new(config, Some(preset), seed).unwrap();
+    data.extend(collect_random(env.as_mut(), episodes, steps, &mut rng).unwrap())
+        .unwrap();
+    data
+}
+
+fn model_for(data: &Dataset, config: &DdmConfig, seed: u64) -> Ddm {
+    let pca = Pca::fit(data.frames(), data.frame_len(), config.pca_dim).unwrap();
+    let env = &data.meta().env;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    Ddm::new(
+        config,
+        pca,
+        env.image_side,
+        env.u_max.clone(),
+        data.meta().preset,
+        &mut rng,
+    )
+    .unwrap()
+}
+
+#[test]
+fn the_papers_architectures_have_the_papers_parameter_counts() {
+    assert_eq!(DdmConfig::for_preset(Preset::Pendulum).n_params(1), 26_404);
+    assert_eq!(
+        DdmConfig::for_preset(Preset::PendulumGravity).n_params(1),
+        26_404
+    );
+    assert_eq!(
+        DdmConfig::for_preset(Preset::DoublePendulum).n_params(2),
+        440_008
+    );
+    let data = random_dataset(Preset::Pendulum, 2, 60, 0);
+    assert_eq!(
+        model_for(&data, &DdmConfig::default(), 0).n_params(),
+        26_404
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// The gradient of eq. 6, against central differences of an independent f64 implementation.
+
+fn forward_f64(mlp: &Mlp, x: &[f64]) -> Vec<f64> {
+    let mut h = x.to_vec();
+    for (i, layer) in mlp.layers.iter().enumerate() {
+        let mut out: Vec<f64> = (0..layer.n_out)
+            .map(|o| {
+                layer.bias[o] as f64
+                    + (0..layer.n_in)
+                        .map(|j| layer.weight[o * layer.n_in + j] as f64 * h[j])
+                        .sum::<f64>()
+            })
+            .collect();
+        if i + 1 < mlp.layers.len() {
+            out.iter_mut().for_each(|v| *v = v.max(0.0));
+        }
+        h = out;
+    }
+    h
+}
+
+fn sq(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(a, b)| (a - b).powi(2)).sum()
+}
+
+/// Eq. 6 averaged over the batch, written out directly; with `stop_gradient_target` the target
+/// encoding comes from the fixed networks `frozen`.
+fn joint_loss_f64(
+    nets: &DdmNets,
+    frozen: &DdmNets,
+    batch: &TripleBatch,
+    alpha: f64,
+    stop_gradient_target: bool,
+) -> f64 {
+    let b = batch.len;
+    let p = nets.encoder.n_in();
+    let n_u = batch.controls.len() / b;
+    let row = |k: usize, i: usize| -> Vec<f64> {
+        batch.frames[(k * b + i) * p..(k * b + i + 1) * p]
+            .iter()
+            .map(|&v| v as f64)
+            .collect()
+    };
+    let mut total = 0.0;
+    for i in 0..b {
+        let (x_prev, x_now, x_next) = (row(0, i), row(1, i), row(2, i));
+        let z_prev = forward_f64(&nets.encoder, &x_prev);
+        let z_now = forward_f64(&nets.encoder, &x_now);
+        let target_net = if stop_gradient_target { frozen } else { nets };
+        let z_next = forward_f64(&target_net.encoder, &x_next);
+        let mut input = z_prev.clone();
+        input.extend(&z_now);
+        input.extend(
+            batch.controls[i * n_u..(i + 1) * n_u]
+                .iter()
+                .map(|&u| u as f64),
+        );
+        let z_hat = forward_f64(&nets.predictor, &input);
+        total += sq(&forward_f64(&nets.decoder, &z_now), &x_now)
+            + sq(&forward_f64(&nets.decoder, &z_hat), &x_next)
+            + alpha * sq(&z_hat, &z_next);
+    }
+    total / b as f64
+}
+
+fn small_nets(p: usize, z: usize, h: usize, hp: usize, n_u: usize, seed: u64) -> DdmNets {
+    let config = DdmConfig {
+        pca_dim: p,
+        z_dim: z,
+        hidden: h,
+        pred_hidden: hp,
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut nets = DdmNets::orthogonal(&config, n_u, &mut rng);
+    let mut flat = nets.params_flat();
+    for v in flat.iter_mut() {
+        let noise: f64 = StandardNormal.sample(&mut rng);
+        *v += 0.2 * noise as f32;
+    }
+    nets.set_params_flat(&flat).unwrap();
+    nets
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig {
+        cases: 24,
+        failure_persistence: Some(Box::new(FileFailurePersistence::Direct(
+            "proptest-regressions/ddm.txt"
+        ))),
+        ..ProptestConfig::default()
+    })]
+
+    /// Every parameter's gradient, for random small nets, inputs, α and both target modes.
+    /// The analytic gradient is f32; the reference loss is f64 and differenced with a step of
+    /// 2⁻¹⁶ (exact in f32). The loss is piecewise quadratic, so central differences are exact
+    /// up to f64 rounding except where a ReLU kink lies within the step: a few such parameters
+    /// are tolerated, a wrong formula fails most of its tensor.
+    #[test]
+    fn joint_loss_gradient_matches_central_differences(
+        p in 1usize..6, z in 1usize..4, h in 1usize..6, hp in 1usize..6, n_u in 1usize..3,
+        b in 1usize..5, alpha in 0.0f32..3.0, stop in any::<bool>(), seed in 0u64..10_000,
+    ) {
+        let nets = small_nets(p, z, h, hp, n_u, seed);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed);
+        let mut draw = |n: usize| -> Vec<f32> {
+            (0..n).map(|_| { let v: f64 = StandardNormal.sample(&mut rng); v as f32 }).collect()
+        };
+        let frames = draw(3 * b * p);
+        let controls = draw(b * n_u);
+        let batch = TripleBatch { len: b, frames: &frames, controls: &controls };
+        let options = LossOptions { alpha, stop_gradient_target: stop };
+        let mut grad = nets.zeros_like();
+        let mut loss = JointLoss::new();
+        let terms = loss.evaluate(&nets, batch, options, Some((&mut grad, 1.0 / b as f32)));
+        let reference = joint_loss_f64(&nets, &nets, &batch, alpha as f64, stop);
+        let ours = terms.total(alpha as f64) / b as f64;
+        prop_assert!((ours - reference).abs() <= 1e-4 * (1.0 + reference.abs()), "{ours} vs {reference}");
+
+        let step = 1.0f32 / 65536.0;
+        let flat = nets.params_flat();
+        let analytic = grad.params_flat();
+        let mut probe = nets.clone();
+        let mut disagree = 0;
+        for i in 0..flat.len() {
+            let mut q = flat.clone();
+            q[i] = flat[i] + step;
+            probe.set_params_flat(&q).unwrap();
+            let up = joint_loss_f64(&probe, &nets, &batch, alpha as f64, stop);
+            q[i] = flat[i] - step;
+            probe.set_params_flat(&q).unwrap();
+            let down = joint_loss_f64(&probe, &nets, &batch, alpha as f64, stop);
+            let numeric = (up - down) / (2.0 * step as f64);
+            if (numeric - analytic[i] as f64).abs() > 1e-3 * (1.0 + numeric.abs()) {
+                disagree += 1;
+            }
+        }
+        prop_assert!(disagree * 20 <= flat.len().max(20), "{disagree} of {} parameters disagree", flat.len());
+    }
+}
+
+#[test]
+fn stop_gradient_changes_only_the_encoder_gradient() {
+    let nets = small_nets(4, 2, 5, 5, 1, 11);
+    let frames: Vec<f32> = (0..3 * 3 * 4).map(|i| (i as f32 * 0.3).sin()).collect();
+    let controls = [0.5f32, -0.2, 0.9];
+    let batch = TripleBatch {
+        len: 3,
+        frames: &frames,
+        controls: &controls,
+    };
+    let mut grads = Vec::new();
+    for stop in [false, true] {
+        let mut grad = nets.zeros_like();
+        let options = LossOptions {
+            alpha: 1.0,
+            stop_gradient_target: stop,
+        };
+        JointLoss::new().evaluate(&nets, batch, options, Some((&mut grad, 1.0 / 3.0)));
+        grads.push(grad);
+    }
+    assert_eq!(grads[0].decoder, grads[1].decoder);
+    assert_eq!(grads[0].predictor, grads[1].predictor);
+    assert_ne!(grads[0].encoder, grads[1].encoder);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Training.
+
+fn quick(max_steps: usize) -> TrainConfig {
+    TrainConfig {
+        max_steps,
+        eval_every: 50,
+        ..TrainConfig::default()
+    }
+}
+
+#[test]
+fn training_is_bit_identical_for_the_same_seed_with_or_without_threads() {
+    let data = random_dataset(Preset::Pendulum, 3, 40, 3);
+    let run = |parallel: bool, seed: u64| {
+        let mut ddm = model_for(&data, &DdmConfig::default(), 1);
+        let config = TrainConfig {
+            parallel,
+            ..quick(60)
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let report = train(&mut ddm, &data, &config, &mut rng, |_| {}).unwrap();
+        (ddm.nets().params_flat(), report)
+    };
+    let (a, report) = run(true, 5);
+    let (b, _) = run(true, 5);
+    let (c, _) = run(false, 5);
+    let (d, _) = run(true, 6);
+    assert!(a == b && a == c, "same seed, different weights");
+    assert_ne!(a, d);
+    assert_eq!(report.steps, 60);
+    assert_eq!(report.validation_triples, 12);
+    assert_eq!(report.train_triples, 108);
+}
+
+#[test]
+fn training_reports_every_term_and_lowers_the_loss() {
+    let data = random_dataset(Preset::Pendulum, 3, 40, 4);
+    let mut ddm = model_for(&data, &DdmConfig::default(), 2);
+    let mut epochs = Vec::new();
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let report = train(&mut ddm, &data, &quick(200), &mut rng, |e| epochs.push(*e)).unwrap();
+    assert_eq!(epochs.len(), report.history.len());
+    let first = epochs.first().unwrap().train;
+    let last = report.train;
+    assert!(
+        last.total(1.0) < 0.8 * first.total(1.0),
+        "{first:?} → {last:?}"
+    );
+    assert!(last.reconstruction > 0.0 && last.prediction > 0.0 && last.consistency > 0.0);
+    let validation = report.validation.unwrap();
+    assert!(validation.total(1.0).is_finite());
+    assert!(epochs.iter().any(|e| e.validation.is_some()));
+}
+
+#[test]
+fn early_stopping_keeps_the_best_weights() {
+    let data = random_dataset(Preset::Pendulum, 3, 40, 5);
+    let mut ddm = model_for(&data, &DdmConfig::default(), 3);
+    let config = TrainConfig {
+        lr: 0.05, // far too large: the validation loss soon stops improving
+        patience: 2,
+        eval_every: 10,
+        max_steps: 100_000,
+        ..TrainConfig::default()
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let report = train(&mut ddm, &data, &config, &mut rng, |_| {});
+    let report = match report {
+        Ok(r) => r,
+        Err(e) => panic!("{e}"),
+    };
+    assert_eq!(report.stop, p2t::ddm::StopReason::EarlyStop);
+    assert!(report.steps < 100_000);
+    let best = report
+        .history
+        .iter()
+        .filter_map(|e| e.best_validation)
+        .fold(f64::INFINITY, f64::min);
+    let kept = report.validation.unwrap().total(1.0);
+    assert!(
+        (kept - best).abs() <= 1e-6 * best,
+        "kept {kept}, best {best}"
+    );
+}
+
+/// Open-loop prediction error over `horizon` steps, summed over starts every 3 rows of every
+/// episode, for the model and for repeating the last frame; returns their ratio.
+fn prediction_ratio(ddm: &Ddm, data: &Dataset, horizon: usize) -> f64 {
+    let sq = |a: &[f32], b: &[f32]| -> f64 {
+        a.iter().zip(b).map(|(a, b)| ((a - b) as f64).powi(2)).sum()
+    };
+    let (mut model, mut repeat) = (0.0, 0.0);
+    for rows in data.episodes() {
+        for t in (rows.start + 1..rows.end - horizon).step_by(3) {
+            let controls: Vec<Vec<f64>> =
+                (t..t + horizon).map(|i| data.control(i).to_vec()).collect();
+            let predicted = ddm.rollout(data.frame(t - 1), data.frame(t), &controls);
+            for (k, frame) in predicted.iter().enumerate() {
+                model += sq(frame, data.frame(t + 1 + k));
+                repeat += sq(data.frame(t), data.frame(t + 1 + k));
+            }
+        }
+    }
+    repeat / model
+}
+
+/// On 1 000 random frames of `pendulum` (g = 0) the model learns the angle: the latent curve
+/// of a full turn winds exactly once around its centre (paper Fig. 4), and open-loop
+/// predictions on held-out episodes beat repeating the last frame.
+///
+/// Why the prediction bars are 1.8× at one step and 1.25× over eight, not more: with a fresh
+/// random torque every period the angular rate is not determined by two frames (it depends on
+/// the unseen previous torque, ±0.9 rad/s here), so even the true physics started from the
+/// exact angle and the best two-frame rate estimate beats "repeat the last frame" by only 1.37×
+/// over eight steps on this data. The trained model reaches 1.4–1.7×.
+#[test]
+fn on_random_pendulum_frames_the_model_learns_the_angle_and_predicts() {
+    for seed in 1..=3u64 {
+        let data = random_dataset(Preset::Pendulum, 10, 99, seed);
+        assert_eq!(data.len(), 1000);
+        let held_out = random_dataset(Preset::Pendulum, 3, 99, 100 + seed);
+        let mut ddm = model_for(&data, &DdmConfig::default(), seed);
+        let config = TrainConfig {
+            max_steps: 3000,
+            ..TrainConfig::default()
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        train(&mut ddm, &data, &config, &mut rng, |_| {}).unwrap();
+        let sweep = latent_sweep(&ddm, &data.meta().env, 0, 360).unwrap();
+        let winding = winding_number(&sweep.z);
+        let one = prediction_ratio(&ddm, &held_out, 1);
+        let eight = prediction_ratio(&ddm, &held_out, 8);
+        eprintln!(
+            "seed {seed}: winding {winding:.3}, 1-step ratio {one:.2}, 8-step ratio {eight:.2}"
+        );
+        assert!(
+            (winding.abs() - 1.0).abs() < 1e-6,
+            "seed {seed}: winding {winding}"
+        );
+        assert!(one >= 1.8, "seed {seed}: 1-step ratio {one}");
+        assert!(eight >= 1.25, "seed {seed}: 8-step ratio {eight}");
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Checkpoints and configuration.
+
+#[test]
+fn a_checkpoint_round_trip_gives_identical_predictions() {
+    let data = random_dataset(Preset::DoublePendulum, 2, 20, 6);
+    let config = DdmConfig {
+        pca_dim: 16,
+        hidden: 12,
+        pred_hidden: 10,
+        ..DdmConfig::for_preset(Preset::DoublePendulum)
+    };
+    let mut ddm = model_for(&data, &config, 4);
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    train(&mut ddm, &data, &quick(5), &mut rng, |_| {}).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    ddm.save(dir.path()).unwrap();
+    let back = Ddm::load(dir.path()).unwrap();
+    assert_eq!(back, ddm);
+    let controls = vec![vec![1.0, -2.0]; 4];
+    assert_eq!(
+        back.rollout(data.frame(3), data.frame(4), &controls),
+        ddm.rollout(data.frame(3), data.frame(4), &controls)
+    );
+    let json = std::fs::read_to_string(dir.path().join("model.json")).unwrap();
+    assert!(
+        json.contains("\"format_version\": 1") && json.contains("\"preset\": \"double-pendulum\"")
+    );
+}
+
+#[test]
+fn a_corrupted_or_mismatched_checkpoint_is_an_error_naming_the_file() {
+    let data = random_dataset(Preset::Pendulum, 2, 60, 7);
+    let ddm = model_for(&data, &DdmConfig::default(), 5);
+    let dir = tempfile::tempdir().unwrap();
+    ddm.save(dir.path()).unwrap();
+    let weights = dir.path().join("weights.safetensors");
+    let meta = dir.path().join("model.json");
+    let good_weights = std::fs::read(&weights).unwrap();
+    let good_meta = std::fs::read_to_string(&meta).unwrap();
+
+    std::fs::write(&weights, &good_weights[..good_weights.len() / 2]).unwrap();
+    let err = Ddm::load(dir.path()).unwrap_err().to_string();
+    assert!(err.contains("weights.safetensors"), "{err}");
+
+    std::fs::write(&weights, &good_weights).unwrap();
+    std::fs::write(&meta, good_meta.replace("\"hidden\": 50", "\"hidden\": 51")).unwrap();
+    let err = Ddm::load(dir.path()).unwrap_err().to_string();
+    assert!(err.contains("model.json") && err.contains("sizes"), "{err}");
+
+    std::fs::write(
+        &meta,
+        good_meta.replace("\"format_version\": 1", "\"format_version\": 9"),
+    )
+    .unwrap();
+    let err = Ddm::load(dir.path()).unwrap_err().to_string();
+    assert!(
+        err.contains("model.json") && err.contains("version 9"),
+        "{err}"
+    );
+
+    std::fs::write(&meta, &good_meta[..good_meta.len() / 2]).unwrap();
+    let err = Ddm::load(dir.path()).unwrap_err().to_string();
+    assert!(err.contains("model.json"), "{err}");
+
+    std::fs::write(&meta, &good_meta).unwrap();
+    assert!(Ddm::load(dir.path()).is_ok());
+}
+
+#[test]
+fn configs_validate_by_field_name_and_set_by_key() {
+    let mut train = TrainConfig::default();
+    train.set("batch_size", "0").unwrap();
+    assert_eq!(
+        train.validate().unwrap_err().to_string(),
+        "batch_size must be at least 1, got 0"
+    );
+    train.set("lr", "3e-4").unwrap();
+    train.set("stop_gradient_target", "true").unwrap();
+    assert_eq!((train.lr, train.stop_gradient_target), (3e-4, true));
+    let err = train.set("learning_rate", "1").unwrap_err().to_string();
+    assert!(err.contains("unknown key 'learning_rate'"), "{err}");
+    assert!(train.set("batch_size", "many").is_err());
+
+    let mut ddm = DdmConfig::default();
+    ddm.set("z_dim", "3").unwrap();
+    assert_eq!(ddm.z_dim, 3);
+    ddm.z_dim = 0;
+    assert!(ddm.validate().unwrap_err().to_string().contains("z_dim"));
+    // Unknown fields in a file are rejected too.
+    assert!(toml::from_str::<DdmConfig>(
+        "pca_dim = 1\nz_dim = 1\nhidden = 1\npred_hidden = 1\nwidth = 2"
+    )
+    .is_err());
+}
