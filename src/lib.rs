@@ -14,12 +14,15 @@
 //! - [`env`]: the single and double pendulum (uniform rods, friction, torque limits, RK4) and
 //!   the renderer that turns a state into the grayscale image the learner sees.
 //! - [`data`]: trajectories and datasets, and the CSV formats of the command-line tool.
+//! - [`control`]: latent-space NMPC (eq. 7) with L-BFGS-B, warm starts and ε-greedy
+//!   exploration, and the oracle check that drives it with the true dynamics.
 //! - [`report`]: images, animations and figures.
 //!
 //! The `p2t` binary is a thin shell over these modules (`src/cli`). Section numbers in comments
 //! (`§3`) refer to the design notes; equation numbers (`eq. 6`) to the paper.
 
 pub mod cli;
+pub mod control;
 pub mod data;
 pub mod env;
 pub mod error;

@@ -1,0 +1,27 @@
+//! Latent-space NMPC (DESIGN §6): choose the torques whose predicted features come closest to
+//! the target's, apply the first, repeat at the next frame.
+//!
+//! Three parts, kept apart so each can be checked alone:
+//!
+//! - the **problem** ([`NmpcProblem`]): the cost of eq. 7 of a torque sequence under a
+//!   [`LatentModel`] and its exact gradient by reverse mode, allocation-free;
+//! - the **solver** ([`minimize_bounded`]): L-BFGS-B over any [`Objective`], which reports why
+//!   it stopped ([`StopReason`]) and knows nothing of pendulums;
+//! - the **controller** ([`NmpcController`]): warm starts, multi-start, episode resets and
+//!   ε-greedy exploration, configured by [`NmpcConfig`].
+//!
+//! The same problem and controller run on the learned predictor ([`MlpPredictor`]) and on the
+//! true dynamics ([`SimulatorModel`], the oracle check of [`oracle_episode`]).
+//!
+//! ## Reference
+//! Paper §4 (eq. 7, Algorithm 1); DESIGN §6 and §8.
+
+mod mlp_model;
+mod model;
+mod problem;
+mod solver;
+
+pub use mlp_model::{MlpPredictor, MlpTape};
+pub use model::LatentModel;
+pub use problem::NmpcProblem;
+pub use solver::{minimize_bounded, Objective, Solution, SolveReport, SolverSettings, StopReason};

@@ -1,0 +1,52 @@
+//! What the NMPC problem needs of a predictor: one step forward, and its transpose-Jacobian.
+
+use crate::Result;
+
+/// A one-step latent predictor `z_{k+1} = f(z_{k−1}, z_k, u_k)` with a vector–Jacobian
+/// product, the interface the NMPC problem rolls out and differentiates.
+///
+/// The problem owns one [`LatentModel::Tape`] per step of the horizon, so a model keeps in it
+/// whatever its backward pass needs (activations, Jacobians) and the rollout allocates
+/// nothing. Torques are passed in physical units (N·m); a model that wants them scaled
+/// (the learned predictor takes `u/u_max`, DESIGN §8) scales them itself, so its gradient is
+/// with respect to the physical torque.
+///
+/// Implemented by [`MlpPredictor`](super::MlpPredictor) (the learned model) and
+/// [`SimulatorModel`](super::SimulatorModel) (the true dynamics, for the oracle check).
+///
+/// ## Reference
+/// Paper eq. 3c (`ẑ_{t+1} = f_pred(z_{t−1}, z_t, u_t)`) and §4.1.
+pub trait LatentModel {
+    /// Per-step record of the forward pass, read by [`LatentModel::step_vjp`].
+    type Tape;
+
+    /// Dimension of a feature `z`.
+    fn n_z(&self) -> usize;
+
+    /// Number of torques `u`.
+    fn n_u(&self) -> usize;
+
+    /// A tape with room for one step.
+    fn new_tape(&self) -> Self::Tape;
+
+    /// Writes `f(z_prev, z_now, u)` into `z_next` and records what the backward pass needs.
+    fn step(
+        &mut self,
+        z_prev: &[f64],
+        z_now: &[f64],
+        u: &[f64],
+        z_next: &mut [f64],
+        tape: &mut Self::Tape,
+    ) -> Result<()>;
+
+    /// Given `g_next = ∂J/∂z_next` at the step recorded in `tape`, *adds* `g_nextᵀ ∂f/∂z_prev`
+    /// to `g_prev`, `g_nextᵀ ∂f/∂z_now` to `g_now` and `g_nextᵀ ∂f/∂u` to `g_u`.
+    fn step_vjp(
+        &mut self,
+        tape: &Self::Tape,
+        g_next: &[f64],
+        g_prev: &mut [f64],
+        g_now: &mut [f64],
+        g_u: &mut [f64],
+    );
+}

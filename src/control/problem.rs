@@ -1,0 +1,267 @@
+//! The NMPC problem of eq. 7: cost of a torque sequence under a latent model, and its exact
+//! gradient by reverse mode through the rollout. It knows nothing of the optimiser.
+
+use super::{LatentModel, Objective};
+use crate::{Error, Result};
+
+/// `J(u) = Σ_{k=1..K} ‖ẑ_k − z_ref‖² + λ Σ_{k=0..K−1} ‖u_k‖²`, with `ẑ_{k+1} =
+/// f(ẑ_{k−1}, ẑ_k, u_k)` rolled out from the two latest features `(z_{−1}, z_0)`.
+///
+/// The decision variable is the horizon's torques, step-major (`u[k·n_u + j]` is torque `j` at
+/// step `k`), in physical units (N·m); the bounds are `|u| ≤ u_max`. Every buffer the
+/// rollout and the adjoint touch is allocated here, once: an evaluation allocates nothing.
+///
+/// The paper writes the state sum over `k = 0..K−1`; `ẑ_0 = z_0` does not depend on the
+/// torques, so we follow DESIGN §6 and sum the predictions `k = 1..K` instead, which also
+/// rewards the last torque.
+///
+/// ## Reference
+/// Paper eq. 7 and §4.1; DESIGN §6 (K = 15, λ = 0.01, exact reverse-mode gradient).
+pub struct NmpcProblem<M: LatentModel> {
+    model: M,
+    horizon: usize,
+    lambda: f64,
+    u_max: Vec<f64>,
+    z_ref: Vec<f64>,
+    /// Features `z_{−1}, z_0, ẑ_1 … ẑ_K`, one row of `n_z` each: row `k + 1` holds `z_k`.
+    z: Vec<f64>,
+    /// `∂J/∂z_k` in the same layout.
+    adjoint: Vec<f64>,
+    tapes: Vec<M::Tape>,
+}
+
+impl<M: LatentModel> NmpcProblem<M> {
+    /// The problem for `model` with horizon `K`, torque weight `λ`, limits `u_max` (N·m, one
+    /// per torque) and target feature `z_ref`; the initial features are zero until
+    /// [`NmpcProblem::set_features`].
+    pub fn new(
+        model: M,
+        horizon: usize,
+        lambda: f64,
+        u_max: &[f64],
+        z_ref: &[f64],
+    ) -> Result<Self> {
+        let (n_z, n_u) = (model.n_z(), model.n_u());
+        if horizon == 0 {
+            return Err(Error::invalid("horizon must be at least 1, got 0"));
+        }
+        if !(lambda.is_finite() && lambda >= 0.0) {
+            return Err(Error::invalid(format!(
+                "lambda must be finite and ≥ 0, got {lambda}"
+            )));
+        }
+        if u_max.len() != n_u {
+            return Err(Error::invalid(format!(
+                "the model takes {n_u} torque(s) but {} torque limit(s) were given",
+                u_max.len()
+            )));
+        }
+        if let Some(&bad) = u_max.iter().find(|&&u| !(u.is_finite() && u > 0.0)) {
+            return Err(Error::invalid(format!(
+                "u_max must be finite and > 0, got {bad}"
+            )));
+        }
+        let tapes = (0..horizon).map(|_| model.new_tape()).collect();
+        let mut problem = NmpcProblem {
+            model,
+            horizon,
+            lambda,
+            u_max: u_max.to_vec(),
+            z_ref: vec![0.0; n_z],
+            z: vec![0.0; (horizon + 2) * n_z],
+            adjoint: vec![0.0; (horizon + 2) * n_z],
+            tapes,
+        };
+        problem.set_reference(z_ref)?;
+        Ok(problem)
+    }
+
+    /// Sets the target feature `z_ref` (the encoding of the target frame).
+    pub fn set_reference(&mut self, z_ref: &[f64]) -> Result<()> {
+        self.check_feature(z_ref, "z_ref")?;
+        self.z_ref.copy_from_slice(z_ref);
+        Ok(())
+    }
+
+    /// Sets the two latest features `z_{−1}` (previous frame) and `z_0` (current frame).
+    pub fn set_features(&mut self, z_prev: &[f64], z_now: &[f64]) -> Result<()> {
+        self.check_feature(z_prev, "z_prev")?;
+        self.check_feature(z_now, "z_now")?;
+        let n_z = self.n_z();
+        self.z[..n_z].copy_from_slice(z_prev);
+        self.z[n_z..2 * n_z].copy_from_slice(z_now);
+        Ok(())
+    }
+
+    fn check_feature(&self, z: &[f64], name: &str) -> Result<()> {
+        if z.len() != self.n_z() {
+            return Err(Error::invalid(format!(
+                "{name} must have {} value(s), got {}",
+                self.n_z(),
+                z.len()
+            )));
+        }
+        if z.iter().all(|v| v.is_finite()) {
+            Ok(())
+        } else {
+            Err(Error::NonFinite(format!("{name} {z:?}")))
+        }
+    }
+
+    /// Feature dimension.
+    pub fn n_z(&self) -> usize {
+        self.model.n_z()
+    }
+
+    /// Torques per step.
+    pub fn n_u(&self) -> usize {
+        self.model.n_u()
+    }
+
+    /// Prediction horizon `K`.
+    pub fn horizon(&self) -> usize {
+        self.horizon
+    }
+
+    /// Number of decision variables, `K · n_u`.
+    pub fn dim(&self) -> usize {
+        self.horizon * self.n_u()
+    }
+
+    /// Torque limits, one per torque.
+    pub fn u_max(&self) -> &[f64] {
+        &self.u_max
+    }
+
+    /// The target feature.
+    pub fn z_ref(&self) -> &[f64] {
+        &self.z_ref
+    }
+
+    /// The model, e.g. to inspect an oracle's simulator.
+    pub fn model(&self) -> &M {
+        &self.model
+    }
+
+    /// Lower and upper bounds of every decision variable, `∓u_max` repeated over the horizon.
+    pub fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        let upper: Vec<f64> = (0..self.horizon)
+            .flat_map(|_| self.u_max.iter().copied())
+            .collect();
+        let lower = upper.iter().map(|u| -u).collect();
+        (lower, upper)
+    }
+
+    /// The predictions `ẑ_1 … ẑ_K` (row-major, `K × n_z`) of the last evaluation.
+    pub fn predictions(&self) -> &[f64] {
+        &self.z[2 * self.n_z()..]
+    }
+
+    /// The cost `J(u)` of eq. 7.
+    pub fn cost(&mut self, u: &[f64]) -> Result<f64> {
+        self.check_controls(u)?;
+        self.rollout(u)
+    }
+
+    /// The cost `J(u)` and its gradient `∂J/∂u` (written into `gradient`, `K · n_u` values),
+    /// by one forward rollout and one reverse sweep of vector–Jacobian products.
+    pub fn cost_and_gradient(&mut self, u: &[f64], gradient: &mut [f64]) -> Result<f64> {
+        self.check_controls(u)?;
+        if gradient.len() != u.len() {
+            return Err(Error::invalid(format!(
+                "gradient buffer has {} value(s), expected {}",
+                gradient.len(),
+                u.len()
+            )));
+        }
+        let cost = self.rollout(u)?;
+        self.reverse_sweep(u, gradient);
+        Ok(cost)
+    }
+
+    fn check_controls(&self, u: &[f64]) -> Result<()> {
+        if u.len() != self.dim() {
+            return Err(Error::invalid(format!(
+                "a horizon of {} step(s) with {} torque(s) needs {} control value(s), got {}",
+                self.horizon,
+                self.n_u(),
+                self.dim(),
+                u.len()
+            )));
+        }
+        if u.iter().all(|v| v.is_finite()) {
+            Ok(())
+        } else {
+            Err(Error::NonFinite(format!("torque sequence {u:?}")))
+        }
+    }
+
+    /// Predicts `ẑ_1 … ẑ_K` into `self.z` (recording the tapes) and returns the cost.
+    fn rollout(&mut self, u: &[f64]) -> Result<f64> {
+        let (n_z, n_u) = (self.n_z(), self.n_u());
+        let mut state_cost = 0.0;
+        for k in 0..self.horizon {
+            // Rows k, k+1 hold z_{k−1}, z_k; row k+2 receives z_{k+1}.
+            let (history, ahead) = self.z.split_at_mut((k + 2) * n_z);
+            let z_prev = &history[k * n_z..(k + 1) * n_z];
+            let z_now = &history[(k + 1) * n_z..];
+            let z_next = &mut ahead[..n_z];
+            let u_k = &u[k * n_u..(k + 1) * n_u];
+            self.model
+                .step(z_prev, z_now, u_k, z_next, &mut self.tapes[k])?;
+            state_cost += squared_distance(z_next, &self.z_ref);
+        }
+        let control_cost: f64 = u.iter().map(|v| v * v).sum();
+        Ok(state_cost + self.lambda * control_cost)
+    }
+
+    /// Back-propagates `J` through the recorded rollout into `gradient`.
+    fn reverse_sweep(&mut self, u: &[f64], gradient: &mut [f64]) {
+        let (n_z, n_u) = (self.n_z(), self.n_u());
+        // Direct terms: ∂/∂ẑ_k of ‖ẑ_k − z_ref‖² for k = 1..K, and 2λu for the torques.
+        self.adjoint[..2 * n_z].fill(0.0);
+        for (row, z) in self.adjoint[2 * n_z..]
+            .chunks_exact_mut(n_z)
+            .zip(self.z[2 * n_z..].chunks_exact(n_z))
+        {
+            for ((a, &z), &r) in row.iter_mut().zip(z).zip(&self.z_ref) {
+                *a = 2.0 * (z - r);
+            }
+        }
+        for (g, &v) in gradient.iter_mut().zip(u) {
+            *g = 2.0 * self.lambda * v;
+        }
+        // Step k maps (z_{k−1}, z_k, u_k) to z_{k+1}; z_{k+1} feeds only steps k+1 and k+2,
+        // already swept, so its adjoint is complete when step k is reached.
+        for k in (0..self.horizon).rev() {
+            let (earlier, later) = self.adjoint.split_at_mut((k + 2) * n_z);
+            let (g_prev, g_now) = earlier[k * n_z..].split_at_mut(n_z);
+            let g_next = &later[..n_z];
+            self.model.step_vjp(
+                &self.tapes[k],
+                g_next,
+                g_prev,
+                g_now,
+                &mut gradient[k * n_u..(k + 1) * n_u],
+            );
+        }
+    }
+}
+
+impl<M: LatentModel> Objective for NmpcProblem<M> {
+    fn dim(&self) -> usize {
+        NmpcProblem::dim(self)
+    }
+
+    fn cost(&mut self, x: &[f64]) -> Result<f64> {
+        NmpcProblem::cost(self, x)
+    }
+
+    fn cost_and_gradient(&mut self, x: &[f64], gradient: &mut [f64]) -> Result<f64> {
+        NmpcProblem::cost_and_gradient(self, x, gradient)
+    }
+}
+
+fn squared_distance(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum()
+}
