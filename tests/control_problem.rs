@@ -23,6 +23,10 @@ struct Case {
 }
 
 fn case(links: usize, horizon: usize, seed: u64) -> Case {
+    case_on(links, horizon, seed, false)
+}
+
+fn case_on(links: usize, horizon: usize, seed: u64, portable: bool) -> Case {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let sizes = predictor_sizes(links);
     let n_z = *sizes.last().unwrap();
@@ -30,7 +34,10 @@ fn case(links: usize, horizon: usize, seed: u64) -> Case {
     let u_max = vec![U_MAX; links];
     let lambda = rng.random_range(0.0..0.1);
     let z_ref = random_vector(n_z, &mut rng);
-    let model = MlpPredictor::new(&mlp, &u_max).unwrap();
+    let mut model = MlpPredictor::new(&mlp, &u_max).unwrap();
+    if portable {
+        model = model.portable();
+    }
     let mut problem = NmpcProblem::new(model, horizon, lambda, &u_max, &z_ref).unwrap();
     let (z_prev, z_now) = (random_vector(n_z, &mut rng), random_vector(n_z, &mut rng));
     problem.set_features(&z_prev, &z_now).unwrap();
@@ -126,8 +133,13 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(24))]
 
     #[test]
-    fn gradient_matches_finite_differences(links in 1usize..=2, horizon in 1usize..=15, seed in any::<u64>()) {
-        let mut c = case(links, horizon, seed);
+    fn gradient_matches_finite_differences(
+        links in 1usize..=2,
+        horizon in 1usize..=15,
+        seed in any::<u64>(),
+        portable in any::<bool>(),
+    ) {
+        let mut c = case_on(links, horizon, seed, portable);
         let u = c.u.clone();
         let mut gradient = vec![0.0; u.len()];
         let cost = c.problem.cost_and_gradient(&u, &mut gradient).unwrap();
@@ -137,6 +149,23 @@ proptest! {
                 gradient_coordinate_ok(&mut c.problem, &u, i, g),
                 "coordinate {} of {}: gradient {}", i, u.len(), g
             );
+        }
+    }
+}
+
+#[test]
+fn portable_and_simd_kernels_agree() {
+    for links in [1, 2] {
+        let mut fast = case_on(links, 15, 3, false);
+        let mut plain = case_on(links, 15, 3, true);
+        let u = fast.u.clone();
+        let (mut g_fast, mut g_plain) = (vec![0.0; u.len()], vec![0.0; u.len()]);
+        let j_fast = fast.problem.cost_and_gradient(&u, &mut g_fast).unwrap();
+        let j_plain = plain.problem.cost_and_gradient(&u, &mut g_plain).unwrap();
+        // Only the rounding differs (fused multiply–add, summation order).
+        assert!((j_fast - j_plain).abs() <= 1e-10 * j_plain.abs().max(1.0));
+        for (a, b) in g_fast.iter().zip(&g_plain) {
+            assert!((a - b).abs() <= 1e-9 * (1.0 + b.abs()), "{a} vs {b}");
         }
     }
 }

@@ -10,9 +10,8 @@ use crate::{Error, Result};
 /// The forward pass `y = W x + b` is accumulated as `y += x_i · W[:, i]` over inputs, and the
 /// adjoint `g_x = Wᵀ g_y` as `g_x += g_y,o · W[o, :]` over outputs. Both are then axpy loops
 /// over contiguous memory, which the compiler vectorises; a dot-product form would be a
-/// floating-point reduction, which it may not reorder and so leaves scalar. Both loops also
-/// skip exact zeros, which after a ReLU (forward) or its mask (adjoint) are about half the
-/// terms.
+/// floating-point reduction, which it may not reorder and so leaves scalar (see
+/// [`accumulate_rows`] for the blocking and the skipping of zeros).
 #[derive(Debug, Clone)]
 struct DenseLayer {
     n_in: usize,
@@ -44,32 +43,158 @@ impl DenseLayer {
     }
 
     /// `out = W x + b`.
-    fn forward(&self, x: &[f64], out: &mut [f64]) {
+    #[inline(always)]
+    fn forward<const FMA: bool>(&self, x: &[f64], out: &mut [f64], nonzero: &mut [usize]) {
         out.copy_from_slice(&self.bias);
-        for (&xi, row) in x.iter().zip(self.by_input.chunks_exact(self.n_out)) {
-            if xi != 0.0 {
-                axpy(out, xi, row);
-            }
-        }
+        accumulate_rows::<FMA>(out, x, &self.by_input, nonzero);
     }
 
     /// `g_in = Wᵀ g_out`.
-    fn backward(&self, g_out: &[f64], g_in: &mut [f64]) {
+    #[inline(always)]
+    fn backward<const FMA: bool>(&self, g_out: &[f64], g_in: &mut [f64], nonzero: &mut [usize]) {
         g_in.fill(0.0);
-        for (&g, row) in g_out.iter().zip(self.by_output.chunks_exact(self.n_in)) {
-            if g != 0.0 {
-                axpy(g_in, g, row);
-            }
+        accumulate_rows::<FMA>(g_in, g_out, &self.by_output, nonzero);
+    }
+}
+
+/// `y += Σ_i c_i · M[i, :]` for the row-major `M` with `c.len()` rows of `y.len()` values.
+///
+/// Rows with `c_i = 0` are skipped: about half of them after a ReLU or its mask. Which ones
+/// is data-dependent, so instead of a branch per row (mispredicted half the time, which cost
+/// more than the row) the non-zero indices are first gathered without branches into
+/// `nonzero`. The rows are then added four at a time, so `y` is loaded and stored once per
+/// four rows rather than once per row.
+#[inline(always)]
+fn accumulate_rows<const FMA: bool>(y: &mut [f64], c: &[f64], m: &[f64], nonzero: &mut [usize]) {
+    let n = y.len();
+    let mut count = 0;
+    for (i, &ci) in c.iter().enumerate() {
+        nonzero[count] = i;
+        count += usize::from(ci != 0.0);
+    }
+    let row = |i: usize| &m[i * n..(i + 1) * n];
+    let mut blocks = nonzero[..count].chunks_exact(4);
+    for block in &mut blocks {
+        let (i0, i1, i2, i3) = (block[0], block[1], block[2], block[3]);
+        let (a0, a1, a2, a3) = (c[i0], c[i1], c[i2], c[i3]);
+        let (r0, r1, r2, r3) = (row(i0), row(i1), row(i2), row(i3));
+        let rows = r0.iter().zip(r1).zip(r2).zip(r3);
+        for (y, (((&w0, &w1), &w2), &w3)) in y.iter_mut().zip(rows) {
+            *y = if FMA {
+                a3.mul_add(w3, a2.mul_add(w2, a1.mul_add(w1, a0.mul_add(w0, *y))))
+            } else {
+                *y + a0 * w0 + a1 * w1 + a2 * w2 + a3 * w3
+            };
+        }
+    }
+    for &i in blocks.remainder() {
+        let (a, r) = (c[i], row(i));
+        for (y, &w) in y.iter_mut().zip(r) {
+            *y = if FMA { a.mul_add(w, *y) } else { *y + a * w };
         }
     }
 }
 
-/// `y += a · x`.
-#[inline]
-fn axpy(y: &mut [f64], a: f64, x: &[f64]) {
-    for (y, &x) in y.iter_mut().zip(x) {
-        *y += a * x;
+/// The instruction set the layer loops are compiled for, chosen once at construction.
+///
+/// The crate is built for baseline x86-64 (SSE2: two `f64` per instruction, no FMA); with
+/// AVX2 and FMA, detected at run time, the same loops process four per fused instruction and
+/// one evaluation takes about a third of the time (see `benches/nmpc.rs`). The two differ
+/// only in rounding (fused or not), so results can differ in the last bits between machines.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kernel {
+    Portable,
+    #[cfg(target_arch = "x86_64")]
+    Avx2Fma,
+}
+
+impl Kernel {
+    fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            return Kernel::Avx2Fma;
+        }
+        Kernel::Portable
     }
+}
+
+/// Forward pass through all layers: `acts` holds the input, receives each hidden layer's
+/// ReLU output after it, and the last layer writes `out`.
+#[inline(always)]
+fn forward_layers<const FMA: bool>(
+    layers: &[DenseLayer],
+    acts: &mut [f64],
+    out: &mut [f64],
+    nonzero: &mut [usize],
+) {
+    let Some((last, hidden)) = layers.split_last() else {
+        return;
+    };
+    let mut offset = 0;
+    for layer in hidden {
+        let (inputs, rest) = acts[offset..].split_at_mut(layer.n_in);
+        let h = &mut rest[..layer.n_out];
+        layer.forward::<FMA>(inputs, h, nonzero);
+        h.iter_mut().for_each(|v| *v = v.max(0.0));
+        offset += layer.n_in;
+    }
+    last.forward::<FMA>(&acts[offset..offset + last.n_in], out, nonzero);
+}
+
+/// Reverse pass through all layers: `g_out` holds `∂J/∂output` on entry; returns which of the
+/// two scratch buffers holds `∂J/∂input` on exit (`true`: `g_out`).
+#[inline(always)]
+fn backward_layers<const FMA: bool>(
+    layers: &[DenseLayer],
+    acts: &[f64],
+    g_out: &mut [f64],
+    g_in: &mut [f64],
+    nonzero: &mut [usize],
+) -> bool {
+    let (mut g_out, mut g_in) = (g_out, g_in);
+    let mut offset: usize = layers.iter().map(|l| l.n_in).sum();
+    let mut result_in_first = true;
+    for (index, layer) in layers.iter().enumerate().rev() {
+        offset -= layer.n_in;
+        layer.backward::<FMA>(&g_out[..layer.n_out], &mut g_in[..layer.n_in], nonzero);
+        if index > 0 {
+            // This layer's input is the ReLU output of the one before: the gradient passes
+            // only where that unit was active.
+            for (g, &a) in g_in[..layer.n_in].iter_mut().zip(&acts[offset..]) {
+                if a <= 0.0 {
+                    *g = 0.0;
+                }
+            }
+        }
+        std::mem::swap(&mut g_out, &mut g_in);
+        result_in_first = !result_in_first;
+    }
+    // An odd number of swaps leaves the input gradient in the second buffer.
+    result_in_first
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn forward_layers_avx2(
+    layers: &[DenseLayer],
+    acts: &mut [f64],
+    out: &mut [f64],
+    nonzero: &mut [usize],
+) {
+    forward_layers::<true>(layers, acts, out, nonzero)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn backward_layers_avx2(
+    layers: &[DenseLayer],
+    acts: &[f64],
+    g_out: &mut [f64],
+    g_in: &mut [f64],
+    nonzero: &mut [usize],
+) -> bool {
+    backward_layers::<true>(layers, acts, g_out, g_in, nonzero)
 }
 
 /// The learned predictor `ẑ_{k+1} = f_pred(z_{k−1}, z_k, u_k/u_max)` (DESIGN §5), evaluated in
@@ -91,6 +216,9 @@ pub struct MlpPredictor {
     inv_u_max: Vec<f64>,
     /// Widest layer, the size of the adjoint scratch vectors.
     widest: usize,
+    kernel: Kernel,
+    /// Scratch for the indices of non-zero rows, see [`accumulate_rows`].
+    nonzero: Vec<usize>,
     g_a: Vec<f64>,
     g_b: Vec<f64>,
 }
@@ -171,9 +299,24 @@ impl MlpPredictor {
             n_u,
             inv_u_max: u_max.iter().map(|u| 1.0 / u).collect(),
             widest,
+            kernel: Kernel::detect(),
+            nonzero: vec![0; widest],
             g_a: vec![0.0; widest],
             g_b: vec![0.0; widest],
         })
+    }
+
+    /// The same predictor on the portable kernel (baseline SSE2, no fused multiply–add) even
+    /// where AVX2 and FMA are available: bit-identical results across x86-64 machines, and a
+    /// way to compare the two.
+    pub fn portable(mut self) -> Self {
+        self.kernel = Kernel::Portable;
+        self
+    }
+
+    /// Whether the AVX2+FMA kernel is in use.
+    pub fn uses_simd(&self) -> bool {
+        self.kernel != Kernel::Portable
     }
 
     /// Where layer `layer`'s input starts inside a tape; `layers.len()` gives the tape length.
@@ -218,16 +361,16 @@ impl LatentModel for MlpPredictor {
         {
             *a = u * s;
         }
-        let last = self.layers.len() - 1;
-        let mut offset = 0;
-        for layer in &self.layers[..last] {
-            let (inputs, rest) = acts[offset..].split_at_mut(layer.n_in);
-            let out = &mut rest[..layer.n_out];
-            layer.forward(inputs, out);
-            out.iter_mut().for_each(|v| *v = v.max(0.0));
-            offset += layer.n_in;
+        match self.kernel {
+            Kernel::Portable => {
+                forward_layers::<false>(&self.layers, acts, z_next, &mut self.nonzero)
+            }
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `Kernel::Avx2Fma` is chosen only when the CPU reports AVX2 and FMA.
+            Kernel::Avx2Fma => unsafe {
+                forward_layers_avx2(&self.layers, acts, z_next, &mut self.nonzero)
+            },
         }
-        self.layers[last].forward(&acts[offset..], z_next);
         if z_next.iter().all(|v| v.is_finite()) {
             Ok(())
         } else {
@@ -244,24 +387,29 @@ impl LatentModel for MlpPredictor {
         g_u: &mut [f64],
     ) {
         debug_assert!(self.widest >= g_next.len());
-        let (mut g_out, mut g_in) = (&mut self.g_a, &mut self.g_b);
-        g_out[..g_next.len()].copy_from_slice(g_next);
-        for (index, layer) in self.layers.iter().enumerate().rev() {
-            layer.backward(&g_out[..layer.n_out], &mut g_in[..layer.n_in]);
-            if index > 0 {
-                // The input of this layer is the ReLU output of the one before: pass the
-                // gradient only where that unit was active.
-                let offset: usize = self.layers[..index].iter().map(|l| l.n_in).sum();
-                let active = &tape.activations[offset..offset + layer.n_in];
-                for (g, &a) in g_in[..layer.n_in].iter_mut().zip(active) {
-                    if a <= 0.0 {
-                        *g = 0.0;
-                    }
-                }
-            }
-            std::mem::swap(&mut g_out, &mut g_in);
-        }
-        // After the last swap the input gradient of layer 0 sits in `g_out`.
+        self.g_a[..g_next.len()].copy_from_slice(g_next);
+        let (layers, acts) = (&self.layers, &tape.activations);
+        let in_first = match self.kernel {
+            Kernel::Portable => backward_layers::<false>(
+                layers,
+                acts,
+                &mut self.g_a,
+                &mut self.g_b,
+                &mut self.nonzero,
+            ),
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `Kernel::Avx2Fma` is chosen only when the CPU reports AVX2 and FMA.
+            Kernel::Avx2Fma => unsafe {
+                backward_layers_avx2(
+                    layers,
+                    acts,
+                    &mut self.g_a,
+                    &mut self.g_b,
+                    &mut self.nonzero,
+                )
+            },
+        };
+        let g_out = if in_first { &self.g_a } else { &self.g_b };
         let n_z = self.n_z;
         add_into(g_prev, &g_out[..n_z]);
         add_into(g_now, &g_out[n_z..2 * n_z]);
