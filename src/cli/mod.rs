@@ -1,6 +1,7 @@
 //! The definition of the command-line interface and the glue to the library; no method lives
 //! here.
 
+mod control;
 mod info;
 mod render;
 mod simulate;
@@ -27,6 +28,8 @@ pub enum Command {
     Render(render::Args),
     /// Show a preset's parameters.
     Info(info::Args),
+    /// Run the NMPC controller from rest and record the episode as CSV and GIF.
+    Control(control::Args),
 }
 
 /// Parses the command line and runs the chosen subcommand.
@@ -36,6 +39,7 @@ pub fn run() -> Result<()> {
         Command::Simulate(args) => simulate::run(args),
         Command::Render(args) => render::run(args),
         Command::Info(args) => info::run(args),
+        Command::Control(args) => control::run(args),
     }
 }
 

@@ -16,12 +16,20 @@
 //! ## Reference
 //! Paper §4 (eq. 7, Algorithm 1); DESIGN §6 and §8.
 
+mod config;
+mod controller;
 mod mlp_model;
 mod model;
+mod oracle;
 mod problem;
 mod solver;
 
+pub use config::NmpcConfig;
+pub use controller::{Action, NmpcController, Plan};
 pub use mlp_model::{MlpPredictor, MlpTape};
 pub use model::LatentModel;
+pub use oracle::{
+    oracle_episode, OracleEpisode, SimulatorModel, SimulatorTape, ORACLE_RATE_WEIGHT,
+};
 pub use problem::NmpcProblem;
 pub use solver::{minimize_bounded, Objective, Solution, SolveReport, SolverSettings, StopReason};

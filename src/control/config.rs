@@ -1,0 +1,95 @@
+//! The NMPC settings a run is configured with (embedded in the run config of `p2t learn`).
+
+use serde::{Deserialize, Serialize};
+
+use super::SolverSettings;
+use crate::{Error, Result};
+
+/// Settings of the latent NMPC controller; independent of any seed (the random draws come
+/// from the generator passed to [`NmpcController::act`](super::NmpcController::act)).
+///
+/// ## Reference
+/// Paper §5 (K = 15, λ = 0.01, ε = 0.2); DESIGN §6, §8 (warm start, non-zero first start).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct NmpcConfig {
+    /// Prediction horizon K in control periods (paper: 15).
+    pub horizon: usize,
+    /// Weight λ of the torque penalty λ Σ‖u_k‖², torques in N·m (paper: 0.01).
+    pub lambda: f64,
+    /// Most L-BFGS-B iterations per solve.
+    pub max_iter: usize,
+    /// Stop a solve when the largest bound-clipped gradient component is at most this
+    /// (scipy's `pgtol`).
+    pub gradient_tolerance: f64,
+    /// Stop a solve when a step lowers the cost by at most this times `max(|J|, 1)`
+    /// (scipy's `factr · ε`).
+    pub cost_tolerance: f64,
+    /// Curvature pairs L-BFGS-B keeps (scipy's `m`).
+    pub memory: usize,
+    /// Also solve from the two constant full-torque sequences `±u_max` and keep the best of
+    /// the three solutions (a guard against poor local minima, at three times the cost).
+    pub multi_start: bool,
+    /// Probability ε of applying a uniform random torque instead of the NMPC torque
+    /// (paper: 0.2 while collecting data; 0 for test episodes).
+    pub epsilon: f64,
+}
+
+impl Default for NmpcConfig {
+    fn default() -> Self {
+        let solver = SolverSettings::default();
+        NmpcConfig {
+            horizon: 15,
+            lambda: 0.01,
+            max_iter: solver.max_iter,
+            gradient_tolerance: solver.gradient_tolerance,
+            cost_tolerance: solver.cost_tolerance,
+            memory: solver.memory,
+            multi_start: false,
+            epsilon: 0.2,
+        }
+    }
+}
+
+impl NmpcConfig {
+    /// Rejects settings the method cannot run with, naming the field.
+    pub fn validate(&self) -> Result<()> {
+        if self.horizon == 0 {
+            return Err(Error::invalid("horizon must be at least 1, got 0"));
+        }
+        if self.max_iter == 0 {
+            return Err(Error::invalid("max_iter must be at least 1, got 0"));
+        }
+        if self.memory == 0 {
+            return Err(Error::invalid("memory must be at least 1, got 0"));
+        }
+        for (name, value) in [
+            ("lambda", self.lambda),
+            ("gradient_tolerance", self.gradient_tolerance),
+            ("cost_tolerance", self.cost_tolerance),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(Error::invalid(format!(
+                    "{name} must be finite and ≥ 0, got {value}"
+                )));
+            }
+        }
+        if !(0.0..=1.0).contains(&self.epsilon) {
+            return Err(Error::invalid(format!(
+                "epsilon must be between 0 and 1, got {}",
+                self.epsilon
+            )));
+        }
+        Ok(())
+    }
+
+    /// The solver's stopping rules.
+    pub fn solver_settings(&self) -> SolverSettings {
+        SolverSettings {
+            max_iter: self.max_iter,
+            gradient_tolerance: self.gradient_tolerance,
+            cost_tolerance: self.cost_tolerance,
+            memory: self.memory,
+        }
+    }
+}

@@ -1,0 +1,251 @@
+//! The NMPC controller: at each frame, solve eq. 7 from the latest two features and apply the
+//! first torque (or, with probability ε, a random one).
+
+use std::time::{Duration, Instant};
+
+use rand::Rng;
+
+use super::{
+    minimize_bounded, LatentModel, MlpPredictor, NmpcConfig, NmpcProblem, SolveReport,
+    SolverSettings,
+};
+use crate::nn::Mlp;
+use crate::{Error, Result};
+
+/// What the controller did at one control step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Action {
+    /// The torques to apply, one per joint, inside `±u_max`.
+    pub torques: Vec<f64>,
+    /// Whether they were drawn at random (the ε of ε-greedy) rather than planned.
+    pub random: bool,
+    /// The kept solve's report; `None` for a random action, for which nothing is solved.
+    pub solve: Option<SolveReport>,
+    /// Wall time of all solves of this step (several with multi-start).
+    pub elapsed: Duration,
+}
+
+/// A planned torque sequence and how it was found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plan {
+    /// `u_0 … u_{K−1}`, step-major (`K · n_u` values).
+    pub torques: Vec<f64>,
+    /// One report per initial sequence tried, in the order tried.
+    pub solves: Vec<SolveReport>,
+    /// Index into `solves` of the kept (lowest-cost) solution.
+    pub best: usize,
+}
+
+/// Receding-horizon control on a latent model (Algorithm 1's "ε-greedy NMPC policy").
+///
+/// Warm start: each solve starts from the previous plan shifted by one period, its last step
+/// repeated, because the optimum moves little between frames. The first solve of an episode
+/// starts from a random sequence instead: at rest, with a model symmetric about "down", the
+/// gradient at the zero sequence is exactly zero and L-BFGS-B would stop there (DESIGN §8).
+/// With `multi_start`, the constant sequences `±u_max` are tried too and the best kept.
+///
+/// ## Reference
+/// Paper §4.1 (apply `u_0*`, re-plan at the next frame), §4.2 and Algorithm 1 (ε-greedy);
+/// DESIGN §6, §8.
+pub struct NmpcController<M: LatentModel = MlpPredictor> {
+    problem: NmpcProblem<M>,
+    settings: SolverSettings,
+    multi_start: bool,
+    epsilon: f64,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    /// The last plan, aligned so that its first step is due now; `None` at an episode start.
+    plan: Option<Vec<f64>>,
+    z_prev: Vec<f64>,
+    z_now: Vec<f64>,
+}
+
+impl NmpcController<MlpPredictor> {
+    /// The controller the learning loop uses: the learned `predictor` (input
+    /// `[z_prev, z_now, u/u_max]`), torque limits `u_max` (N·m), and `z_ref`, the encoding of
+    /// the target frame.
+    pub fn from_predictor(
+        predictor: &Mlp,
+        u_max: &[f64],
+        z_ref: Vec<f32>,
+        config: &NmpcConfig,
+    ) -> Result<Self> {
+        let model = MlpPredictor::new(predictor, u_max)?;
+        let z_ref: Vec<f64> = z_ref.into_iter().map(f64::from).collect();
+        NmpcController::new(model, u_max, &z_ref, config)
+    }
+}
+
+impl<M: LatentModel> NmpcController<M> {
+    /// A controller for any [`LatentModel`].
+    pub fn new(model: M, u_max: &[f64], z_ref: &[f64], config: &NmpcConfig) -> Result<Self> {
+        config.validate()?;
+        let n_z = model.n_z();
+        let problem = NmpcProblem::new(model, config.horizon, config.lambda, u_max, z_ref)?;
+        let (lower, upper) = problem.bounds();
+        Ok(NmpcController {
+            problem,
+            settings: config.solver_settings(),
+            multi_start: config.multi_start,
+            epsilon: config.epsilon,
+            lower,
+            upper,
+            plan: None,
+            z_prev: vec![0.0; n_z],
+            z_now: vec![0.0; n_z],
+        })
+    }
+
+    /// Forgets the plan: the next solve starts afresh, as at the start of an episode.
+    pub fn reset(&mut self) {
+        self.plan = None;
+    }
+
+    /// Changes ε, e.g. to 0 for a greedy test episode.
+    pub fn set_epsilon(&mut self, epsilon: f64) -> Result<()> {
+        if !(0.0..=1.0).contains(&epsilon) {
+            return Err(Error::invalid(format!(
+                "epsilon must be between 0 and 1, got {epsilon}"
+            )));
+        }
+        self.epsilon = epsilon;
+        Ok(())
+    }
+
+    /// The NMPC problem, e.g. for the predictions of the last solve.
+    pub fn problem(&self) -> &NmpcProblem<M> {
+        &self.problem
+    }
+
+    /// One control step from the encoder's features of the previous and the current frame:
+    /// with probability ε a uniform random torque in the bounds, otherwise the first torque
+    /// of the planned sequence.
+    pub fn act<R: Rng + ?Sized>(
+        &mut self,
+        z_prev: &[f32],
+        z_now: &[f32],
+        rng: &mut R,
+    ) -> Result<Action> {
+        let n_z = self.problem.n_z();
+        for (name, z) in [("z_prev", z_prev), ("z_now", z_now)] {
+            if z.len() != n_z {
+                return Err(Error::invalid(format!(
+                    "{name} must have {n_z} value(s), got {}",
+                    z.len()
+                )));
+            }
+        }
+        let widen = |dst: &mut Vec<f64>, src: &[f32]| {
+            dst.iter_mut()
+                .zip(src)
+                .for_each(|(d, &s)| *d = f64::from(s))
+        };
+        // Borrow the buffers out of `self` for the call, and put them back.
+        let (mut prev, mut now) = (
+            std::mem::take(&mut self.z_prev),
+            std::mem::take(&mut self.z_now),
+        );
+        widen(&mut prev, z_prev);
+        widen(&mut now, z_now);
+        let action = self.act_f64(&prev, &now, rng);
+        (self.z_prev, self.z_now) = (prev, now);
+        action
+    }
+
+    /// [`NmpcController::act`] for `f64` features (e.g. the oracle's exact ones).
+    pub fn act_f64<R: Rng + ?Sized>(
+        &mut self,
+        z_prev: &[f64],
+        z_now: &[f64],
+        rng: &mut R,
+    ) -> Result<Action> {
+        let n_u = self.problem.n_u();
+        if self.epsilon > 0.0 && rng.random::<f64>() < self.epsilon {
+            // Keep the plan aligned with time so the next solve still warm-starts well.
+            if let Some(plan) = self.plan.as_mut() {
+                shift_one_period(plan, n_u);
+            }
+            let torques = self
+                .problem
+                .u_max()
+                .iter()
+                .map(|&u| rng.random_range(-u..=u))
+                .collect();
+            return Ok(Action {
+                torques,
+                random: true,
+                solve: None,
+                elapsed: Duration::ZERO,
+            });
+        }
+        let started = Instant::now();
+        let plan = self.plan(z_prev, z_now, rng)?;
+        Ok(Action {
+            torques: plan.torques[..n_u].to_vec(),
+            random: false,
+            solve: Some(plan.solves[plan.best]),
+            elapsed: started.elapsed(),
+        })
+    }
+
+    /// Solves eq. 7 from the features `(z_{−1}, z_0)` and keeps the solution as the next warm
+    /// start; `rng` draws the first initial sequence of an episode.
+    pub fn plan<R: Rng + ?Sized>(
+        &mut self,
+        z_prev: &[f64],
+        z_now: &[f64],
+        rng: &mut R,
+    ) -> Result<Plan> {
+        self.problem.set_features(z_prev, z_now)?;
+        let n_u = self.problem.n_u();
+        let first = match self.plan.take() {
+            Some(mut previous) => {
+                shift_one_period(&mut previous, n_u);
+                previous
+            }
+            None => self
+                .lower
+                .iter()
+                .zip(&self.upper)
+                .map(|(&lo, &hi)| rng.random_range(lo..=hi))
+                .collect(),
+        };
+        let mut starts = vec![first];
+        if self.multi_start {
+            starts.push(self.upper.clone());
+            starts.push(self.lower.clone());
+        }
+        let mut best: Option<(Vec<f64>, usize, f64)> = None;
+        let mut solves = Vec::with_capacity(starts.len());
+        for start in &starts {
+            let solution = minimize_bounded(
+                &mut self.problem,
+                start,
+                &self.lower,
+                &self.upper,
+                &self.settings,
+            )?;
+            if best.as_ref().is_none_or(|b| solution.report.cost < b.2) {
+                best = Some((solution.x, solves.len(), solution.report.cost));
+            }
+            solves.push(solution.report);
+        }
+        let (torques, best, _) =
+            best.ok_or_else(|| Error::invalid("no initial sequence to solve from"))?;
+        self.plan = Some(torques.clone());
+        Ok(Plan {
+            torques,
+            solves,
+            best,
+        })
+    }
+}
+
+/// Drops the step just applied and repeats the last one: `[u_1, …, u_{K−1}, u_{K−1}]`.
+fn shift_one_period(plan: &mut [f64], n_u: usize) {
+    let len = plan.len();
+    if len > n_u {
+        plan.copy_within(n_u.., 0);
+        plan.copy_within(len - 2 * n_u..len - n_u, len - n_u);
+    }
+}

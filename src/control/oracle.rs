@@ -1,0 +1,282 @@
+//! The oracle check: the same NMPC problem, solver and controller driven by the true
+//! dynamics instead of a learned model. If this fails to swing the arm up, no learned model
+//! could be blamed.
+
+use rand::Rng;
+
+use super::{LatentModel, NmpcConfig, NmpcController, SolveReport};
+use crate::data::Trajectory;
+use crate::env::{make_env, Env, EnvConfig};
+use crate::{Error, Result};
+
+/// The simulator as a [`LatentModel`] on hand-made features of the true state.
+///
+/// Features, per link `i` with absolute angle `θ_i` and absolute rate `ω_i`:
+/// `(cos θ_1, sin θ_1, …, cos θ_n, sin θ_n, w·ω_1, …, w·ω_n)` with the rate weight `w`.
+/// On (cos, sin) the squared distance to the target is `2 − 2 cos(θ − π)`, wrap-free like an
+/// image, and like the learned latent it is symmetric about "down", so the oracle also
+/// exercises the non-zero first start of DESIGN §8. The prediction ignores `z_prev`: the
+/// features hold the whole state.
+///
+/// **Gradients by finite differences through the simulator.** The step map
+/// `z ↦ φ(simulate(φ⁻¹(z), u))` is smooth (fixed-step RK4 of a smooth ODE, with `φ⁻¹`
+/// through `atan2`), so central differences with `h = 1e-5` are accurate to about
+/// `h² + ε/h ≈ 1e-10`, far inside what L-BFGS-B's line search needs. Torques saturate at
+/// `±u_max` inside the simulator, which would halve a central difference taken at a bound;
+/// there the difference is one-sided, towards the inside. An exact adjoint would need the
+/// simulator's Jacobians, which the [`Env`] trait does not expose (and need not: the oracle
+/// is a check, not the hot path).
+///
+/// ## Reference
+/// DESIGN §8 (with true dynamics, K = 15, λ = 0.01 and L-BFGS-B lift `pendulum-gravity`).
+pub struct SimulatorModel {
+    env: Box<dyn Env>,
+    links: usize,
+    rate_weight: f64,
+    u_max: Vec<f64>,
+    state: Vec<f64>,
+    features: Vec<f64>,
+    z_plus: Vec<f64>,
+    z_minus: Vec<f64>,
+    u_work: Vec<f64>,
+}
+
+/// The Jacobians of one oracle step, `∂z_next/∂z_now` (`n_z × n_z`) and `∂z_next/∂u`
+/// (`n_z × n_u`), row-major.
+#[derive(Debug, Clone)]
+pub struct SimulatorTape {
+    d_z: Vec<f64>,
+    d_u: Vec<f64>,
+}
+
+/// Step of the central differences, in feature and torque units.
+const FD_STEP: f64 = 1e-5;
+
+impl SimulatorModel {
+    /// The oracle for the system `config` describes, with rate weight `rate_weight` (> 0).
+    pub fn new(config: &EnvConfig, rate_weight: f64) -> Result<Self> {
+        if !(rate_weight.is_finite() && rate_weight > 0.0) {
+            return Err(Error::invalid(format!(
+                "rate_weight must be finite and > 0, got {rate_weight}"
+            )));
+        }
+        let env = make_env(config)?;
+        let links = config.links;
+        let n_z = 3 * links;
+        Ok(SimulatorModel {
+            u_max: env.torque_limits().to_vec(),
+            env,
+            links,
+            rate_weight,
+            state: vec![0.0; 2 * links],
+            features: vec![0.0; n_z],
+            z_plus: vec![0.0; n_z],
+            z_minus: vec![0.0; n_z],
+            u_work: vec![0.0; links],
+        })
+    }
+
+    /// The features of a true state (angles then rates, `q2` relative to link 1).
+    pub fn features(&self, state: &[f64]) -> Vec<f64> {
+        let mut z = vec![0.0; 3 * self.links];
+        self.write_features(state, &mut z);
+        z
+    }
+
+    /// The features of the target: every link up (absolute angle π), at rest.
+    pub fn target_features(&self) -> Vec<f64> {
+        let mut up = vec![0.0; 2 * self.links];
+        up[0] = std::f64::consts::PI;
+        self.features(&up)
+    }
+
+    fn write_features(&self, state: &[f64], z: &mut [f64]) {
+        let n = self.links;
+        let (mut theta, mut omega) = (0.0, 0.0);
+        for i in 0..n {
+            // Joint angles and rates are relative to the previous link; features use absolute.
+            theta += state[i];
+            omega += state[n + i];
+            z[2 * i] = theta.cos();
+            z[2 * i + 1] = theta.sin();
+            z[2 * n + i] = self.rate_weight * omega;
+        }
+    }
+
+    fn write_state(&self, z: &[f64], state: &mut [f64]) {
+        let n = self.links;
+        let (mut previous_theta, mut previous_omega) = (0.0, 0.0);
+        for i in 0..n {
+            let theta = z[2 * i + 1].atan2(z[2 * i]);
+            let omega = z[2 * n + i] / self.rate_weight;
+            state[i] = theta - previous_theta;
+            state[n + i] = omega - previous_omega;
+            (previous_theta, previous_omega) = (theta, omega);
+        }
+    }
+
+    /// `z_next = φ(simulate(φ⁻¹(z), u))`.
+    fn transition(&mut self, z: &[f64], u: &[f64], z_next: &mut [f64]) -> Result<()> {
+        let mut state = std::mem::take(&mut self.state);
+        self.write_state(z, &mut state);
+        self.env.reset(&state)?;
+        self.env.step(u)?;
+        state.copy_from_slice(self.env.state());
+        self.write_features(&state, z_next);
+        self.state = state;
+        Ok(())
+    }
+}
+
+impl LatentModel for SimulatorModel {
+    type Tape = SimulatorTape;
+
+    fn n_z(&self) -> usize {
+        3 * self.links
+    }
+
+    fn n_u(&self) -> usize {
+        self.links
+    }
+
+    fn new_tape(&self) -> SimulatorTape {
+        let n_z = self.n_z();
+        SimulatorTape {
+            d_z: vec![0.0; n_z * n_z],
+            d_u: vec![0.0; n_z * self.links],
+        }
+    }
+
+    fn step(
+        &mut self,
+        _z_prev: &[f64],
+        z_now: &[f64],
+        u: &[f64],
+        z_next: &mut [f64],
+        tape: &mut SimulatorTape,
+    ) -> Result<()> {
+        let n_z = self.n_z();
+        let n_u = self.links;
+        self.transition(z_now, u, z_next)?;
+        let mut z = std::mem::take(&mut self.features);
+        let (mut plus, mut minus) = (
+            std::mem::take(&mut self.z_plus),
+            std::mem::take(&mut self.z_minus),
+        );
+        z.copy_from_slice(z_now);
+        for j in 0..n_z {
+            z[j] = z_now[j] + FD_STEP;
+            self.transition(&z, u, &mut plus)?;
+            z[j] = z_now[j] - FD_STEP;
+            self.transition(&z, u, &mut minus)?;
+            z[j] = z_now[j];
+            for r in 0..n_z {
+                tape.d_z[r * n_z + j] = (plus[r] - minus[r]) / (2.0 * FD_STEP);
+            }
+        }
+        let mut v = std::mem::take(&mut self.u_work);
+        v.copy_from_slice(u);
+        for j in 0..n_u {
+            // One-sided at a bound, where the simulator would clamp the perturbed torque.
+            let up = FD_STEP.min(self.u_max[j] - u[j]).max(0.0);
+            let down = FD_STEP.min(self.u_max[j] + u[j]).max(0.0);
+            v[j] = u[j] + up;
+            self.transition(z_now, &v, &mut plus)?;
+            v[j] = u[j] - down;
+            self.transition(z_now, &v, &mut minus)?;
+            v[j] = u[j];
+            for r in 0..n_z {
+                tape.d_u[r * n_u + j] = (plus[r] - minus[r]) / (up + down);
+            }
+        }
+        (self.features, self.z_plus, self.z_minus, self.u_work) = (z, plus, minus, v);
+        Ok(())
+    }
+
+    fn step_vjp(
+        &mut self,
+        tape: &SimulatorTape,
+        g_next: &[f64],
+        _g_prev: &mut [f64],
+        g_now: &mut [f64],
+        g_u: &mut [f64],
+    ) {
+        let n_z = self.n_z();
+        let n_u = self.links;
+        for (r, &g) in g_next.iter().enumerate() {
+            for (acc, &d) in g_now.iter_mut().zip(&tape.d_z[r * n_z..(r + 1) * n_z]) {
+                *acc += g * d;
+            }
+            for (acc, &d) in g_u.iter_mut().zip(&tape.d_u[r * n_u..(r + 1) * n_u]) {
+                *acc += g * d;
+            }
+        }
+    }
+}
+
+/// An episode of the oracle controller: the trajectory, the error and every solve.
+#[derive(Debug, Clone)]
+pub struct OracleEpisode {
+    /// States and applied torques, in the `simulate` CSV layout.
+    pub trajectory: Trajectory,
+    /// After each step, the largest absolute link-angle error to "up", in degrees (§7).
+    pub errors_deg: Vec<f64>,
+    /// One report per control step.
+    pub solves: Vec<SolveReport>,
+}
+
+impl OracleEpisode {
+    /// The paper's metric: mean of the error over the last 10 steps (DESIGN §7).
+    pub fn final_error_deg(&self) -> f64 {
+        let tail = &self.errors_deg[self.errors_deg.len().saturating_sub(10)..];
+        if tail.is_empty() {
+            f64::NAN
+        } else {
+            tail.iter().sum::<f64>() / tail.len() as f64
+        }
+    }
+}
+
+/// Rate weight of the oracle features: near the target a rate of 1 rad/s costs as much as
+/// an angle error of 0.3 rad. With 0.1 the rod arrives sooner but overshoots; with 1 the
+/// swing-up takes three times as long; 0.3 lifts `pendulum-gravity` in 8 steps, as in DESIGN §8.
+pub const ORACLE_RATE_WEIGHT: f64 = 0.3;
+
+/// Runs `steps` greedy NMPC steps (ε = 0) on the true dynamics of `env_config` from rest,
+/// with `nmpc`'s horizon, weight and solver settings; `rng` draws the first initial sequence.
+pub fn oracle_episode<R: Rng + ?Sized>(
+    env_config: &EnvConfig,
+    nmpc: &NmpcConfig,
+    steps: usize,
+    rng: &mut R,
+) -> Result<OracleEpisode> {
+    let model = SimulatorModel::new(env_config, ORACLE_RATE_WEIGHT)?;
+    let z_ref = model.target_features();
+    let greedy = NmpcConfig {
+        epsilon: 0.0,
+        ..nmpc.clone()
+    };
+    let mut env = make_env(env_config)?;
+    env.reset(&env_config.rest_state())?;
+    let mut controller = NmpcController::new(model, env.torque_limits(), &z_ref, &greedy)?;
+    let mut trajectory = Trajectory::starting_at(env.as_ref());
+    let features = |env: &dyn Env, c: &NmpcController<SimulatorModel>| {
+        c.problem().model().features(env.state())
+    };
+    let mut z_prev = features(env.as_ref(), &controller);
+    let mut errors_deg = Vec::with_capacity(steps);
+    let mut solves = Vec::with_capacity(steps);
+    for _ in 0..steps {
+        let z_now = features(env.as_ref(), &controller);
+        let action = controller.act_f64(&z_prev, &z_now, rng)?;
+        trajectory.record_step(env.as_mut(), &action.torques)?;
+        errors_deg.push(env.angle_errors_deg().into_iter().fold(0.0, f64::max));
+        solves.extend(action.solve);
+        z_prev = z_now;
+    }
+    Ok(OracleEpisode {
+        trajectory,
+        errors_deg,
+        solves,
+    })
+}
