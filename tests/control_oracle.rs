@@ -1,0 +1,33 @@
+//! The oracle check: NMPC on the true dynamics swings every preset up from rest.
+
+use p2t::control::{oracle_episode, NmpcConfig};
+use p2t::env::Preset;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+fn final_error(preset: Preset) -> f64 {
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let episode =
+        oracle_episode(&preset.env_config(), &NmpcConfig::default(), 100, &mut rng).unwrap();
+    assert_eq!(episode.trajectory.steps(), 100);
+    assert_eq!(episode.solves.len(), 100);
+    episode.final_error_deg()
+}
+
+#[test]
+fn oracle_swings_up_the_planar_pendulum() {
+    let error = final_error(Preset::Pendulum);
+    assert!(error < 10.0, "final error {error}°");
+}
+
+#[test]
+fn oracle_swings_up_the_pendulum_under_gravity() {
+    let error = final_error(Preset::PendulumGravity);
+    assert!(error < 10.0, "final error {error}°");
+}
+
+#[test]
+fn oracle_swings_up_the_double_pendulum() {
+    let error = final_error(Preset::DoublePendulum);
+    assert!(error < 10.0, "final error {error}°");
+}
