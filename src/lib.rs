@@ -17,6 +17,10 @@
 //! - [`pca`]: the fixed linear front end that reduces frames to their principal components.
 //! - [`ddm`]: the deep dynamical model — encoder, decoder, predictor — and its joint training.
 //! - [`nn`]: the small perceptrons, their batched passes and Adam, by hand.
+//! - [`control`]: latent-space NMPC (eq. 7) with L-BFGS-B, warm starts and ε-greedy
+//!   exploration, and the oracle check that drives it with the true dynamics.
+//! - [`learn`]: the adaptive loop of Algorithm 1, its run folders, resume and statistics.
+//! - [`config`]: configuration files and `--set key=value` overrides.
 //! - [`report`]: images, animations and figures.
 //!
 //! The `p2t` binary is a thin shell over these modules (`src/cli`). Section numbers in comments
@@ -24,10 +28,12 @@
 
 pub mod cli;
 pub mod config;
+pub mod control;
 pub mod data;
 pub mod ddm;
 pub mod env;
 pub mod error;
+pub mod learn;
 pub mod nn;
 pub mod pca;
 pub mod report;

@@ -48,13 +48,23 @@ pub fn run(args: Args) -> Result<()> {
     match &args.seeds {
         Some(text) => run_seeds(config, &parse_seeds(text)?, args.out.as_deref()),
         None => {
-            let out = args.out.clone().unwrap_or_else(|| {
-                default_dir(&format!("{}-seed{}", config.preset, config.seed))
-            });
+            let out = args
+                .out
+                .clone()
+                .unwrap_or_else(|| default_dir(&format!("{}-seed{}", config.preset, config.seed)));
             let run = RunDir::create(&out)?;
-            eprintln!("p2t learn: {} seed {} -> {}", config.preset, config.seed, out.display());
-            let summary = learn(&config, &run, &mut RunProgress::new(format!("seed {}", config.seed), Display::auto()))
-                .with_context(|| format!("run {}", out.display()))?;
+            eprintln!(
+                "p2t learn: {} seed {} -> {}",
+                config.preset,
+                config.seed,
+                out.display()
+            );
+            let summary = learn(
+                &config,
+                &run,
+                &mut RunProgress::new(format!("seed {}", config.seed), Display::auto()),
+            )
+            .with_context(|| format!("run {}", out.display()))?;
             print_summary(&summary, &out);
             Ok(())
         }
@@ -102,7 +112,11 @@ fn flatten(prefix: &str, value: &toml::Value) -> Vec<String> {
         toml::Value::Table(t) => t
             .iter()
             .flat_map(|(k, v)| {
-                let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                let key = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
                 flatten(&key, v)
             })
             .collect(),
@@ -118,8 +132,12 @@ fn resume(dir: &Path, trials: Option<usize>) -> Result<()> {
         config.validate()?;
     }
     eprintln!("p2t learn: resuming {}", dir.display());
-    let summary = learn(&config, &run, &mut RunProgress::new(format!("seed {}", config.seed), Display::auto()))
-        .with_context(|| format!("run {}", dir.display()))?;
+    let summary = learn(
+        &config,
+        &run,
+        &mut RunProgress::new(format!("seed {}", config.seed), Display::auto()),
+    )
+    .with_context(|| format!("run {}", dir.display()))?;
     print_summary(&summary, dir);
     Ok(())
 }
@@ -128,10 +146,17 @@ fn resume(dir: &Path, trials: Option<usize>) -> Result<()> {
 /// `aggregate.json` and `learning_curves.png` in the parent folder.
 fn run_seeds(config: LearnConfig, seeds: &[u64], out: Option<&Path>) -> Result<()> {
     let out = out.map(Path::to_path_buf).unwrap_or_else(|| {
-        default_dir(&format!("{}-seeds{}-{}", config.preset, seeds[0], seeds[seeds.len() - 1]))
+        default_dir(&format!(
+            "{}-seeds{}-{}",
+            config.preset,
+            seeds[0],
+            seeds[seeds.len() - 1]
+        ))
     });
     let parent = RunDir::create(&out)?;
-    let workers = std::thread::available_parallelism().map_or(1, |n| n.get()).min(seeds.len());
+    let workers = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(seeds.len());
     eprintln!(
         "p2t learn: {} seeds {:?} on {workers} core(s) -> {}",
         config.preset,
@@ -155,15 +180,23 @@ fn run_seeds(config: LearnConfig, seeds: &[u64], out: Option<&Path>) -> Result<(
                         seed_config.train.parallel = workers == 1 && config.train.parallel;
                         let result = RunDir::create(&parent.join(format!("seed-{seed}")))
                             .and_then(|run| {
-                                learn(&seed_config, &run, &mut RunProgress::new(format!("seed {seed}"), display.clone()))
-                            });
+                                learn(
+                                    &seed_config,
+                                    &run,
+                                    &mut RunProgress::new(format!("seed {seed}"), display.clone()),
+                                )
+                            })
+                            .map_err(anyhow::Error::from);
                         done.push((seed, result));
                     }
                     done
                 })
             })
             .collect();
-        handles.into_iter().flat_map(|h| h.join().unwrap_or_default()).collect()
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap_or_default())
+            .collect()
     });
     let mut summaries = Vec::new();
     for (seed, result) in results {
@@ -177,11 +210,22 @@ fn run_seeds(config: LearnConfig, seeds: &[u64], out: Option<&Path>) -> Result<(
         bail!("every seed failed");
     }
     let aggregate = Aggregate::from_summaries(&summaries);
-    parent.write("aggregate.json", serde_json::to_string_pretty(&aggregate)?.as_bytes())?;
-    crate::learn::write_learning_curves(&parent.join("learning_curves.png"), &summaries, &aggregate)?;
+    parent.write(
+        "aggregate.json",
+        serde_json::to_string_pretty(&aggregate)?.as_bytes(),
+    )?;
+    crate::learn::write_learning_curves(
+        &parent.join("learning_curves.png"),
+        &summaries,
+        &aggregate,
+    )?;
     print_seed_table(&summaries, &out);
     if summaries.len() < seeds.len() {
-        bail!("{} of {} seeds failed", seeds.len() - summaries.len(), seeds.len());
+        bail!(
+            "{} of {} seeds failed",
+            seeds.len() - summaries.len(),
+            seeds.len()
+        );
     }
     Ok(())
 }
@@ -193,8 +237,15 @@ fn default_dir(name: &str) -> PathBuf {
 fn print_summary(summary: &Summary, out: &Path) {
     println!("trial  frames  test error (deg)");
     for t in &summary.trials {
-        let mark = if t.test_error_deg < crate::learn::SUCCESS_DEG { "  < 10°" } else { "" };
-        println!("{:>5}  {:>6}  {:>8.2}{mark}", t.trial, t.frames, t.test_error_deg);
+        let mark = if t.test_error_deg < crate::learn::SUCCESS_DEG {
+            "  < 10°"
+        } else {
+            ""
+        };
+        println!(
+            "{:>5}  {:>6}  {:>8.2}{mark}",
+            t.trial, t.frames, t.test_error_deg
+        );
     }
     match summary.first_success_trial {
         Some(k) => println!(
@@ -214,9 +265,16 @@ fn print_summary(summary: &Summary, out: &Path) {
 fn print_seed_table(summaries: &[Summary], out: &Path) {
     println!("seed  first success  final error (deg)  wall (s)");
     for s in summaries {
-        let first = s.first_success_trial.map_or("-".to_string(), |k| k.to_string());
-        let last = s.final_error_deg.map_or("-".to_string(), |e| format!("{e:.2}"));
-        println!("{:>4}  {:>13}  {:>17}  {:>8.0}", s.seed, first, last, s.wall_seconds);
+        let first = s
+            .first_success_trial
+            .map_or("-".to_string(), |k| k.to_string());
+        let last = s
+            .final_error_deg
+            .map_or("-".to_string(), |e| format!("{e:.2}"));
+        println!(
+            "{:>4}  {:>13}  {:>17}  {:>8.0}",
+            s.seed, first, last, s.wall_seconds
+        );
     }
     println!("aggregate in {}", out.join("aggregate.json").display());
 }

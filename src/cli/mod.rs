@@ -1,7 +1,9 @@
 //! The definition of the command-line interface and the glue to the library; no method lives
 //! here.
 
+mod control;
 mod info;
+mod learn;
 mod render;
 mod simulate;
 
@@ -21,21 +23,27 @@ pub struct Cli {
 /// The subcommands, one per stage of the method.
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Learn to bring the system to its target from pixels alone (Algorithm 1): the main job.
+    Learn(learn::Args),
     /// Simulate a system under a given torque sequence and write its trajectory as CSV.
     Simulate(simulate::Args),
     /// Render a pose as PNG, or a simulated trajectory as an animated GIF.
     Render(render::Args),
     /// Show a preset's parameters.
     Info(info::Args),
+    /// Run the NMPC controller from rest and record the episode as CSV and GIF.
+    Control(control::Args),
 }
 
 /// Parses the command line and runs the chosen subcommand.
 pub fn run() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
+        Command::Learn(args) => learn::run(args),
         Command::Simulate(args) => simulate::run(args),
         Command::Render(args) => render::run(args),
         Command::Info(args) => info::run(args),
+        Command::Control(args) => control::run(args),
     }
 }
 

@@ -28,7 +28,9 @@ pub fn parse_seeds(text: &str) -> Result<Vec<u64>> {
     sorted.sort_unstable();
     sorted.dedup();
     if sorted.len() != seeds.len() {
-        return Err(Error::invalid(format!("--seeds lists a seed twice: '{text}'")));
+        return Err(Error::invalid(format!(
+            "--seeds lists a seed twice: '{text}'"
+        )));
     }
     if seeds.is_empty() {
         return Err(bad());

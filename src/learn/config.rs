@@ -93,9 +93,8 @@ impl LearnConfig {
                 self.score_steps, self.test_steps
             )));
         }
-        let section = |name: &str, r: Result<()>| {
-            r.map_err(|e| Error::invalid(format!("{name}.{e}")))
-        };
+        let section =
+            |name: &str, r: Result<()>| r.map_err(|e| Error::invalid(format!("{name}.{e}")));
         section("env", self.env.validate())?;
         section("ddm", self.ddm.validate())?;
         section("train", self.train.validate())?;

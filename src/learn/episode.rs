@@ -91,11 +91,13 @@ pub fn score_episode(episode: &Episode, links: usize, score_steps: usize) -> Epi
     let angles = absolute_angles(episode, links);
     let rows = angles.len();
     let tail = score_steps.min(rows).max(1);
-    let per_link = |k: usize, f: &dyn Fn(f64) -> f64| angles.iter().map(move |a| f(a[k]));
     let link_error_deg: Vec<f64> = (0..links)
         .map(|k| {
-            let errs: Vec<f64> = per_link(k, &|a| wrapped_error_deg(a, std::f64::consts::PI)).collect();
-            errs[rows - tail..].iter().sum::<f64>() / tail as f64
+            angles[rows - tail..]
+                .iter()
+                .map(|a| wrapped_error_deg(a[k], std::f64::consts::PI))
+                .sum::<f64>()
+                / tail as f64
         })
         .collect();
     let max_angle_deg = max_angles_deg(&angles, links);

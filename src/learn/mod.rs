@@ -14,18 +14,22 @@
 mod aggregate;
 mod config;
 mod episode;
+mod figures;
 mod progress;
 mod records;
 mod run_dir;
 mod state;
+mod warm_start;
 
 pub use aggregate::{parse_seeds, Aggregate, TrialStats};
 pub use config::LearnConfig;
 pub use episode::{controlled_episode, score_episode, ControlledEpisode, EpisodeScore};
+pub use figures::{write_learning_curve, write_learning_curves, write_run_figures};
 pub use progress::{Display, Event, Observer, Quiet, RunProgress};
 pub use records::{trials_csv, Summary, TrialRecord, TrialSummary, SUCCESS_DEG};
 pub use run_dir::{timestamp_utc, write_atomic, RunDir};
 pub use state::{RunState, Stream};
+pub use warm_start::carry_across_pca;
 
 use std::time::Instant;
 
@@ -56,6 +60,7 @@ pub fn learn(config: &LearnConfig, run: &RunDir, observer: &mut dyn Observer) ->
         }
     };
     let mut model = state.load_model(run)?;
+    let mut last_test = None;
 
     for trial in state.completed_trials + 1..=config.trials {
         observer.on(Event::TrialStarted {
@@ -70,8 +75,12 @@ pub fn learn(config: &LearnConfig, run: &RunDir, observer: &mut dyn Observer) ->
 
         // Greedy test episode (ε = 0, not added to the data): the trial's score.
         let z_ref = ddm.encode(&target);
-        let mut controller =
-            NmpcController::from_predictor(ddm.predictor(), ddm.u_max(), z_ref.clone(), &config.nmpc)?;
+        let mut controller = NmpcController::from_predictor(
+            ddm.predictor(),
+            ddm.u_max(),
+            z_ref.clone(),
+            &config.nmpc,
+        )?;
         controller.set_epsilon(0.0)?;
         let test = controlled_episode(
             env.as_mut(),
@@ -115,19 +124,61 @@ pub fn learn(config: &LearnConfig, run: &RunDir, observer: &mut dyn Observer) ->
         state.commit_trial(run, config, &data, &ddm, &test, record.clone(), started)?;
         observer.on(Event::TrialDone { record: &record });
         model = Some(ddm);
+        last_test = Some(test);
     }
-    let summary = state.summary(config);
     if let Some(ddm) = &model {
-        crate::report::run_figures(run, config, &state, ddm, &data, env.as_mut())?;
+        let test = match last_test {
+            Some(test) => test,
+            // Resumed after the last trial: replay its test episode (same model, same stream).
+            None => replay_test(config, &state, ddm, env.as_mut(), observer)?,
+        };
+        write_run_figures(run, config, &state.records, ddm, &data, &test)?;
     }
-    Ok(summary)
+    Ok(state.summary(config))
+}
+
+/// The greedy test episode of the last completed trial, run again with its model.
+fn replay_test(
+    config: &LearnConfig,
+    state: &RunState,
+    ddm: &Ddm,
+    env: &mut dyn Env,
+    observer: &mut dyn Observer,
+) -> Result<ControlledEpisode> {
+    let target = env.target_frame();
+    let mut controller = NmpcController::from_predictor(
+        ddm.predictor(),
+        ddm.u_max(),
+        ddm.encode(&target),
+        &config.nmpc,
+    )?;
+    controller.set_epsilon(0.0)?;
+    let trial = state.completed_trials;
+    controlled_episode(
+        env,
+        ddm,
+        &mut controller,
+        config.test_steps,
+        &mut state.rng(Stream::Test, trial, 0),
+        "test",
+        observer,
+    )
 }
 
 /// Trial 0: `episodes_per_trial` episodes of uniform random torques.
-fn random_trial(config: &LearnConfig, env: &mut dyn Env, observer: &mut dyn Observer) -> Result<Dataset> {
+fn random_trial(
+    config: &LearnConfig,
+    env: &mut dyn Env,
+    observer: &mut dyn Observer,
+) -> Result<Dataset> {
     let mut data = Dataset::new(config.env.clone(), Some(config.preset), config.seed)?;
     let mut rng = state::stream_rng(config.seed, Stream::Explore, 0, 0);
-    let episodes: Vec<Episode> = collect_random(env, config.episodes_per_trial, config.episode_steps, &mut rng)?;
+    let episodes: Vec<Episode> = collect_random(
+        env,
+        config.episodes_per_trial,
+        config.episode_steps,
+        &mut rng,
+    )?;
     data.extend(episodes)?;
     observer.on(Event::Note {
         message: &format!("trial 0: {} frames under random torques", data.len()),
@@ -155,7 +206,7 @@ fn fit_model(
     let seed = config.seed;
     let (mut ddm, train_config) = match previous {
         Some(mut ddm) if config.warm_start => {
-            ddm.refit_pca(pca)?;
+            carry_across_pca(&mut ddm, pca)?;
             let tc = TrainConfig {
                 max_steps: config.warm_max_steps,
                 ..config.train.clone()

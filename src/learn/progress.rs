@@ -11,11 +11,23 @@ use super::records::TrialRecord;
 #[derive(Debug, Clone, Copy)]
 pub enum Event<'a> {
     /// A trial begins; `frames` is the data it will train on.
-    TrialStarted { trial: usize, trials: usize, frames: usize },
+    TrialStarted {
+        trial: usize,
+        trials: usize,
+        frames: usize,
+    },
     /// Training progress: Adam steps so far out of the cap, latest validation loss.
-    Training { step: usize, max_steps: usize, val_loss: Option<f64> },
+    Training {
+        step: usize,
+        max_steps: usize,
+        val_loss: Option<f64>,
+    },
     /// An episode is under way (`label` names it: random, test, ε-greedy).
-    Episode { label: &'a str, step: usize, steps: usize },
+    Episode {
+        label: &'a str,
+        step: usize,
+        steps: usize,
+    },
     /// A controlled trial is done.
     TrialDone { record: &'a TrialRecord },
     /// A free-form note (data collected, resumed, files written).
@@ -77,7 +89,11 @@ impl RunProgress {
     }
 
     fn line(&self, text: &str) {
-        let stamp = format!("[{:>7.1}s {}]", self.started.elapsed().as_secs_f64(), self.label);
+        let stamp = format!(
+            "[{:>7.1}s {}]",
+            self.started.elapsed().as_secs_f64(),
+            self.label
+        );
         match &self.display {
             Display::Bars(multi) => {
                 let _ = multi.println(format!("{stamp} {text}"));
@@ -89,7 +105,9 @@ impl RunProgress {
     /// Plain lines for long work at most every 10 s, so logs stay readable.
     fn throttled_line(&mut self, text: &str) {
         if matches!(self.display, Display::Lines) {
-            let due = self.last_line.is_none_or(|t| t.elapsed().as_secs_f64() >= 10.0);
+            let due = self
+                .last_line
+                .is_none_or(|t| t.elapsed().as_secs_f64() >= 10.0);
             if due {
                 self.last_line = Some(Instant::now());
                 self.line(text);
@@ -110,7 +128,11 @@ impl RunProgress {
         if let Display::Bars(multi) = &self.display {
             let bar = match self.work_bar.take() {
                 Some(bar) => bar,
-                None => self.bar(multi, len, "{prefix:>8} {msg:<28} [{bar:30}] {pos}/{len} {elapsed}"),
+                None => self.bar(
+                    multi,
+                    len,
+                    "{prefix:>8} {msg:<28} [{bar:30}] {pos}/{len} {elapsed}",
+                ),
             };
             bar.set_length(len);
             bar.set_message(message);
@@ -122,10 +144,18 @@ impl RunProgress {
 impl Observer for RunProgress {
     fn on(&mut self, event: Event<'_>) {
         match event {
-            Event::TrialStarted { trial, trials, frames } => {
+            Event::TrialStarted {
+                trial,
+                trials,
+                frames,
+            } => {
                 if let Display::Bars(multi) = &self.display {
                     if self.trial_bar.is_none() {
-                        let bar = self.bar(multi, trials as u64, "{prefix:>8} trials {bar:30} {pos}/{len} {msg}");
+                        let bar = self.bar(
+                            multi,
+                            trials as u64,
+                            "{prefix:>8} trials {bar:30} {pos}/{len} {msg}",
+                        );
                         self.trial_bar = Some(bar);
                     }
                 }
@@ -134,9 +164,15 @@ impl Observer for RunProgress {
                     bar.set_message(format!("trial {trial}: training on {frames} frames"));
                 }
                 self.last_line = None;
-                self.line(&format!("trial {trial}/{trials}: training on {frames} frames"));
+                self.line(&format!(
+                    "trial {trial}/{trials}: training on {frames} frames"
+                ));
             }
-            Event::Training { step, max_steps, val_loss } => {
+            Event::Training {
+                step,
+                max_steps,
+                val_loss,
+            } => {
                 let loss = val_loss.map_or(String::new(), |l| format!(", val loss {l:.4}"));
                 self.work(max_steps as u64, format!("training{loss}"));
                 if let Some(bar) = &self.work_bar {
@@ -172,7 +208,10 @@ impl Observer for RunProgress {
 
 impl Drop for RunProgress {
     fn drop(&mut self) {
-        for bar in [self.work_bar.take(), self.trial_bar.take()].into_iter().flatten() {
+        for bar in [self.work_bar.take(), self.trial_bar.take()]
+            .into_iter()
+            .flatten()
+        {
             bar.finish_and_clear();
         }
     }

@@ -110,7 +110,11 @@ pub fn trials_csv(records: &[TrialRecord], links: usize) -> String {
         for a in r.test_max_angle_deg.iter().chain(&r.data_max_angle_deg) {
             let _ = write!(row, ",{a:.2}");
         }
-        let _ = write!(row, ",{:.4},{:.6}", r.target_feature_gap, r.control_cost_mean);
+        let _ = write!(
+            row,
+            ",{:.4},{:.6}",
+            r.target_feature_gap, r.control_cost_mean
+        );
         out.push_str(&row);
         out.push('\n');
     }
@@ -231,9 +235,17 @@ pub(crate) fn target_feature_gap(z: &[f32], z_ref: &[f32]) -> f64 {
         }
     }
     let dist2 = |row: &[f32], c: &dyn Fn(usize) -> f64| -> f64 {
-        row.iter().enumerate().map(|(i, &v)| (v as f64 - c(i)).powi(2)).sum()
+        row.iter()
+            .enumerate()
+            .map(|(i, &v)| (v as f64 - c(i)).powi(2))
+            .sum()
     };
-    let spread = (z.chunks_exact(n_z).map(|r| dist2(r, &|i| mean[i])).sum::<f64>() / rows as f64).sqrt();
+    let spread = (z
+        .chunks_exact(n_z)
+        .map(|r| dist2(r, &|i| mean[i]))
+        .sum::<f64>()
+        / rows as f64)
+        .sqrt();
     let nearest = z
         .chunks_exact(n_z)
         .map(|r| dist2(r, &|i| z_ref[i] as f64))

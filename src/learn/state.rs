@@ -13,7 +13,7 @@ use super::config::LearnConfig;
 use super::episode::ControlledEpisode;
 use super::records::{trials_csv, Summary, TrialRecord};
 use super::run_dir::RunDir;
-use crate::data::{Dataset, Trajectory};
+use crate::data::{Dataset, Episode, Trajectory};
 use crate::ddm::Ddm;
 use crate::{Error, Result};
 
@@ -125,8 +125,7 @@ impl RunState {
         if !dir.is_dir() && old.is_dir() {
             rename(&old, &dir)?;
         }
-        let mut data = Dataset::load(&dir)?;
-        data.truncate_episodes(self.dataset_episodes)?;
+        let data = first_episodes(&Dataset::load(&dir)?, self.dataset_episodes)?;
         if data.len() != self.dataset_rows {
             return Err(Error::Corrupt {
                 path: dir,
@@ -150,7 +149,12 @@ impl RunState {
     }
 
     /// Commits the random trial's data.
-    pub fn commit_random_trial(&mut self, run: &RunDir, data: &Dataset, started: Instant) -> Result<()> {
+    pub fn commit_random_trial(
+        &mut self,
+        run: &RunDir,
+        data: &Dataset,
+        started: Instant,
+    ) -> Result<()> {
         save_dataset(run, data)?;
         self.dataset_rows = data.len();
         self.dataset_episodes = data.episode_starts().len();
@@ -193,7 +197,10 @@ impl RunState {
 
     /// `trials.csv` and `summary.json`, derived from the records.
     pub fn write_tables(&self, run: &RunDir) -> Result<()> {
-        let links = self.records.first().map_or(1, |r| r.test_error_link_deg.len());
+        let links = self
+            .records
+            .first()
+            .map_or(1, |r| r.test_error_link_deg.len());
         run.write("trials.csv", trials_csv(&self.records, links).as_bytes())?;
         let summary = self.summary_with(run)?;
         let json = serde_json::to_string_pretty(&summary)
@@ -217,6 +224,24 @@ impl RunState {
             self.wall_seconds,
         )
     }
+}
+
+/// The first `n` episodes of `data` (a crashed trial may have saved more than it committed).
+fn first_episodes(data: &Dataset, n: usize) -> Result<Dataset> {
+    if data.episode_starts().len() == n {
+        return Ok(data.clone());
+    }
+    let meta = data.meta();
+    let mut out = Dataset::new(meta.env.clone(), meta.preset, meta.seed)?;
+    let (frame_len, dim, n_u) = (data.frame_len(), data.state_dim(), data.n_controls());
+    for rows in data.episodes().take(n) {
+        out.push_episode(Episode {
+            frames: data.frames()[rows.start * frame_len..rows.end * frame_len].to_vec(),
+            states: data.states()[rows.start * dim..rows.end * dim].to_vec(),
+            controls: data.controls()[rows.start * n_u..rows.end * n_u].to_vec(),
+        })?;
+    }
+    Ok(out)
 }
 
 /// Folder of trial `trial`'s checkpoint.
@@ -266,16 +291,34 @@ fn save_dataset(run: &RunDir, data: &Dataset) -> Result<()> {
 }
 
 /// `tests/trial-<k>.csv`: the greedy test episode in the `simulate` CSV format.
-fn write_test_csv(run: &RunDir, config: &LearnConfig, test: &ControlledEpisode, trial: usize) -> Result<()> {
+fn write_test_csv(
+    run: &RunDir,
+    config: &LearnConfig,
+    test: &ControlledEpisode,
+    trial: usize,
+) -> Result<()> {
     run.ensure_dir("tests")?;
     let links = config.env.links;
     let trajectory = Trajectory {
         links,
         dt: config.env.dt,
-        states: test.episode.states.chunks_exact(2 * links).map(<[f64]>::to_vec).collect(),
-        controls: test.episode.controls.chunks_exact(links).map(<[f64]>::to_vec).collect(),
+        states: test
+            .episode
+            .states
+            .chunks_exact(2 * links)
+            .map(<[f64]>::to_vec)
+            .collect(),
+        controls: test
+            .episode
+            .controls
+            .chunks_exact(links)
+            .map(<[f64]>::to_vec)
+            .collect(),
     };
-    run.write(format!("tests/trial-{trial}.csv"), trajectory.to_csv().as_bytes())
+    run.write(
+        format!("tests/trial-{trial}.csv"),
+        trajectory.to_csv().as_bytes(),
+    )
 }
 
 fn rename(from: &Path, to: &Path) -> Result<()> {
