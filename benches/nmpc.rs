@@ -1,36 +1,88 @@
 //! The NMPC hot path (DESIGN §6, §9): one cost+gradient evaluation and one warm-started solve
 //! at a control step, K = 15, for predictors of the paper's sizes with orthogonal-ish random
 //! weights. Targets (single link): evaluation < 30 µs, solve < 1 ms median on one core.
+//!
+//! "A control step" is taken from a closed loop whose next features are `(z_0, ẑ_1 + e)`: the
+//! model's own prediction plus a model error `e`. With `e = 0` the shifted warm start is as
+//! good as it gets; with `e` uniform in ±0.05 (a few per cent of the feature scale) it is
+//! not, and the solve takes more iterations. The iteration counts are printed alongside.
 
 #[path = "../tests/control_support/mod.rs"]
 mod control_support;
 
 use control_support::{orthogonal_predictor, predictor_sizes, random_vector};
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
-use p2t::control::{MlpPredictor, NmpcProblem};
+use p2t::control::{
+    minimize_bounded, MlpPredictor, NmpcConfig, NmpcController, NmpcProblem, Objective,
+    SolverSettings,
+};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 const U_MAX: f64 = 6.0;
 const HORIZON: usize = 15;
 
-fn evaluation(c: &mut Criterion) {
-    for links in [1, 2] {
-        let mut rng = ChaCha8Rng::seed_from_u64(links as u64);
-        let sizes = predictor_sizes(links);
-        let n_z = *sizes.last().unwrap_or(&1);
-        let mlp = orthogonal_predictor(&sizes, &mut rng);
-        let u_max = vec![U_MAX; links];
-        let model = MlpPredictor::new(&mlp, &u_max).expect("predictor");
-        let mut problem =
-            NmpcProblem::new(model, HORIZON, 0.01, &u_max, &random_vector(n_z, &mut rng))
-                .expect("problem");
-        problem
-            .set_features(&random_vector(n_z, &mut rng), &random_vector(n_z, &mut rng))
-            .expect("features");
-        let u: Vec<f64> = (0..HORIZON * links)
-            .map(|_| rng.random_range(-U_MAX..U_MAX))
+struct Setup {
+    problem: NmpcProblem<MlpPredictor>,
+    /// A warm start: the previous step's plan shifted by one period.
+    warm_start: Vec<f64>,
+    u: Vec<f64>,
+}
+
+fn setup(links: usize, model_error: f64) -> Setup {
+    let mut rng = ChaCha8Rng::seed_from_u64(links as u64);
+    let sizes = predictor_sizes(links);
+    let n_z = sizes[sizes.len() - 1];
+    let mlp = orthogonal_predictor(&sizes, &mut rng);
+    let u_max = vec![U_MAX; links];
+    let z_ref = random_vector(n_z, &mut rng);
+    let config = NmpcConfig {
+        epsilon: 0.0,
+        ..NmpcConfig::default()
+    };
+    let model = MlpPredictor::new(&mlp, &u_max).expect("predictor");
+    let mut controller = NmpcController::new(model, &u_max, &z_ref, &config).expect("controller");
+    let (mut z_prev, mut z_now) = (random_vector(n_z, &mut rng), random_vector(n_z, &mut rng));
+    let mut iterations = Vec::new();
+    let mut plan = Vec::new();
+    for _ in 0..30 {
+        let p = controller.plan(&z_prev, &z_now, &mut rng).expect("plan");
+        iterations.push(p.solves[p.best].iterations);
+        plan = p.torques;
+        let z_next: Vec<f64> = controller.problem().predictions()[..n_z]
+            .iter()
+            .map(|z| z + model_error * rng.random_range(-1.0..=1.0))
             .collect();
+        z_prev = std::mem::replace(&mut z_now, z_next);
+    }
+    let warm_iterations = &mut iterations[1..];
+    warm_iterations.sort_unstable();
+    eprintln!(
+        "{links} link(s), model error ±{model_error}: iterations of the 29 warm-started \
+         solves of a closed loop: median {}, range {}–{}",
+        warm_iterations[warm_iterations.len() / 2],
+        warm_iterations[0],
+        warm_iterations[warm_iterations.len() - 1]
+    );
+    let mut warm_start = plan[links..].to_vec();
+    warm_start.extend_from_slice(&plan[plan.len() - links..]);
+    let model = MlpPredictor::new(&mlp, &u_max).expect("predictor");
+    let mut problem = NmpcProblem::new(model, HORIZON, 0.01, &u_max, &z_ref).expect("problem");
+    problem.set_features(&z_prev, &z_now).expect("features");
+    let u = (0..HORIZON * links)
+        .map(|_| rng.random_range(-U_MAX..U_MAX))
+        .collect();
+    Setup {
+        problem,
+        warm_start,
+        u,
+    }
+}
+
+fn nmpc(c: &mut Criterion) {
+    for links in [1, 2] {
+        let mut problem = setup(links, 0.0).problem;
+        let u = setup(links, 0.0).u;
         let mut gradient = vec![0.0; u.len()];
         c.bench_function(&format!("cost+gradient, {links} link(s), K=15"), |b| {
             b.iter(|| {
@@ -41,8 +93,83 @@ fn evaluation(c: &mut Criterion) {
                 )
             })
         });
+        for model_error in [0.0, 0.05] {
+            warm_solve(c, links, model_error);
+        }
+    }
+    solver_overhead(c);
+}
+
+fn warm_solve(c: &mut Criterion, links: usize, model_error: f64) {
+    {
+        let Setup {
+            mut problem,
+            warm_start,
+            ..
+        } = setup(links, model_error);
+        let (lower, upper) = problem.bounds();
+        let settings = NmpcConfig::default().solver_settings();
+        let once =
+            minimize_bounded(&mut problem, &warm_start, &lower, &upper, &settings).expect("solve");
+        eprintln!(
+            "{links} link(s), model error ±{model_error}: the benchmarked solve: {:?}",
+            once.report
+        );
+        let name = format!("warm-started solve, {links} link(s), K=15, model error ±{model_error}");
+        c.bench_function(&name, |b| {
+            b.iter(|| {
+                minimize_bounded(
+                    &mut problem,
+                    black_box(&warm_start),
+                    &lower,
+                    &upper,
+                    &settings,
+                )
+                .expect("solve")
+            })
+        });
     }
 }
 
-criterion_group!(benches, evaluation);
+/// basin's cost per solve beyond the evaluations: a 15-variable quadratic whose evaluations
+/// cost nanoseconds, solved to the same tolerances.
+fn solver_overhead(c: &mut Criterion) {
+    struct Bowl;
+    impl Objective for Bowl {
+        fn dim(&self) -> usize {
+            HORIZON
+        }
+        fn cost(&mut self, x: &[f64]) -> p2t::Result<f64> {
+            Ok(x.iter()
+                .enumerate()
+                .map(|(i, v)| (i + 1) as f64 * (v - 0.5).powi(2))
+                .sum())
+        }
+        fn cost_and_gradient(&mut self, x: &[f64], g: &mut [f64]) -> p2t::Result<f64> {
+            for (i, (g, v)) in g.iter_mut().zip(x).enumerate() {
+                *g = 2.0 * (i + 1) as f64 * (v - 0.5);
+            }
+            self.cost(x)
+        }
+    }
+    let (lower, upper) = (vec![-U_MAX; HORIZON], vec![U_MAX; HORIZON]);
+    let settings = SolverSettings::default();
+    let once =
+        minimize_bounded(&mut Bowl, &[0.0; HORIZON], &lower, &upper, &settings).expect("solve");
+    eprintln!("overhead solve: {:?}", once.report);
+    c.bench_function("solver overhead, 15-variable quadratic", |b| {
+        b.iter(|| {
+            minimize_bounded(
+                &mut Bowl,
+                black_box(&[0.0; HORIZON]),
+                &lower,
+                &upper,
+                &settings,
+            )
+            .expect("solve")
+        })
+    });
+}
+
+criterion_group!(benches, nmpc);
 criterion_main!(benches);
