@@ -1,0 +1,415 @@
+//! `p2t learn` end to end on a tiny budget: every file of the run folder, resume after
+//! `kill -9` with identical numbers, many seeds, and bad input.
+
+use assert_cmd::Command;
+use std::path::Path;
+use std::process::Stdio;
+use std::time::{Duration, Instant};
+
+/// A budget small enough for the test suite: a few short episodes and a few Adam steps.
+const TINY: &[&str] = &[
+    "--set",
+    "episodes_per_trial=2",
+    "--set",
+    "episode_steps=15",
+    "--set",
+    "test_steps=15",
+    "--set",
+    "ddm.pca_dim=8",
+    "--set",
+    "train.max_steps=60",
+    "--set",
+    "train.eval_every=20",
+    "--set",
+    "warm_max_steps=40",
+];
+
+fn p2t() -> Command {
+    Command::cargo_bin("p2t").unwrap()
+}
+
+fn learn(out: &Path, extra: &[&str]) -> std::process::Output {
+    p2t()
+        .args(["learn", "--trials", "3", "--seed", "5"])
+        .args(TINY)
+        .args(extra)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
+fn read(path: &Path) -> String {
+    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&read(path)).unwrap()
+}
+
+/// The columns of `trials.csv` that are results, not timings.
+fn result_columns(csv: &str) -> Vec<Vec<String>> {
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let timing = ["train_seconds", "control_ms_median"];
+    lines
+        .map(|l| {
+            l.split(',')
+                .zip(&header)
+                .filter(|(_, h)| !timing.contains(h))
+                .map(|(v, _)| v.to_string())
+                .collect()
+        })
+        .collect()
+}
+
+/// The summary without its timings.
+fn summary_results(path: &Path) -> serde_json::Value {
+    let mut s = json(path);
+    s.as_object_mut().unwrap().remove("wall_seconds");
+    for t in s["trials"].as_array_mut().unwrap() {
+        let t = t.as_object_mut().unwrap();
+        t.remove("train_seconds");
+        t.remove("control_ms_median");
+    }
+    s
+}
+
+#[test]
+fn a_tiny_run_writes_every_file_of_the_run_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let result = learn(&out, &[]);
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    for file in [
+        "config.toml",
+        "state.json",
+        "dataset/frames.npy",
+        "dataset/states.npy",
+        "dataset/controls.npy",
+        "dataset/episodes.npy",
+        "dataset/meta.json",
+        "trials.csv",
+        "summary.json",
+        "learning_curve.png",
+        "prediction.png",
+        "latent.png",
+        "test_trial.gif",
+        "tests/trial-1.csv",
+        "tests/trial-2.csv",
+        "tests/trial-3.csv",
+        "checkpoints/trial-3/model.json",
+        "checkpoints/trial-3/weights.safetensors",
+    ] {
+        let path = out.join(file);
+        assert!(path.is_file(), "missing {file}");
+        assert!(std::fs::metadata(&path).unwrap().len() > 0, "empty {file}");
+    }
+    assert!(
+        !out.join("checkpoints/trial-2").exists(),
+        "only the last checkpoint is kept"
+    );
+
+    let config = read(&out.join("config.toml"));
+    assert!(
+        config.contains("seed = 5") && config.contains("episode_steps = 15"),
+        "{config}"
+    );
+
+    let trials = read(&out.join("trials.csv"));
+    let lines: Vec<&str> = trials.lines().collect();
+    assert_eq!(lines.len(), 4, "{trials}");
+    assert!(
+        lines[0].starts_with("trial,frames,train_seconds"),
+        "{}",
+        lines[0]
+    );
+    for column in [
+        "test_error_deg",
+        "control_ms_median",
+        "target_feature_gap",
+        "data_max_angle1_deg",
+        "val_p",
+    ] {
+        assert!(lines[0].contains(column), "no {column} column");
+    }
+    // Trial k trains on the random trial and k − 1 ε-greedy trials: 2 episodes of 16 frames each.
+    let frames: Vec<&str> = lines[1..]
+        .iter()
+        .map(|l| l.split(',').nth(1).unwrap())
+        .collect();
+    assert_eq!(frames, ["32", "64", "96"]);
+
+    let summary = json(&out.join("summary.json"));
+    for key in [
+        "env",
+        "seed",
+        "parameters",
+        "frames_per_trial",
+        "trials",
+        "first_success_trial",
+        "frames_to_success",
+        "wall_seconds",
+    ] {
+        assert!(summary.get(key).is_some(), "summary lacks {key}: {summary}");
+    }
+    assert_eq!(summary["env"], "pendulum");
+    assert_eq!(summary["seed"], 5);
+    assert_eq!(summary["trials"].as_array().unwrap().len(), 3);
+
+    // The test episode can be re-scored from its CSV without trusting the summary.
+    let test = read(&out.join("tests/trial-3.csv"));
+    let rows: Vec<Vec<f64>> = test
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 16);
+    let rescored: f64 = rows[6..]
+        .iter()
+        .map(|r| {
+            let d = (r[1] - std::f64::consts::PI).rem_euclid(std::f64::consts::TAU);
+            d.min(std::f64::consts::TAU - d).to_degrees()
+        })
+        .sum::<f64>()
+        / 10.0;
+    let reported = summary["trials"][2]["test_error_deg"].as_f64().unwrap();
+    assert!(
+        (rescored - reported).abs() < 1e-6,
+        "{rescored} vs {reported}"
+    );
+}
+
+/// Kills the run with SIGKILL once `ready` holds for its folder, or after `limit`.
+fn run_and_kill(out: &Path, ready: impl Fn(&Path) -> bool, limit: Duration) {
+    let mut cmd = std::process::Command::new(assert_cmd::cargo::cargo_bin("p2t"));
+    cmd.args(["learn", "--trials", "3", "--seed", "5"])
+        .args(TINY)
+        .arg("--out")
+        .arg(out);
+    let mut child = cmd
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while !ready(out) && start.elapsed() < limit {
+        if child.try_wait().unwrap().is_some() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let _ = child.kill(); // SIGKILL on Unix
+    let _ = child.wait();
+}
+
+fn completed_trials(out: &Path) -> u64 {
+    json(&out.join("state.json"))["completed_trials"].as_u64().unwrap()
+}
+
+fn resume(out: &Path) {
+    let result = p2t().args(["learn", "--resume"]).arg(out).output().unwrap();
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+}
+
+#[test]
+fn a_killed_run_resumes_to_the_same_numbers() {
+    let dir = tempfile::tempdir().unwrap();
+    let whole = dir.path().join("whole");
+    assert!(learn(&whole, &[]).status.success());
+
+    // Killed during trial 2 (its checkpoint of trial 1 exists, trial 2's does not yet).
+    let killed = dir.path().join("killed");
+    run_and_kill(
+        &killed,
+        |d| d.join("checkpoints/trial-1").is_dir(),
+        Duration::from_secs(60),
+    );
+    // Killed again during the resumed run, as soon as trial 2's test episode is written.
+    let mut cmd = std::process::Command::new(assert_cmd::cargo::cargo_bin("p2t"));
+    cmd.args(["learn", "--resume"]).arg(&killed);
+    let mut child = cmd
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while !killed.join("tests/trial-2.csv").exists() && start.elapsed() < Duration::from_secs(60) {
+        if child.try_wait().unwrap().is_some() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+    assert!(completed_trials(&killed) < 3, "the second kill came too late to interrupt the run");
+    resume(&killed);
+
+    assert_eq!(
+        result_columns(&read(&whole.join("trials.csv"))),
+        result_columns(&read(&killed.join("trials.csv")))
+    );
+    assert_eq!(
+        summary_results(&whole.join("summary.json")),
+        summary_results(&killed.join("summary.json"))
+    );
+    for file in [
+        "dataset/frames.npy",
+        "dataset/controls.npy",
+        "tests/trial-3.csv",
+        "checkpoints/trial-3/weights.safetensors",
+    ] {
+        assert!(
+            std::fs::read(whole.join(file)).unwrap() == std::fs::read(killed.join(file)).unwrap(),
+            "{file} differs"
+        );
+    }
+}
+
+#[test]
+fn resuming_a_finished_run_extends_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let first = p2t()
+        .args(["learn", "--trials", "1", "--seed", "2"])
+        .args(TINY)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        first.status.success(),
+        "{}",
+        String::from_utf8_lossy(&first.stderr)
+    );
+    let more = p2t()
+        .args(["learn", "--trials", "2", "--resume"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        more.status.success(),
+        "{}",
+        String::from_utf8_lossy(&more.stderr)
+    );
+    assert_eq!(read(&out.join("trials.csv")).lines().count(), 3);
+}
+
+#[test]
+fn many_seeds_write_an_aggregate() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("seeds");
+    let result = p2t()
+        .args(["learn", "--trials", "2", "--seeds", "1..2"])
+        .args(TINY)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    for file in [
+        "aggregate.json",
+        "learning_curves.png",
+        "seed-1/summary.json",
+        "seed-2/summary.json",
+    ] {
+        assert!(out.join(file).is_file(), "missing {file}");
+    }
+    let aggregate = json(&out.join("aggregate.json"));
+    assert_eq!(aggregate["seeds"], serde_json::json!([1, 2]));
+    let per_trial = aggregate["per_trial"].as_array().unwrap();
+    assert_eq!(per_trial.len(), 2);
+    assert_eq!(per_trial[0]["runs"], 2);
+    // Each seed's run equals the same seed run alone.
+    let alone = dir.path().join("alone");
+    let single = p2t()
+        .args(["learn", "--trials", "2", "--seed", "2"])
+        .args(TINY)
+        .arg("--out")
+        .arg(&alone)
+        .output()
+        .unwrap();
+    assert!(single.status.success());
+    assert_eq!(
+        summary_results(&alone.join("summary.json")),
+        summary_results(&out.join("seed-2/summary.json"))
+    );
+}
+
+fn one_line_error(output: std::process::Output) -> String {
+    assert!(!output.status.success(), "expected a failure");
+    let stderr = String::from_utf8(output.stderr).unwrap();
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(
+        stderr.trim_end().lines().count(),
+        1,
+        "not one line: {stderr}"
+    );
+    stderr
+}
+
+#[test]
+fn bad_input_is_refused_with_one_line_and_nothing_is_overwritten() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let err = one_line_error(learn(&out, &["--set", "train.learning_rate=1"]));
+    assert!(err.contains("unknown key 'train.learning_rate'"), "{err}");
+    let err = one_line_error(learn(&out, &["--set", "nmpc.horizon=0"]));
+    assert!(err.contains("horizon must be at least 1"), "{err}");
+    let err = one_line_error(learn(&out, &["--set", "nmpc.epsilon=2"]));
+    assert!(err.contains("epsilon"), "{err}");
+    let err = one_line_error(learn(&out, &["--env", "cartpole"]));
+    assert!(err.contains("known: pendulum"), "{err}");
+    assert!(
+        !out.exists(),
+        "nothing is created for a refused configuration"
+    );
+
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("keep.txt"), "mine").unwrap();
+    let err = one_line_error(learn(&out, &[]));
+    assert!(
+        err.contains("not empty") && err.contains("--resume"),
+        "{err}"
+    );
+    assert_eq!(read(&out.join("keep.txt")), "mine");
+
+    let err = one_line_error(
+        p2t()
+            .args(["learn", "--resume"])
+            .arg(&out)
+            .output()
+            .unwrap(),
+    );
+    assert!(err.contains("not a p2t run folder"), "{err}");
+    let err = one_line_error(
+        p2t()
+            .args(["learn", "--resume"])
+            .arg(dir.path().join("nowhere"))
+            .output()
+            .unwrap(),
+    );
+    assert!(err.contains("no such folder"), "{err}");
+    std::fs::write(out.join("config.toml"), "seed = \"one\"").unwrap();
+    let err = one_line_error(
+        p2t()
+            .args(["learn", "--resume"])
+            .arg(&out)
+            .output()
+            .unwrap(),
+    );
+    assert!(err.contains("config.toml"), "{err}");
+    assert_eq!(read(&out.join("keep.txt")), "mine");
+}
