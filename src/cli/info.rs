@@ -32,5 +32,23 @@ pub fn run(args: Args) -> Result<()> {
         "image         {0}×{0} grayscale, values in [0, 1]",
         c.image_side
     );
+    let ddm = crate::ddm::DdmConfig::for_preset(preset);
+    let widths = |s: &[usize]| {
+        s.iter()
+            .map(|w| w.to_string())
+            .collect::<Vec<_>>()
+            .join("×")
+    };
+    println!(
+        "model         PCA {}, encoder {}, decoder {}, predictor {}",
+        ddm.pca_dim,
+        widths(&ddm.encoder_sizes()),
+        widths(&ddm.decoder_sizes()),
+        widths(&ddm.predictor_sizes(c.links))
+    );
+    println!(
+        "parameters    {} (trainable, PCA excluded)",
+        ddm.n_params(c.links)
+    );
     Ok(())
 }

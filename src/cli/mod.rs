@@ -1,9 +1,13 @@
 //! The definition of the command-line interface and the glue to the library; no method lives
 //! here.
 
+mod collect;
 mod info;
+mod latent;
+mod predict;
 mod render;
 mod simulate;
+mod train;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -27,6 +31,14 @@ pub enum Command {
     Render(render::Args),
     /// Show a preset's parameters.
     Info(info::Args),
+    /// Record random-torque episodes from rest as a dataset folder.
+    Collect(collect::Args),
+    /// Fit the PCA and train the deep dynamical model on a dataset.
+    Train(train::Args),
+    /// Draw open-loop predicted frames against the true ones.
+    Predict(predict::Args),
+    /// Draw the learned features of frames along a full turn.
+    Latent(latent::Args),
 }
 
 /// Parses the command line and runs the chosen subcommand.
@@ -36,6 +48,10 @@ pub fn run() -> Result<()> {
         Command::Simulate(args) => simulate::run(args),
         Command::Render(args) => render::run(args),
         Command::Info(args) => info::run(args),
+        Command::Collect(args) => collect::run(args),
+        Command::Train(args) => train::run(args),
+        Command::Predict(args) => predict::run(args),
+        Command::Latent(args) => latent::run(args),
     }
 }
 

@@ -1,0 +1,155 @@
+//! Training speed of the DDM (DESIGN §9): one epoch over 5 000 triples at batch 128 for both
+//! architectures, and the bare Adam step (joint loss, gradient, update) on one thread.
+//!
+//! Run with `cargo bench --bench ddm`.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use p2t::data::{collect_random, Dataset};
+use p2t::ddm::{train, Ddm, DdmConfig, JointLoss, LossOptions, TrainConfig, TripleBatch};
+use p2t::env::{make_env, Preset};
+use p2t::nn::Adam;
+use p2t::pca::Pca;
+
+/// 50 random episodes of 100 steps: 5 050 frames, 5 000 triples.
+fn setup(preset: Preset) -> (Dataset, Ddm) {
+    let config = preset.env_config();
+    let mut env = make_env(&config).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let mut data = Dataset::new(config.clone(), Some(preset), 0).unwrap();
+    data.extend(collect_random(env.as_mut(), 50, 100, &mut rng).unwrap())
+        .unwrap();
+    let ddm_config = DdmConfig::for_preset(preset);
+    // The timing does not depend on the quality of the basis: fit it on the first frames.
+    let d = data.frame_len();
+    let subset = &data.frames()[..(ddm_config.pca_dim + 100) * d];
+    let pca = Pca::fit(subset, d, ddm_config.pca_dim).unwrap();
+    let ddm = Ddm::new(
+        &ddm_config,
+        pca,
+        config.image_side,
+        config.u_max.clone(),
+        Some(preset),
+        &mut rng,
+    )
+    .unwrap();
+    (data, ddm)
+}
+
+fn one_epoch(parallel: bool) -> TrainConfig {
+    TrainConfig {
+        max_steps: 5000usize.div_ceil(128),
+        validation_fraction: 0.0,
+        parallel,
+        ..TrainConfig::default()
+    }
+}
+
+/// A fixed minibatch of 128 random triples in PCA space and one Adam step on it.
+fn adam_step_bench(c: &mut Criterion, name: &str, ddm: &Ddm, data: &Dataset) {
+    let p = ddm.pca().n_components();
+    let projected = ddm
+        .pca()
+        .transform_batch(&data.frames()[..(3 * 128) * data.frame_len()]);
+    assert_eq!(projected.len(), 3 * 128 * p);
+    let controls = vec![0.3f32; 128 * ddm.n_controls()];
+    let mut nets = ddm.nets().clone();
+    let mut grad = nets.zeros_like();
+    let mut loss = JointLoss::new();
+    let mut adam = Adam::new(TrainConfig::default().adam(), nets.n_params());
+    let options = LossOptions {
+        alpha: 1.0,
+        stop_gradient_target: false,
+    };
+    c.bench_function(name, |b| {
+        b.iter(|| {
+            grad.fill_zero();
+            let batch = TripleBatch {
+                len: 128,
+                frames: &projected,
+                controls: &controls,
+            };
+            loss.evaluate(&nets, batch, options, Some((&mut grad, 1.0 / 128.0)));
+            let params = nets.nets_mut().into_iter().flat_map(|n| n.tensors_mut());
+            adam.update(params.zip(grad.nets().into_iter().flat_map(|n| n.tensors())));
+        })
+    });
+}
+
+fn bench(c: &mut Criterion) {
+    let (single_data, single) = setup(Preset::Pendulum);
+    adam_step_bench(
+        c,
+        "adam_step/pendulum_b128_one_thread",
+        &single,
+        &single_data,
+    );
+    for parallel in [false, true] {
+        let name = format!(
+            "epoch/pendulum_5000_triples_b128_{}",
+            if parallel {
+                "two_threads"
+            } else {
+                "one_thread"
+            }
+        );
+        c.bench_function(&name, |b| {
+            b.iter(|| {
+                let mut ddm = single.clone();
+                let mut rng = ChaCha8Rng::seed_from_u64(1);
+                train(
+                    &mut ddm,
+                    &single_data,
+                    &one_epoch(parallel),
+                    &mut rng,
+                    |_| {},
+                )
+                .unwrap()
+            })
+        });
+    }
+    c.bench_function("epoch/pendulum_projection_only", |b| {
+        b.iter(|| single.pca().transform_batch(single_data.frames()))
+    });
+
+    let (double_data, double) = setup(Preset::DoublePendulum);
+    adam_step_bench(
+        c,
+        "adam_step/double_pendulum_b128_one_thread",
+        &double,
+        &double_data,
+    );
+    for parallel in [false, true] {
+        let name = format!(
+            "epoch/double_pendulum_5000_triples_b128_{}",
+            if parallel {
+                "two_threads"
+            } else {
+                "one_thread"
+            }
+        );
+        c.bench_function(&name, |b| {
+            b.iter(|| {
+                let mut ddm = double.clone();
+                let mut rng = ChaCha8Rng::seed_from_u64(1);
+                train(
+                    &mut ddm,
+                    &double_data,
+                    &one_epoch(parallel),
+                    &mut rng,
+                    |_| {},
+                )
+                .unwrap()
+            })
+        });
+    }
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(10).measurement_time(std::time::Duration::from_secs(4));
+    targets = bench
+}
+criterion_main!(benches);

@@ -1,0 +1,53 @@
+//! `p2t collect`: random-torque episodes from rest, saved as a dataset folder (§3).
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::data::{collect_random, Dataset};
+use crate::env::make_env;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Environment preset: pendulum, double-pendulum or pendulum-gravity.
+    #[arg(long, default_value = "pendulum")]
+    pub env: String,
+    /// Number of episodes, each starting at rest.
+    #[arg(long, default_value_t = 5)]
+    pub episodes: usize,
+    /// Control periods per episode (each episode records steps + 1 frames).
+    #[arg(long, default_value_t = 100)]
+    pub steps: usize,
+    /// Seed of the random torques.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Output folder (frames.npy, states.npy, controls.npy, episodes.npy, meta.json).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let (preset, config) = super::env_config(&args.env)?;
+    if args.episodes == 0 || args.steps == 0 {
+        anyhow::bail!("--episodes and --steps must be at least 1");
+    }
+    let mut env = make_env(&config)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
+    let mut dataset = Dataset::new(config, Some(preset), args.seed)?;
+    dataset.extend(collect_random(
+        env.as_mut(),
+        args.episodes,
+        args.steps,
+        &mut rng,
+    )?)?;
+    dataset.save(&args.out)?;
+    eprintln!(
+        "collected {} episodes, {} frames of {preset} -> {}",
+        args.episodes,
+        dataset.len(),
+        args.out.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,48 @@
+//! `p2t latent`: the learned feature space along a full turn (paper Fig. 4).
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Result};
+
+use crate::ddm::{latent_sweep, winding_number, Ddm};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Model folder written by `p2t train`.
+    #[arg(long)]
+    pub model: PathBuf,
+    /// Environment preset whose camera renders the frames; by default the model's.
+    #[arg(long)]
+    pub env: Option<String>,
+    /// Frames per full turn.
+    #[arg(long, default_value_t = 72)]
+    pub points: usize,
+    /// Output PNG.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let ddm = Ddm::load(&args.model)?;
+    let config = match (&args.env, ddm.preset()) {
+        (Some(name), _) => super::env_config(name)?.1,
+        (None, Some(preset)) => preset.env_config(),
+        (None, None) => bail!("the model records no preset; pass --env"),
+    };
+    if args.points < 3 {
+        bail!("--points must be at least 3");
+    }
+    let sweeps = (0..config.links)
+        .map(|link| latent_sweep(&ddm, &config, link, args.points))
+        .collect::<crate::Result<Vec<_>>>()?;
+    crate::report::write_latent_figure(&args.out, &sweeps, config.links)?;
+    for s in &sweeps {
+        eprintln!(
+            "link {}: the feature curve winds {:.2} times around its centre",
+            s.link + 1,
+            winding_number(&s.z)
+        );
+    }
+    eprintln!("latent figure -> {}", args.out.display());
+    Ok(())
+}

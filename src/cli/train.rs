@@ -1,0 +1,143 @@
+//! `p2t train`: fit the PCA and train a DDM on a dataset folder, write a model folder.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::data::Dataset;
+use crate::ddm::{field_names, train, Ddm, DdmConfig, EpochReport, LossTerms, TrainConfig};
+use crate::env::Preset;
+use crate::pca::Pca;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Dataset folder written by `p2t collect`.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Output model folder (weights.safetensors, model.json, training.json).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Override a training or architecture parameter, e.g. `--set max_steps=5000`
+    /// (repeatable; keys are the fields of TrainConfig and DdmConfig).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Seed of the initial weights, the validation split and the minibatch order.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let data = Dataset::load(&args.data)?;
+    let preset = data.meta().preset.unwrap_or(if data.n_controls() == 2 {
+        Preset::DoublePendulum
+    } else {
+        Preset::Pendulum
+    });
+    let mut ddm_config = DdmConfig::for_preset(preset);
+    let mut train_config = TrainConfig::for_preset(preset);
+    for item in &args.set {
+        apply_override(item, &mut train_config, &mut ddm_config)?;
+    }
+    ddm_config.validate()?;
+    train_config.validate()?;
+
+    let pca = Pca::fit(data.frames(), data.frame_len(), ddm_config.pca_dim)
+        .with_context(|| format!("fitting the PCA on {}", args.data.display()))?;
+    let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
+    let env = &data.meta().env;
+    let mut ddm = Ddm::new(
+        &ddm_config,
+        pca,
+        env.image_side,
+        env.u_max.clone(),
+        data.meta().preset,
+        &mut rng,
+    )?;
+    eprintln!(
+        "training a DDM of {} parameters on {} frames of {preset}",
+        ddm.n_params(),
+        data.len()
+    );
+    let report = if std::io::stderr().is_terminal() {
+        let bar = indicatif::ProgressBar::new(train_config.max_steps as u64);
+        if let Ok(style) =
+            indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} steps {msg} [{elapsed}]")
+        {
+            bar.set_style(style);
+        }
+        let report = train(&mut ddm, &data, &train_config, &mut rng, |e| {
+            bar.set_position(e.step as u64);
+            bar.set_message(epoch_line(e, train_config.alpha));
+        })?;
+        bar.finish_and_clear();
+        report
+    } else {
+        train(&mut ddm, &data, &train_config, &mut rng, |e| {
+            eprintln!("{}", epoch_line(e, train_config.alpha));
+        })?
+    };
+    ddm.save(&args.out)?;
+    let report_path = args.out.join("training.json");
+    std::fs::write(&report_path, serde_json::to_string_pretty(&report)? + "\n")
+        .with_context(|| format!("writing {}", report_path.display()))?;
+    let validation = report.validation.map_or("no validation split".into(), |v| {
+        format!("validation {}", terms(&v))
+    });
+    eprintln!(
+        "stopped after {} steps ({:?}), kept step {}: train {}, {validation} -> {}",
+        report.steps,
+        report.stop,
+        report.best_step,
+        terms(&report.train),
+        args.out.display()
+    );
+    Ok(())
+}
+
+/// Applies one `key=value` to whichever configuration has the key.
+fn apply_override(item: &str, train: &mut TrainConfig, ddm: &mut DdmConfig) -> Result<()> {
+    let (key, value) = item
+        .split_once('=')
+        .with_context(|| format!("--set {item}: expected KEY=VALUE"))?;
+    let key = key.trim();
+    if field_names(train).iter().any(|k| k == key) {
+        train.set(key, value.trim())?;
+    } else if field_names(ddm).iter().any(|k| k == key) {
+        ddm.set(key, value.trim())?;
+    } else {
+        anyhow::bail!(
+            "--set: unknown key '{key}' (training: {}; model: {})",
+            field_names(train).join(", "),
+            field_names(ddm).join(", ")
+        );
+    }
+    Ok(())
+}
+
+fn terms(t: &LossTerms) -> String {
+    format!(
+        "R {:.3} P {:.3} L {:.4}",
+        t.reconstruction, t.prediction, t.consistency
+    )
+}
+
+fn epoch_line(e: &EpochReport, alpha: f32) -> String {
+    let mut line = format!(
+        "epoch {:>4} step {:>6}  train {} (total {:.3})",
+        e.epoch,
+        e.step,
+        terms(&e.train),
+        e.train.total(alpha as f64)
+    );
+    if let Some(v) = &e.validation {
+        line.push_str(&format!(
+            "  validation {} (total {:.3})",
+            terms(v),
+            v.total(alpha as f64)
+        ));
+    }
+    line
+}

@@ -1,0 +1,219 @@
+//! `p2t collect`, `train`, `predict` and `latent` end to end in a temporary folder on a tiny
+//! budget, and their one-line errors on bad input.
+
+use std::path::Path;
+
+use assert_cmd::Command;
+
+fn p2t(dir: &Path) -> Command {
+    let mut cmd = Command::cargo_bin("p2t").unwrap();
+    cmd.current_dir(dir);
+    cmd
+}
+
+fn one_line_error(output: &std::process::Output) -> String {
+    assert!(!output.status.success());
+    let stderr = String::from_utf8_lossy(&output.stderr).to_string();
+    assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
+    assert!(stderr.starts_with("error: "), "{stderr}");
+    stderr
+}
+
+fn is_png(path: &Path) -> bool {
+    std::fs::read(path).is_ok_and(|b| b.starts_with(b"\x89PNG\r\n\x1a\n") && b.len() > 1000)
+}
+
+#[test]
+fn collect_train_predict_latent_on_a_tiny_budget() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    p2t(d)
+        .args([
+            "collect",
+            "--env",
+            "pendulum",
+            "--episodes",
+            "3",
+            "--steps",
+            "40",
+        ])
+        .args(["--seed", "2", "--out", "data"])
+        .assert()
+        .success();
+    for f in [
+        "frames.npy",
+        "states.npy",
+        "controls.npy",
+        "episodes.npy",
+        "meta.json",
+    ] {
+        assert!(d.join("data").join(f).is_file(), "{f}");
+    }
+    let data = p2t::data::Dataset::load(&d.join("data")).unwrap();
+    assert_eq!((data.len(), data.episode_starts()), (123, &[0, 41, 82][..]));
+
+    let out = p2t(d)
+        .args(["train", "--data", "data", "--out", "model"])
+        .args([
+            "--set",
+            "max_steps=20",
+            "--set",
+            "eval_every=5",
+            "--set",
+            "pca_dim=20",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let log = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        log.contains("epoch") && log.contains("validation R"),
+        "{log}"
+    );
+    let ddm = p2t::ddm::Ddm::load(&d.join("model")).unwrap();
+    assert_eq!(ddm.config().pca_dim, 20);
+    assert_eq!(ddm.trained_with().map(|t| t.max_steps), Some(20));
+    let report = std::fs::read_to_string(d.join("model/training.json")).unwrap();
+    assert!(report.contains("\"steps\": 20"), "{report}");
+
+    p2t(d)
+        .args([
+            "predict", "--model", "model", "--data", "data", "--steps", "4",
+        ])
+        .args(["--out", "strip.png"])
+        .assert()
+        .success();
+    assert!(is_png(&d.join("strip.png")));
+    p2t(d)
+        .args([
+            "latent",
+            "--model",
+            "model",
+            "--out",
+            "latent.png",
+            "--points",
+            "36",
+        ])
+        .assert()
+        .success();
+    assert!(is_png(&d.join("latent.png")));
+
+    // Bad input: one line, non-zero exit.
+    let bad_key = p2t(d)
+        .args([
+            "train",
+            "--data",
+            "data",
+            "--out",
+            "m2",
+            "--set",
+            "learning_rate=1",
+        ])
+        .output()
+        .unwrap();
+    assert!(one_line_error(&bad_key).contains("unknown key 'learning_rate'"));
+    let bad_value = p2t(d)
+        .args([
+            "train",
+            "--data",
+            "data",
+            "--out",
+            "m2",
+            "--set",
+            "batch_size=0",
+        ])
+        .output()
+        .unwrap();
+    assert!(one_line_error(&bad_value).contains("batch_size must be at least 1"));
+    let missing = p2t(d)
+        .args(["train", "--data", "nowhere", "--out", "m2"])
+        .output()
+        .unwrap();
+    assert!(one_line_error(&missing).contains("nowhere"));
+    let no_model = p2t(d)
+        .args([
+            "predict", "--model", "nowhere", "--data", "data", "--out", "x.png",
+        ])
+        .output()
+        .unwrap();
+    assert!(one_line_error(&no_model).contains("nowhere"));
+    let bad_start = p2t(d)
+        .args([
+            "predict", "--model", "model", "--data", "data", "--start", "0",
+        ])
+        .args(["--out", "x.png"])
+        .output()
+        .unwrap();
+    assert!(one_line_error(&bad_start).contains("--start 0"));
+}
+
+#[test]
+fn latent_draws_one_panel_per_link_for_the_double_pendulum() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    p2t(d)
+        .args([
+            "collect",
+            "--env",
+            "double-pendulum",
+            "--episodes",
+            "2",
+            "--steps",
+            "30",
+        ])
+        .args(["--out", "data"])
+        .assert()
+        .success();
+    p2t(d)
+        .args([
+            "train",
+            "--data",
+            "data",
+            "--out",
+            "model",
+            "--set",
+            "max_steps=3",
+        ])
+        .args([
+            "--set",
+            "pca_dim=16",
+            "--set",
+            "hidden=16",
+            "--set",
+            "pred_hidden=16",
+        ])
+        .assert()
+        .success();
+    let out = p2t(d)
+        .args([
+            "latent",
+            "--model",
+            "model",
+            "--out",
+            "latent.png",
+            "--points",
+            "24",
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let log = String::from_utf8_lossy(&out.stderr);
+    assert!(log.contains("link 1") && log.contains("link 2"), "{log}");
+    assert!(is_png(&d.join("latent.png")));
+}
+
+#[test]
+fn info_shows_the_parameter_counts() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = p2t(dir.path())
+        .args(["info", "--env", "double-pendulum"])
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&out.stdout).contains("440008"));
+    let out = p2t(dir.path()).args(["info"]).output().unwrap();
+    assert!(String::from_utf8_lossy(&out.stdout).contains("26404"));
+}
