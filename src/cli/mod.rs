@@ -1,11 +1,15 @@
 //! The definition of the command-line interface and the glue to the library; no method lives
 //! here.
 
+mod collect;
 mod control;
 mod info;
+mod latent;
 mod learn;
+mod predict;
 mod render;
 mod simulate;
+mod train;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -33,6 +37,14 @@ pub enum Command {
     Info(info::Args),
     /// Run the NMPC controller from rest and record the episode as CSV and GIF.
     Control(control::Args),
+    /// Record random-torque episodes from rest as a dataset folder.
+    Collect(collect::Args),
+    /// Fit the PCA and train the deep dynamical model on a dataset.
+    Train(train::Args),
+    /// Draw open-loop predicted frames against the true ones.
+    Predict(predict::Args),
+    /// Draw the learned features of frames along a full turn.
+    Latent(latent::Args),
 }
 
 /// Parses the command line and runs the chosen subcommand.
@@ -44,6 +56,10 @@ pub fn run() -> Result<()> {
         Command::Render(args) => render::run(args),
         Command::Info(args) => info::run(args),
         Command::Control(args) => control::run(args),
+        Command::Collect(args) => collect::run(args),
+        Command::Train(args) => train::run(args),
+        Command::Predict(args) => predict::run(args),
+        Command::Latent(args) => latent::run(args),
     }
 }
 

@@ -44,7 +44,7 @@ fn draw_curve<DB: DrawingBackend>(
     let label = move |x: &f64| {
         let k = x.round() as usize;
         match frames.iter().find(|(t, _)| *t == k) {
-            Some((t, f)) if (x - k as f64).abs() < 1e-6 => format!("{t}\n{f}"),
+            Some((t, f)) if (x - k as f64).abs() < 1e-6 => format!("{t} ({f})"),
             _ => String::new(),
         }
     };
@@ -233,7 +233,7 @@ fn draw_curves<DB: DrawingBackend>(
         frames
             .iter()
             .find(|(t, _)| *t == k)
-            .map_or(String::new(), |(t, f)| format!("{t}\n{f}"))
+            .map_or(String::new(), |(t, f)| format!("{t} ({f})"))
     };
     let mut rate = ChartBuilder::on(&lower)
         .margin(18)

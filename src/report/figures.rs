@@ -175,6 +175,7 @@ fn draw_angle_key<'a>(area: &Area<'a>, links: usize) -> DrawResult<'a> {
         .disable_mesh()
         .disable_y_axis()
         .x_labels(9)
+        .x_label_formatter(&|v| format!("{v:.0}°"))
         .x_desc(label)
         .axis_desc_style((FONT_FAMILY, 15))
         .label_style((FONT_FAMILY, 13))
