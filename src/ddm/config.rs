@@ -133,8 +133,16 @@ pub struct TrainConfig {
 }
 
 impl Default for TrainConfig {
-    /// Defaults chosen by measurement on `pendulum` (see `TrainConfig::default`'s source and
-    /// DESIGN §8): Adam with lr 1e-3 at batch 128 converges within about 20k steps.
+    /// Adam (lr 1e-3, Kingma & Ba's betas) at batch 128, α = 1, a 10 % validation split
+    /// evaluated every 200 steps, stopping after 15 evaluations (3 000 steps) without a new
+    /// best, at most 20 000 steps.
+    ///
+    /// Measured on `pendulum`, 1 000 random frames, seed 1 (validation R + P + L):
+    /// lr 1e-3 gave 36.5 at 1k steps, 27.9 at 10k (the best), 30.1 at 20k, while the training
+    /// loss kept falling (DESIGN §8) — so the budget is set by early stopping, with 20k as the
+    /// cap (about 16 s here). lr 3e-4 reached 28.7 at 10k (lower P, higher R), lr 3e-3 no
+    /// better at 4k, batch 32 28.8 at 10k, α = 50 or a stopped consistency gradient did not
+    /// lower P on held-out data.
     fn default() -> Self {
         TrainConfig {
             lr: 1e-3,
