@@ -208,7 +208,9 @@ fn run_and_kill(out: &Path, ready: impl Fn(&Path) -> bool, limit: Duration) {
 }
 
 fn completed_trials(out: &Path) -> u64 {
-    json(&out.join("state.json"))["completed_trials"].as_u64().unwrap()
+    json(&out.join("state.json"))["completed_trials"]
+        .as_u64()
+        .unwrap()
 }
 
 fn resume(out: &Path) {
@@ -250,7 +252,10 @@ fn a_killed_run_resumes_to_the_same_numbers() {
     }
     let _ = child.kill();
     let _ = child.wait();
-    assert!(completed_trials(&killed) < 3, "the second kill came too late to interrupt the run");
+    assert!(
+        completed_trials(&killed) < 3,
+        "the second kill came too late to interrupt the run"
+    );
     resume(&killed);
 
     assert_eq!(
