@@ -3,8 +3,8 @@
 
 use p2t::data::{collect_random, Dataset};
 use p2t::ddm::{
-    latent_sweep, train, winding_number, Ddm, DdmConfig, DdmNets, JointLoss, LossOptions,
-    TrainConfig, TripleBatch,
+    latent_sweep, train, train_fresh, winding_number, Ddm, DdmConfig, DdmNets, JointLoss,
+    LossOptions, TrainConfig, TripleBatch,
 };
 use p2t::env::{make_env, Preset};
 use p2t::nn::Mlp;
@@ -56,6 +56,18 @@ fn the_papers_architectures_have_the_papers_parameter_counts() {
         model_for(&data, &DdmConfig::default(), 0).n_params(),
         26_404
     );
+    // The previous-torque option widens only the predictor's first layer: n_u · pred_hidden.
+    let with_previous = DdmConfig {
+        previous_torque: true,
+        ..DdmConfig::for_preset(Preset::Pendulum)
+    };
+    assert_eq!(with_previous.n_params(1), 26_404 + 100);
+    assert_eq!(with_previous.predictor_sizes(1), [6, 100, 100, 2]);
+    let two = DdmConfig {
+        previous_torque: true,
+        ..DdmConfig::for_preset(Preset::DoublePendulum)
+    };
+    assert_eq!(two.n_params(2), 440_008 + 400);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -130,6 +142,7 @@ fn small_nets(p: usize, z: usize, h: usize, hp: usize, n_u: usize, seed: u64) ->
         z_dim: z,
         hidden: h,
         pred_hidden: hp,
+        previous_torque: false,
     };
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut nets = DdmNets::orthogonal(&config, n_u, &mut rng);
@@ -148,6 +161,8 @@ proptest! {
         failure_persistence: Some(Box::new(FileFailurePersistence::Direct(
             "proptest-regressions/ddm.txt"
         ))),
+        // A fixed seed: the same cases on every run, so a failure reproduces.
+        rng_seed: proptest::test_runner::RngSeed::Fixed(1),
         ..ProptestConfig::default()
     })]
 
@@ -321,7 +336,12 @@ fn prediction_ratio(ddm: &Ddm, data: &Dataset, horizon: usize) -> f64 {
         for t in (rows.start + 1..rows.end - horizon).step_by(3) {
             let controls: Vec<Vec<f64>> =
                 (t..t + horizon).map(|i| data.control(i).to_vec()).collect();
-            let predicted = ddm.rollout(data.frame(t - 1), data.frame(t), &controls);
+            let predicted = ddm.rollout(
+                data.frame(t - 1),
+                data.frame(t),
+                data.control(t - 1),
+                &controls,
+            );
             for (k, frame) in predicted.iter().enumerate() {
                 model += sq(frame, data.frame(t + 1 + k));
                 repeat += sq(data.frame(t), data.frame(t + 1 + k));
@@ -352,7 +372,7 @@ fn on_random_pendulum_frames_the_model_learns_the_angle_and_predicts() {
             ..TrainConfig::default()
         };
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        train(&mut ddm, &data, &config, &mut rng, |_| {}).unwrap();
+        train_fresh(&mut ddm, &data, &config, &mut rng, |_| {}).unwrap();
         let sweep = latent_sweep(&ddm, &data.meta().env, 0, 360).unwrap();
         let winding = winding_number(&sweep.z);
         let one = prediction_ratio(&ddm, &held_out, 1);
@@ -390,8 +410,8 @@ fn a_checkpoint_round_trip_gives_identical_predictions() {
     assert_eq!(back, ddm);
     let controls = vec![vec![1.0, -2.0]; 4];
     assert_eq!(
-        back.rollout(data.frame(3), data.frame(4), &controls),
-        ddm.rollout(data.frame(3), data.frame(4), &controls)
+        back.rollout(data.frame(3), data.frame(4), data.control(3), &controls),
+        ddm.rollout(data.frame(3), data.frame(4), data.control(3), &controls)
     );
     let json = std::fs::read_to_string(dir.path().join("model.json")).unwrap();
     assert!(

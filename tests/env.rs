@@ -34,7 +34,12 @@ fn double_drift(gravity: f64, init: [f64; 4], seconds: f64) -> f64 {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(12))]
+    #![proptest_config(ProptestConfig {
+        cases: 12,
+        // A fixed seed: the same cases on every run, so a failure reproduces.
+        rng_seed: proptest::test_runner::RngSeed::Fixed(1),
+        ..ProptestConfig::default()
+    })]
 
     #[test]
     fn single_link_conserves_energy(q in -3.0f64..3.0, w in 0.5f64..4.0, g in prop::sample::select(vec![0.0, 9.81])) {

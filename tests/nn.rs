@@ -77,6 +77,8 @@ proptest! {
         failure_persistence: Some(Box::new(FileFailurePersistence::Direct(
             "proptest-regressions/nn.txt"
         ))),
+        // A fixed seed: the same cases on every run, so a failure reproduces.
+        rng_seed: proptest::test_runner::RngSeed::Fixed(1),
         ..ProptestConfig::default()
     })]
 
@@ -235,4 +237,29 @@ fn flat_parameters_round_trip() {
     mlp.set_params_flat(&doubled).unwrap();
     assert_eq!(mlp.params_flat(), doubled);
     assert!(mlp.set_params_flat(&flat[1..]).is_err());
+}
+
+#[test]
+fn weight_decay_shrinks_parameters_by_lr_times_decay() {
+    let config = AdamConfig {
+        lr: 0.01,
+        weight_decay: 0.5,
+        ..AdamConfig::default()
+    };
+    let mut adam = Adam::new(config, 1);
+    let mut p = vec![2.0f32];
+    for _ in 0..10 {
+        adam.update([(p.as_mut_slice(), [0.0f32].as_slice())]);
+    }
+    let expected = 2.0 * (1.0f32 - 0.005).powi(10);
+    assert!((p[0] - expected).abs() < 1e-6, "{} vs {expected}", p[0]);
+    let bad = AdamConfig {
+        weight_decay: -1.0,
+        ..AdamConfig::default()
+    };
+    assert!(bad
+        .validate()
+        .unwrap_err()
+        .to_string()
+        .contains("weight_decay"));
 }

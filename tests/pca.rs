@@ -31,6 +31,8 @@ proptest! {
         failure_persistence: Some(Box::new(FileFailurePersistence::Direct(
             "proptest-regressions/pca.txt"
         ))),
+        // A fixed seed: the same cases on every run, so a failure reproduces.
+        rng_seed: proptest::test_runner::RngSeed::Fixed(1),
         ..ProptestConfig::default()
     })]
 

@@ -7,7 +7,7 @@ use anyhow::{bail, Result};
 
 use crate::data::Dataset;
 use crate::ddm::Ddm;
-use crate::report::{write_prediction_strip, PredictionStrip};
+use crate::report::{most_motion, write_dataset_prediction};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -54,46 +54,16 @@ pub fn run(args: Args) -> Result<()> {
             "--start {t}: needs a previous frame and {} following frames in the same episode",
             args.steps
         ),
-        None => most_motion(&data, args.steps).ok_or_else(|| {
-            anyhow::anyhow!("no episode has {} frames to predict", args.steps + 2)
-        })?,
+        None => most_motion(&data, args.steps, &data.episodes().collect::<Vec<_>>()).ok_or_else(
+            || anyhow::anyhow!("no episode has {} frames to predict", args.steps + 2),
+        )?,
     };
-    let controls: Vec<Vec<f64>> = (start..start + args.steps)
-        .map(|i| data.control(i).to_vec())
-        .collect();
-    let predicted = ddm.rollout(data.frame(start - 1), data.frame(start), &controls);
-    let strip = PredictionStrip {
-        side: data.image_side(),
-        inputs: [data.frame(start - 1), data.frame(start)],
-        truth: (1..=args.steps).map(|k| data.frame(start + k)).collect(),
-        predicted: predicted.iter().map(Vec::as_slice).collect(),
-        title: format!(
-            "{}-step open-loop prediction from row {start} of {}",
-            args.steps,
-            args.data.display()
-        ),
-    };
-    write_prediction_strip(&args.out, &strip)?;
+    let title = format!(
+        "{}-step open-loop prediction from row {start} of {}",
+        args.steps,
+        args.data.display()
+    );
+    write_dataset_prediction(&args.out, &ddm, &data, start, args.steps, title)?;
     eprintln!("prediction from row {start} -> {}", args.out.display());
     Ok(())
-}
-
-/// The start row whose following `steps` frames differ most from it (a start with motion).
-fn most_motion(data: &Dataset, steps: usize) -> Option<usize> {
-    let change = |t: usize| -> f64 {
-        (1..=steps)
-            .map(|k| {
-                data.frame(t)
-                    .iter()
-                    .zip(data.frame(t + k))
-                    .map(|(a, b)| ((a - b) as f64).powi(2))
-                    .sum::<f64>()
-            })
-            .sum()
-    };
-    data.episodes()
-        .flat_map(|rows| (rows.start + 1..rows.end.saturating_sub(steps)).collect::<Vec<_>>())
-        .map(|t| (t, change(t)))
-        .max_by(|a, b| a.1.total_cmp(&b.1))
-        .map(|(t, _)| t)
 }

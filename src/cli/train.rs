@@ -8,7 +8,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::data::Dataset;
-use crate::ddm::{field_names, train, Ddm, DdmConfig, EpochReport, LossTerms, TrainConfig};
+use crate::ddm::{field_names, train_fresh, Ddm, DdmConfig, EpochReport, LossTerms, TrainConfig};
 use crate::env::Preset;
 use crate::pca::Pca;
 
@@ -68,14 +68,14 @@ pub fn run(args: Args) -> Result<()> {
         {
             bar.set_style(style);
         }
-        let report = train(&mut ddm, &data, &train_config, &mut rng, |e| {
+        let report = train_fresh(&mut ddm, &data, &train_config, &mut rng, |e| {
             bar.set_position(e.step as u64);
             bar.set_message(epoch_line(e, train_config.alpha));
         })?;
         bar.finish_and_clear();
         report
     } else {
-        train(&mut ddm, &data, &train_config, &mut rng, |e| {
+        train_fresh(&mut ddm, &data, &train_config, &mut rng, |e| {
             eprintln!("{}", epoch_line(e, train_config.alpha));
         })?
     };

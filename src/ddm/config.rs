@@ -21,6 +21,12 @@ pub struct DdmConfig {
     pub hidden: usize,
     /// Width of both hidden layers of the predictor (paper: 100, 200).
     pub pred_hidden: usize,
+    /// Also feed the predictor the previous period's torque, `(z_{t−1}, z_t, u_{t−1}, u_t)`.
+    /// With a torque held over each period, two frames do not determine the rate at frame t:
+    /// it depends on `u_{t−1}` too, which the agent knows because it applied it. Not in the
+    /// paper (false: its `(z_{t−1}, z_t, u_t)`), adds `n_u · pred_hidden` weights.
+    #[serde(default)]
+    pub previous_torque: bool,
 }
 
 impl Default for DdmConfig {
@@ -39,12 +45,14 @@ impl DdmConfig {
                 z_dim: 2,
                 hidden: 50,
                 pred_hidden: 100,
+                previous_torque: false,
             },
             Preset::DoublePendulum => DdmConfig {
                 pca_dim: 512,
                 z_dim: 4,
                 hidden: 256,
                 pred_hidden: 200,
+                previous_torque: false,
             },
         }
     }
@@ -75,14 +83,24 @@ impl DdmConfig {
     }
 
     /// Predictor widths `(2 z_dim + n_u) × pred_hidden × pred_hidden × z_dim`: its input is
-    /// `(z_{t−1}, z_t, u_t / u_max)` (eq. 3c).
+    /// `(z_{t−1}, z_t, u_t / u_max)` (eq. 3c), with `u_{t−1} / u_max` before `u_t` when
+    /// [`previous_torque`](Self::previous_torque) is on.
     pub fn predictor_sizes(&self, n_u: usize) -> [usize; 4] {
         [
-            2 * self.z_dim + n_u,
+            2 * self.z_dim + self.control_inputs(n_u),
             self.pred_hidden,
             self.pred_hidden,
             self.z_dim,
         ]
+    }
+
+    /// Width of the predictor's control input: `u_t`, or `u_{t−1}, u_t`.
+    pub fn control_inputs(&self, n_u: usize) -> usize {
+        if self.previous_torque {
+            2 * n_u
+        } else {
+            n_u
+        }
     }
 
     /// Trainable parameters of the three networks for `n_u` controls.
@@ -109,6 +127,10 @@ pub struct TrainConfig {
     pub beta2: f32,
     /// Adam's stabiliser added to the root of the second moment.
     pub eps: f32,
+    /// Decoupled weight decay per step, relative to lr (AdamW; 0: the paper's plain Adam).
+    /// A regulariser for the few hundred triples of the first trials.
+    #[serde(default)]
+    pub weight_decay: f32,
     /// Triples per minibatch.
     pub batch_size: usize,
     /// Weight α of the latent consistency term L (eq. 6; the paper uses 1).
@@ -127,6 +149,15 @@ pub struct TrainConfig {
     /// Fraction of the triples held out for validation, drawn at random (0: none, then
     /// training runs to max_steps and keeps the last weights).
     pub validation_fraction: f64,
+    /// Orthogonal initialisations tried by a cold start ([`train_fresh`](super::train_fresh)):
+    /// each is trained for `init_probe_steps` and the one with the lowest validation loss is
+    /// trained on. An unlucky initial projection can fold the feature curve of a full turn into
+    /// a figure eight, a local minimum training does not undo; 1 is the paper's single start.
+    #[serde(default = "default_init_candidates")]
+    pub init_candidates: usize,
+    /// Adam steps each candidate initialisation is trained for before the choice.
+    #[serde(default = "default_init_probe_steps")]
+    pub init_probe_steps: usize,
     /// Split each minibatch into two halves computed on two threads; the halves are summed in
     /// a fixed order, so the result is the same with either setting.
     pub parallel: bool,
@@ -149,6 +180,7 @@ impl Default for TrainConfig {
             beta1: 0.9,
             beta2: 0.999,
             eps: 1e-8,
+            weight_decay: 0.0,
             batch_size: 128,
             alpha: 1.0,
             stop_gradient_target: false,
@@ -156,9 +188,19 @@ impl Default for TrainConfig {
             eval_every: 200,
             patience: 15,
             validation_fraction: 0.1,
+            init_candidates: default_init_candidates(),
+            init_probe_steps: default_init_probe_steps(),
             parallel: true,
         }
     }
+}
+
+fn default_init_candidates() -> usize {
+    4
+}
+
+fn default_init_probe_steps() -> usize {
+    1000
 }
 
 impl TrainConfig {
@@ -174,6 +216,7 @@ impl TrainConfig {
             beta1: self.beta1,
             beta2: self.beta2,
             eps: self.eps,
+            weight_decay: self.weight_decay,
         }
     }
 
@@ -184,6 +227,8 @@ impl TrainConfig {
             ("batch_size", self.batch_size),
             ("max_steps", self.max_steps),
             ("eval_every", self.eval_every),
+            ("init_candidates", self.init_candidates),
+            ("init_probe_steps", self.init_probe_steps),
         ] {
             if v == 0 {
                 return Err(Error::invalid(format!("{name} must be at least 1, got 0")));

@@ -68,7 +68,8 @@ pub struct TripleBatch<'a> {
     pub len: usize,
     /// `3b × pca_dim`: rows `0..b` are `x_{t−1}`, `b..2b` are `x_t`, `2b..3b` are `x_{t+1}`.
     pub frames: &'a [f32],
-    /// `b × n_u`: `u_t / u_max`.
+    /// `b × n_c`: the predictor's control input of each triple, `u_t / u_max` (`n_c = n_u`),
+    /// or `u_{t−1} / u_max, u_t / u_max` with the previous-torque option (`n_c = 2 n_u`).
     pub controls: &'a [f32],
 }
 

@@ -24,4 +24,4 @@ pub use config::{field_names, set_field, DdmConfig, TrainConfig};
 pub use latent::{latent_sweep, winding_number, LatentSweep};
 pub use loss::{JointLoss, LossOptions, LossTerms, TripleBatch};
 pub use model::{Ddm, DdmNets};
-pub use train::{train, EpochReport, StopReason, TrainReport};
+pub use train::{train, train_fresh, EpochReport, StopReason, TrainReport};

@@ -264,30 +264,52 @@ impl Ddm {
             .collect()
     }
 
-    /// `ẑ_{t+1} = f_pred(z_{t−1}, z_t, u_t / u_max)` for a torque `u` in N·m (eq. 3c).
-    pub fn predict(&self, z_prev: &[f32], z_now: &[f32], u: &[f64]) -> Vec<f32> {
+    /// Whether the predictor also reads the previous torque ([`DdmConfig::previous_torque`]).
+    pub fn uses_previous_torque(&self) -> bool {
+        self.config.previous_torque
+    }
+
+    /// The predictor's control input for torques in N·m: `u_t / u_max`, preceded by
+    /// `u_{t−1} / u_max` when the model reads the previous torque.
+    pub fn control_input(&self, u_prev: &[f64], u: &[f64]) -> Vec<f32> {
+        let mut input = Vec::with_capacity(2 * u.len());
+        if self.config.previous_torque {
+            input.extend(self.normalize_control(u_prev));
+        }
+        input.extend(self.normalize_control(u));
+        input
+    }
+
+    /// `ẑ_{t+1} = f_pred(z_{t−1}, z_t, u_t / u_max)` for a torque `u` in N·m (eq. 3c);
+    /// `u_prev`, the torque of the period before (0 at rest), is read only by a model with
+    /// [`DdmConfig::previous_torque`].
+    pub fn predict(&self, z_prev: &[f32], z_now: &[f32], u_prev: &[f64], u: &[f64]) -> Vec<f32> {
         let mut input = Vec::with_capacity(self.nets.predictor.n_in());
         input.extend_from_slice(z_prev);
         input.extend_from_slice(z_now);
-        input.extend(self.normalize_control(u));
+        input.extend(self.control_input(u_prev, u));
         self.nets.predictor.forward_one(&input)
     }
 
-    /// Open-loop prediction: from frames `x_{t−1}`, `x_t` and torques `u_t … u_{t+K−1}`,
-    /// the predicted features `ẑ_{t+1} … ẑ_{t+K}` (each fed back as input; paper Fig. 3).
+    /// Open-loop prediction: from frames `x_{t−1}`, `x_t`, the torque `u_before` applied
+    /// between them, and torques `u_t … u_{t+K−1}`, the predicted features
+    /// `ẑ_{t+1} … ẑ_{t+K}` (each fed back as input; paper Fig. 3).
     pub fn rollout_latent(
         &self,
         frame_prev: &[f32],
         frame_now: &[f32],
+        u_before: &[f64],
         controls: &[Vec<f64>],
     ) -> Vec<Vec<f32>> {
         let mut z_prev = self.encode(frame_prev);
         let mut z_now = self.encode(frame_now);
+        let mut u_prev = u_before.to_vec();
         let mut out = Vec::with_capacity(controls.len());
         for u in controls {
-            let z_next = self.predict(&z_prev, &z_now, u);
+            let z_next = self.predict(&z_prev, &z_now, &u_prev, u);
             out.push(z_next.clone());
             z_prev = std::mem::replace(&mut z_now, z_next);
+            u_prev.clone_from(u);
         }
         out
     }
@@ -297,9 +319,10 @@ impl Ddm {
         &self,
         frame_prev: &[f32],
         frame_now: &[f32],
+        u_before: &[f64],
         controls: &[Vec<f64>],
     ) -> Vec<Vec<f32>> {
-        self.rollout_latent(frame_prev, frame_now, controls)
+        self.rollout_latent(frame_prev, frame_now, u_before, controls)
             .iter()
             .map(|z| self.decode(z))
             .collect()

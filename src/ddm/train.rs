@@ -62,6 +62,8 @@ pub struct TrainReport {
 struct TrainingSet {
     pca_dim: usize,
     n_u: usize,
+    /// Whether each triple's control input is `(u_{t−1}, u_t)` rather than `u_t`.
+    previous_torque: bool,
     projected: Vec<f32>,
     controls: Vec<f32>,
     train: Vec<Triple>,
@@ -105,6 +107,7 @@ impl TrainingSet {
         Ok(TrainingSet {
             pca_dim: ddm.pca.n_components(),
             n_u: ddm.n_controls(),
+            previous_torque: ddm.uses_previous_torque(),
             projected: ddm.pca.transform_batch(data.frames()),
             controls,
             train,
@@ -124,6 +127,14 @@ impl TrainingSet {
             }
         }
         for t in triples {
+            if self.previous_torque {
+                // At an episode start (x_{−1} = x_0) the system was at rest: u_{−1} = 0.
+                if t.prev == t.now {
+                    controls.extend(std::iter::repeat_n(0.0, n_u));
+                } else {
+                    controls.extend_from_slice(&self.controls[t.prev * n_u..(t.prev + 1) * n_u]);
+                }
+            }
             controls.extend_from_slice(&self.controls[t.now * n_u..(t.now + 1) * n_u]);
         }
     }
@@ -187,6 +198,49 @@ fn mean_loss(
         sum = sum.add(&worker.loss.evaluate(nets, batch, options, None));
     }
     sum.scaled(1.0 / triples.len().max(1) as f64)
+}
+
+/// A cold start: tries `config.init_candidates` orthogonal initialisations (the current
+/// weights of `ddm` first), trains each for `config.init_probe_steps` with the same validation
+/// split and minibatch order, keeps the one with the lowest validation loss, and trains it
+/// with `config` ([`train`]). Returns the report of that final training.
+///
+/// ## Reference
+/// Our addition (§5): the paper uses one orthogonal initialisation (§3.3).
+pub fn train_fresh<R: Rng + Clone>(
+    ddm: &mut Ddm,
+    data: &Dataset,
+    config: &TrainConfig,
+    rng: &mut R,
+    progress: impl FnMut(&EpochReport),
+) -> Result<TrainReport> {
+    config.validate()?;
+    if config.init_candidates > 1 {
+        let probe = TrainConfig {
+            max_steps: config.init_probe_steps,
+            patience: 0,
+            ..config.clone()
+        };
+        let mut best: Option<(f64, DdmNets)> = None;
+        for candidate in 0..config.init_candidates {
+            let mut trial = ddm.clone();
+            if candidate > 0 {
+                trial.nets = DdmNets::orthogonal(&ddm.config, ddm.n_controls(), rng);
+            }
+            let report = train(&mut trial, data, &probe, &mut rng.clone(), |_| {})?;
+            let loss = report
+                .validation
+                .unwrap_or(report.train)
+                .total(config.alpha as f64);
+            if best.as_ref().is_none_or(|(b, _)| loss < *b) {
+                best = Some((loss, trial.nets));
+            }
+        }
+        if let Some((_, nets)) = best {
+            ddm.nets = nets;
+        }
+    }
+    train(ddm, data, config, rng, progress)
 }
 
 /// Trains `ddm` on the triples of `data`, continuing from its current weights (a fresh

@@ -48,7 +48,7 @@ impl Preset {
                 friction: vec![1.0, 1.0],
                 u_max: vec![6.0, 6.0],
                 dt: 0.2,
-                substeps: 40,
+                substeps: 80,
                 image_side: 48,
                 line_width: 2.5,
             },

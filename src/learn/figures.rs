@@ -278,9 +278,15 @@ pub fn write_test_gif(path: &Path, ddm: &Ddm, test: &ControlledEpisode, dt: f64)
         } else {
             let prev = t.saturating_sub(2);
             let u = &test.episode.controls[(t - 1) * n_u..t * n_u];
+            let u_before = if t >= 2 {
+                test.episode.controls[(t - 2) * n_u..(t - 1) * n_u].to_vec()
+            } else {
+                vec![0.0; n_u]
+            };
             let z_next = ddm.predict(
                 &z[prev * n_z..(prev + 1) * n_z],
                 &z[(t - 1) * n_z..t * n_z],
+                &u_before,
                 u,
             );
             ddm.decode(&z_next)
@@ -333,37 +339,14 @@ pub fn write_run_figures(
 /// Steps of the open-loop prediction strip (paper Fig. 3 shows eight).
 const STRIP_STEPS: usize = 8;
 
-/// The prediction strip from the start in the last episode of `data` where the frames change
-/// the most over the strip, so that the figure shows motion rather than a resting arm.
+/// The prediction strip from the start in the last episode of `data` with the most motion.
 fn write_prediction(path: &Path, ddm: &Ddm, data: &crate::data::Dataset) -> Result<()> {
-    let Some(episode) = data.episodes().last() else {
+    let Some(last) = data.episodes().last() else {
         return Ok(());
     };
-    if episode.len() < STRIP_STEPS + 2 {
+    let Some(start) = crate::report::most_motion(data, STRIP_STEPS, &[last]) else {
         return Ok(());
-    }
-    let motion = |t: usize| -> f32 {
-        data.frame(t)
-            .iter()
-            .zip(data.frame(t + STRIP_STEPS))
-            .map(|(a, b)| (a - b).abs())
-            .sum()
     };
-    let now = (episode.start + 1..episode.end - STRIP_STEPS)
-        .max_by(|&a, &b| motion(a).total_cmp(&motion(b)))
-        .unwrap_or(episode.start + 1);
-    let controls: Vec<Vec<f64>> = (now..now + STRIP_STEPS)
-        .map(|t| data.control(t).to_vec())
-        .collect();
-    let predicted = ddm.rollout(data.frame(now - 1), data.frame(now), &controls);
-    let strip = crate::report::PredictionStrip {
-        side: ddm.image_side(),
-        inputs: [data.frame(now - 1), data.frame(now)],
-        truth: (now + 1..=now + STRIP_STEPS)
-            .map(|t| data.frame(t))
-            .collect(),
-        predicted: predicted.iter().map(Vec::as_slice).collect(),
-        title: format!("open-loop prediction from frame {now} of the last episode"),
-    };
-    crate::report::write_prediction_strip(path, &strip)
+    let title = format!("open-loop prediction from frame {start} of the last episode");
+    crate::report::write_dataset_prediction(path, ddm, data, start, STRIP_STEPS, title)
 }

@@ -35,7 +35,7 @@ use std::time::Instant;
 
 use crate::control::NmpcController;
 use crate::data::{collect_random, Dataset, Episode};
-use crate::ddm::{train, Ddm, TrainConfig};
+use crate::ddm::{train, train_fresh, Ddm, TrainConfig};
 use crate::env::{make_env, Env};
 use crate::pca::Pca;
 use crate::Result;
@@ -204,14 +204,14 @@ fn fit_model(
         Pca::fit(data.frames(), d, config.ddm.pca_dim)?
     };
     let seed = config.seed;
-    let (mut ddm, train_config) = match previous {
+    let (mut ddm, train_config, warm) = match previous {
         Some(mut ddm) if config.warm_start => {
             carry_across_pca(&mut ddm, pca)?;
             let tc = TrainConfig {
                 max_steps: config.warm_max_steps,
                 ..config.train.clone()
             };
-            (ddm, tc)
+            (ddm, tc, true)
         }
         _ => {
             let mut rng = state::stream_rng(seed, Stream::Init, trial, 0);
@@ -223,17 +223,23 @@ fn fit_model(
                 Some(config.preset),
                 &mut rng,
             )?;
-            (ddm, config.train.clone())
+            (ddm, config.train.clone(), false)
         }
     };
     let mut rng = state::stream_rng(seed, Stream::Train, trial, 0);
     let max_steps = train_config.max_steps;
-    let report = train(&mut ddm, data, &train_config, &mut rng, |epoch| {
+    let alpha = train_config.alpha as f64;
+    let on_epoch = |epoch: &crate::ddm::EpochReport| {
         observer.on(Event::Training {
             step: epoch.step,
             max_steps,
-            val_loss: epoch.validation.map(|v| v.total(train_config.alpha as f64)),
+            val_loss: epoch.validation.map(|v| v.total(alpha)),
         })
-    })?;
+    };
+    let report = if warm {
+        train(&mut ddm, data, &train_config, &mut rng, on_epoch)?
+    } else {
+        train_fresh(&mut ddm, data, &train_config, &mut rng, on_epoch)?
+    };
     Ok((ddm, report))
 }

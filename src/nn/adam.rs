@@ -13,6 +13,9 @@ pub struct AdamConfig {
     pub beta2: f32,
     /// Added to the root of the second moment so that flat directions take bounded steps.
     pub eps: f32,
+    /// Decoupled weight decay (AdamW, Loshchilov & Hutter 2019): each step also shrinks every
+    /// parameter by `lr · weight_decay` of itself. 0 is plain Adam.
+    pub weight_decay: f32,
 }
 
 impl Default for AdamConfig {
@@ -23,6 +26,7 @@ impl Default for AdamConfig {
             beta1: 0.9,
             beta2: 0.999,
             eps: 1e-8,
+            weight_decay: 0.0,
         }
     }
 }
@@ -40,6 +44,12 @@ impl AdamConfig {
             if !(0.0..1.0).contains(&b) {
                 return Err(Error::invalid(format!("{name} must be in [0, 1), got {b}")));
             }
+        }
+        if !(self.weight_decay.is_finite() && self.weight_decay >= 0.0) {
+            return Err(Error::invalid(format!(
+                "weight_decay must be finite and ≥ 0, got {}",
+                self.weight_decay
+            )));
         }
         if !(self.eps.is_finite() && self.eps > 0.0) {
             return Err(Error::invalid(format!(
@@ -85,7 +95,9 @@ impl Adam {
             beta1,
             beta2,
             eps,
+            weight_decay,
         } = self.config;
+        let shrink = 1.0 - lr * weight_decay;
         let t = self.step as i32;
         let correction1 = 1.0 - beta1.powi(t);
         let correction2 = 1.0 - beta2.powi(t);
@@ -99,7 +111,7 @@ impl Adam {
             for (((p, &g), m), v) in params.iter_mut().zip(grads).zip(m).zip(v) {
                 *m = beta1 * *m + (1.0 - beta1) * g;
                 *v = beta2 * *v + (1.0 - beta2) * g * g;
-                *p -= step_size * *m / (v.sqrt() * inv_sqrt_c2 + eps);
+                *p = *p * shrink - step_size * *m / (v.sqrt() * inv_sqrt_c2 + eps);
             }
             offset = end;
         }
