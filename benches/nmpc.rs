@@ -6,11 +6,14 @@
 //! model's own prediction plus a model error `e`. With `e = 0` the shifted warm start is as
 //! good as it gets; with `e` uniform in ±0.05 (a few per cent of the feature scale) it is
 //! not, and the solve takes more iterations. The iteration counts are printed alongside.
+//!
+//! The evaluation is timed for both input layouts: the paper's `[z_prev, z_now, u]` and the
+//! one with the previous torque, `[z_prev, z_now, u_prev, u]`.
 
 #[path = "../tests/control_support/mod.rs"]
 mod control_support;
 
-use control_support::{orthogonal_predictor, predictor_sizes, random_vector};
+use control_support::{orthogonal_predictor, predictor_sizes_for, random_vector};
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use p2t::control::{
     minimize_bounded, MlpPredictor, NmpcConfig, NmpcController, NmpcProblem, Objective,
@@ -29,9 +32,9 @@ struct Setup {
     u: Vec<f64>,
 }
 
-fn setup(links: usize, model_error: f64) -> Setup {
+fn setup(links: usize, model_error: f64, previous_torque: bool) -> Setup {
     let mut rng = ChaCha8Rng::seed_from_u64(links as u64);
-    let sizes = predictor_sizes(links);
+    let sizes = predictor_sizes_for(links, previous_torque);
     let n_z = sizes[sizes.len() - 1];
     let mlp = orthogonal_predictor(&sizes, &mut rng);
     let u_max = vec![U_MAX; links];
@@ -46,6 +49,8 @@ fn setup(links: usize, model_error: f64) -> Setup {
     let mut iterations = Vec::new();
     let mut plan = Vec::new();
     for _ in 0..30 {
+        // `plan` solves from the controller's last torques, zero here (`act` would update
+        // them): fine for features to benchmark on.
         let p = controller.plan(&z_prev, &z_now, &mut rng).expect("plan");
         iterations.push(p.solves[p.best].iterations);
         plan = p.torques;
@@ -68,7 +73,9 @@ fn setup(links: usize, model_error: f64) -> Setup {
     warm_start.extend_from_slice(&plan[plan.len() - links..]);
     let model = MlpPredictor::new(&mlp, &u_max).expect("predictor");
     let mut problem = NmpcProblem::new(model, HORIZON, 0.01, &u_max, &z_ref).expect("problem");
-    problem.set_features(&z_prev, &z_now).expect("features");
+    problem
+        .set_features(&z_prev, &z_now, &plan[..links])
+        .expect("features");
     let u = (0..HORIZON * links)
         .map(|_| rng.random_range(-U_MAX..U_MAX))
         .collect();
@@ -81,18 +88,27 @@ fn setup(links: usize, model_error: f64) -> Setup {
 
 fn nmpc(c: &mut Criterion) {
     for links in [1, 2] {
-        let mut problem = setup(links, 0.0).problem;
-        let u = setup(links, 0.0).u;
-        let mut gradient = vec![0.0; u.len()];
-        c.bench_function(&format!("cost+gradient, {links} link(s), K=15"), |b| {
-            b.iter(|| {
-                black_box(
-                    problem
-                        .cost_and_gradient(black_box(&u), &mut gradient)
-                        .expect("evaluation"),
-                )
-            })
-        });
+        for previous_torque in [false, true] {
+            let Setup { mut problem, u, .. } = setup(links, 0.0, previous_torque);
+            let mut gradient = vec![0.0; u.len()];
+            let layout = if previous_torque {
+                ", previous torque"
+            } else {
+                ""
+            };
+            c.bench_function(
+                &format!("cost+gradient, {links} link(s), K=15{layout}"),
+                |b| {
+                    b.iter(|| {
+                        black_box(
+                            problem
+                                .cost_and_gradient(black_box(&u), &mut gradient)
+                                .expect("evaluation"),
+                        )
+                    })
+                },
+            );
+        }
         for model_error in [0.0, 0.05] {
             warm_solve(c, links, model_error);
         }
@@ -106,7 +122,7 @@ fn warm_solve(c: &mut Criterion, links: usize, model_error: f64) {
             mut problem,
             warm_start,
             ..
-        } = setup(links, model_error);
+        } = setup(links, model_error, false);
         let (lower, upper) = problem.bounds();
         let settings = NmpcConfig::default().solver_settings();
         let once =

@@ -1,8 +1,9 @@
-//! The NMPC controller: warm starts, the first start of an episode, resets, ε-greedy, config.
+//! The NMPC controller: warm starts, the first start of an episode, resets, the last torques
+//! fed back, ε-greedy, config.
 
 mod control_support;
 
-use control_support::{orthogonal_predictor, predictor_sizes, random_vector};
+use control_support::{orthogonal_predictor, predictor_sizes_for, random_vector};
 use p2t::control::{
     minimize_bounded, MlpPredictor, NmpcConfig, NmpcController, NmpcProblem, SimulatorModel,
 };
@@ -14,8 +15,13 @@ use rand_chacha::ChaCha8Rng;
 const U_MAX: f64 = 6.0;
 
 fn predictor(links: usize, seed: u64) -> (Mlp, usize) {
+    predictor_for(links, seed, false)
+}
+
+/// A predictor of the paper's layout, or one that also takes the previous torque.
+fn predictor_for(links: usize, seed: u64, previous_torque: bool) -> (Mlp, usize) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let sizes = predictor_sizes(links);
+    let sizes = predictor_sizes_for(links, previous_torque);
     (
         orthogonal_predictor(&sizes, &mut rng),
         sizes[sizes.len() - 1],
@@ -48,7 +54,8 @@ fn warm_start_needs_fewer_iterations_than_a_cold_start() {
 
         let model = MlpPredictor::new(&mlp, &[U_MAX]).unwrap();
         let mut cold = NmpcProblem::new(model, 15, 0.01, &[U_MAX], &z_ref).unwrap();
-        cold.set_features(&z_now, &z_next).unwrap();
+        // `plan` does not apply its torques, so the controller's last torques stayed zero.
+        cold.set_features(&z_now, &z_next, &[0.0]).unwrap();
         let (lower, upper) = cold.bounds();
         let settings = greedy().solver_settings();
         let cold = minimize_bounded(&mut cold, &[0.0; 15], &lower, &upper, &settings).unwrap();
@@ -75,7 +82,7 @@ fn the_first_solve_at_rest_leaves_the_stationary_zero_sequence() {
     let rest = model.features(&[0.0, 0.0]);
     let z_ref = model.target_features();
     let mut problem = NmpcProblem::new(model, 15, 0.01, &[U_MAX], &z_ref).unwrap();
-    problem.set_features(&rest, &rest).unwrap();
+    problem.set_features(&rest, &rest, &[0.0]).unwrap();
     let mut gradient = vec![1.0; 15];
     let zero_cost = problem
         .cost_and_gradient(&[0.0; 15], &mut gradient)
@@ -96,9 +103,20 @@ fn the_first_solve_at_rest_leaves_the_stationary_zero_sequence() {
     assert!(plan.torques[0].abs() > 1.0);
 }
 
+fn f32s(v: Vec<f64>) -> Vec<f32> {
+    v.into_iter().map(|x| x as f32).collect()
+}
+
 #[test]
 fn reset_makes_the_next_step_like_a_fresh_episode() {
-    let (mlp, n_z) = predictor(2, 3);
+    // With the previous torque as an input, this also needs the last torques forgotten.
+    for previous_torque in [false, true] {
+        reset_is_a_fresh_episode(previous_torque);
+    }
+}
+
+fn reset_is_a_fresh_episode(previous_torque: bool) {
+    let (mlp, n_z) = predictor_for(2, 3, previous_torque);
     let mut rng = ChaCha8Rng::seed_from_u64(9);
     let z_ref: Vec<f32> = random_vector(n_z, &mut rng)
         .iter()
@@ -118,7 +136,9 @@ fn reset_makes_the_next_step_like_a_fresh_episode() {
     let mut fresh = NmpcController::from_predictor(&mlp, &u_max, z_ref, &config).unwrap();
     let mut rng_used = ChaCha8Rng::seed_from_u64(1);
     used.act(&z[0], &z[1], &mut rng_used).unwrap();
+    assert_ne!(used.last_torques(), &[0.0, 0.0]);
     used.reset();
+    assert_eq!(used.last_torques(), &[0.0, 0.0]);
     let after_reset = used
         .act(&z[1], &z[2], &mut ChaCha8Rng::seed_from_u64(2))
         .unwrap();
@@ -130,6 +150,79 @@ fn reset_makes_the_next_step_like_a_fresh_episode() {
         after_reset.solve.map(|s| s.cost),
         first.solve.map(|s| s.cost)
     );
+}
+
+#[test]
+fn the_controller_feeds_back_the_torques_it_returned() {
+    for previous_torque in [false, true] {
+        for links in [1, 2] {
+            let (mlp, n_z) = predictor_for(links, 8, previous_torque);
+            let mut rng = ChaCha8Rng::seed_from_u64(8);
+            let z_ref = f32s(random_vector(n_z, &mut rng));
+            let z: Vec<Vec<f32>> = (0..13)
+                .map(|_| f32s(random_vector(n_z, &mut rng)))
+                .collect();
+            let u_max = vec![U_MAX; links];
+            let config = NmpcConfig {
+                epsilon: 0.5,
+                ..NmpcConfig::default()
+            };
+            let mut c = NmpcController::from_predictor(&mlp, &u_max, z_ref, &config).unwrap();
+            let zero = vec![0.0; links];
+            assert_eq!(c.last_torques(), &zero[..]);
+            let (mut planned, mut random) = (0, 0);
+            let mut returned = zero.clone();
+            for t in 0..12 {
+                let action = c.act(&z[t], &z[t + 1], &mut rng).unwrap();
+                if action.random {
+                    random += 1;
+                } else {
+                    // This solve started from the torques the step before returned.
+                    assert_eq!(c.problem().u_last(), &returned[..], "step {t}");
+                    planned += 1;
+                }
+                returned = action.torques;
+                assert_eq!(c.last_torques(), &returned[..], "step {t}");
+            }
+            assert!(
+                planned > 0 && random > 0,
+                "{planned} planned, {random} random"
+            );
+            assert_ne!(returned, zero);
+
+            // A fresh episode starts from rest.
+            c.reset();
+            assert_eq!(c.last_torques(), &zero[..]);
+            c.set_epsilon(0.0).unwrap();
+            c.act(&z[0], &z[1], &mut rng).unwrap();
+            assert_eq!(c.problem().u_last(), &zero[..]);
+
+            // The next plan is solved from the last returned torques: its cost is the cost of
+            // its torques in a problem given them by hand.
+            let applied = c.act(&z[1], &z[2], &mut rng).unwrap().torques;
+            let plan = c.plan(&z_wide(&z[2]), &z_wide(&z[3]), &mut rng).unwrap();
+            assert_eq!(c.problem().u_last(), &applied[..]);
+            let z_ref = c.problem().z_ref().to_vec();
+            let model = MlpPredictor::new(&mlp, &u_max).unwrap();
+            let mut by_hand = NmpcProblem::new(model, 15, 0.01, &u_max, &z_ref).unwrap();
+            by_hand
+                .set_features(&z_wide(&z[2]), &z_wide(&z[3]), &applied)
+                .unwrap();
+            let with_applied = by_hand.cost(&plan.torques).unwrap();
+            let solved = plan.solves[plan.best].cost;
+            assert!((with_applied - solved).abs() <= 1e-12 * solved.abs().max(1.0));
+            // And they matter exactly when the predictor takes them.
+            by_hand
+                .set_features(&z_wide(&z[2]), &z_wide(&z[3]), &zero)
+                .unwrap();
+            let at_rest = by_hand.cost(&plan.torques).unwrap();
+            assert_eq!(at_rest == with_applied, !previous_torque);
+        }
+    }
+}
+
+fn z_wide(z: &[f32]) -> Vec<f64> {
+    z.iter().map(|&v| f64::from(v)).collect()
 }
 
 #[test]

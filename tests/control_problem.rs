@@ -1,10 +1,10 @@
 //! The NMPC problem of eq. 7: its cost against a naive rollout, its gradient against finite
-//! differences.
+//! differences, for predictors with and without the previous torque as an input.
 
 mod control_support;
 
-use control_support::{orthogonal_predictor, predictor_sizes, random_vector};
-use p2t::control::{MlpPredictor, NmpcProblem};
+use control_support::{orthogonal_predictor, predictor_sizes, predictor_sizes_for, random_vector};
+use p2t::control::{LatentModel, MlpPredictor, MlpTape, NmpcProblem};
 use p2t::nn::Mlp;
 use proptest::prelude::*;
 use rand::{Rng, SeedableRng};
@@ -14,41 +14,49 @@ const U_MAX: f64 = 6.0;
 
 struct Case {
     mlp: Mlp,
+    previous_torque: bool,
     problem: NmpcProblem<MlpPredictor>,
     z_prev: Vec<f64>,
     z_now: Vec<f64>,
+    u_last: Vec<f64>,
     z_ref: Vec<f64>,
     u: Vec<f64>,
     lambda: f64,
 }
 
-fn case(links: usize, horizon: usize, seed: u64) -> Case {
-    case_on(links, horizon, seed, false)
+fn case(links: usize, horizon: usize, seed: u64, previous_torque: bool) -> Case {
+    case_on(links, horizon, seed, false, previous_torque)
 }
 
-fn case_on(links: usize, horizon: usize, seed: u64, portable: bool) -> Case {
+fn case_on(links: usize, horizon: usize, seed: u64, portable: bool, previous_torque: bool) -> Case {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let sizes = predictor_sizes(links);
+    let sizes = predictor_sizes_for(links, previous_torque);
     let n_z = *sizes.last().unwrap();
     let mlp = orthogonal_predictor(&sizes, &mut rng);
     let u_max = vec![U_MAX; links];
     let lambda = rng.random_range(0.0..0.1);
     let z_ref = random_vector(n_z, &mut rng);
     let mut model = MlpPredictor::new(&mlp, &u_max).unwrap();
+    assert_eq!(model.uses_previous_torque(), previous_torque);
     if portable {
         model = model.portable();
     }
     let mut problem = NmpcProblem::new(model, horizon, lambda, &u_max, &z_ref).unwrap();
     let (z_prev, z_now) = (random_vector(n_z, &mut rng), random_vector(n_z, &mut rng));
-    problem.set_features(&z_prev, &z_now).unwrap();
+    let u_last: Vec<f64> = (0..links)
+        .map(|_| rng.random_range(-U_MAX..U_MAX))
+        .collect();
+    problem.set_features(&z_prev, &z_now, &u_last).unwrap();
     let u: Vec<f64> = (0..horizon * links)
         .map(|_| rng.random_range(-U_MAX..U_MAX))
         .collect();
     Case {
         mlp,
+        previous_torque,
         problem,
         z_prev,
         z_now,
+        u_last,
         z_ref,
         u,
         lambda,
@@ -58,13 +66,19 @@ fn case_on(links: usize, horizon: usize, seed: u64, portable: bool) -> Case {
 /// Eq. 7 by the plainest possible rollout, through `Mlp::forward_one` (f32).
 fn naive_cost(c: &Case, links: usize) -> f64 {
     let (mut z_prev, mut z_now) = (c.z_prev.clone(), c.z_now.clone());
+    let mut u_prev = c.u_last.clone();
     let mut cost = 0.0;
     for u_k in c.u.chunks(links) {
+        let torques: Vec<f64> = if c.previous_torque {
+            u_prev.iter().chain(u_k).copied().collect()
+        } else {
+            u_k.to_vec()
+        };
         let input: Vec<f32> = z_prev
             .iter()
             .chain(&z_now)
             .map(|&v| v as f32)
-            .chain(u_k.iter().map(|&u| (u / U_MAX) as f32))
+            .chain(torques.iter().map(|&u| (u / U_MAX) as f32))
             .collect();
         let z_next: Vec<f64> = c
             .mlp
@@ -79,27 +93,54 @@ fn naive_cost(c: &Case, links: usize) -> f64 {
             .sum::<f64>();
         cost += c.lambda * u_k.iter().map(|u| u * u).sum::<f64>();
         z_prev = std::mem::replace(&mut z_now, z_next);
+        u_prev = u_k.to_vec();
     }
     cost
 }
 
 #[test]
 fn cost_matches_a_naive_rollout() {
-    for links in [1, 2] {
-        for seed in 0..4 {
-            let mut c = case(links, 15, seed);
-            let fast = c.problem.cost(&c.u.clone()).unwrap();
-            let naive = naive_cost(&c, links);
-            // The naive rollout runs in f32: agreement to ~1e-5 relative over 15 steps.
-            assert!(
-                (fast - naive).abs() <= 1e-4 * naive.abs().max(1.0),
-                "links {links} seed {seed}: {fast} vs {naive}"
-            );
+    for previous_torque in [false, true] {
+        for links in [1, 2] {
+            for seed in 0..4 {
+                let mut c = case(links, 15, seed, previous_torque);
+                let fast = c.problem.cost(&c.u.clone()).unwrap();
+                let naive = naive_cost(&c, links);
+                // The naive rollout runs in f32: agreement to ~1e-5 relative over 15 steps.
+                assert!(
+                    (fast - naive).abs() <= 1e-4 * naive.abs().max(1.0),
+                    "previous torque {previous_torque}, links {links} seed {seed}: \
+                     {fast} vs {naive}"
+                );
+            }
         }
     }
 }
 
-/// Checks `gradient[i]` against finite differences of `cost` along coordinate `i`.
+#[test]
+fn the_last_torque_matters_only_to_a_predictor_that_takes_it() {
+    for previous_torque in [false, true] {
+        for links in [1, 2] {
+            let mut c = case(links, 15, 5, previous_torque);
+            let u = c.u.clone();
+            let with_last = c.problem.cost(&u).unwrap();
+            let zero = vec![0.0; links];
+            c.problem.set_features(&c.z_prev, &c.z_now, &zero).unwrap();
+            assert_eq!(c.problem.u_last(), &zero[..]);
+            let at_rest = c.problem.cost(&u).unwrap();
+            if previous_torque {
+                assert!(
+                    (with_last - at_rest).abs() > 1e-6,
+                    "links {links}: {with_last} vs {at_rest}"
+                );
+            } else {
+                assert_eq!(with_last, at_rest, "links {links}");
+            }
+        }
+    }
+}
+
+/// Checks a derivative `g` of `f` at 0 against finite differences.
 ///
 /// With ReLU the rollout is piecewise affine in `u`, so the cost is piecewise quadratic, and
 /// the central difference and both one-sided three-point formulas are exact on a quadratic
@@ -107,19 +148,9 @@ fn cost_matches_a_naive_rollout() {
 /// can fall inside one stencil, but almost never inside the forward *and* the backward one,
 /// so the coordinate passes when any of the three agrees to `1e-6 (1 + |g| + |J|)`: several
 /// orders above rounding, and far below the O(1) error of any wrong term.
-fn gradient_coordinate_ok(
-    problem: &mut NmpcProblem<MlpPredictor>,
-    u: &[f64],
-    i: usize,
-    g: f64,
-) -> bool {
+fn derivative_ok(mut f: impl FnMut(f64) -> f64, g: f64) -> bool {
     let h = 1e-5;
-    let mut at = |offset: f64| {
-        let mut v = u.to_vec();
-        v[i] += offset;
-        problem.cost(&v).unwrap()
-    };
-    let (f0, fp, fm, fp2, fm2) = (at(0.0), at(h), at(-h), at(2.0 * h), at(-2.0 * h));
+    let (f0, fp, fm, fp2, fm2) = (f(0.0), f(h), f(-h), f(2.0 * h), f(-2.0 * h));
     let central = (fp - fm) / (2.0 * h);
     let forward = (-3.0 * f0 + 4.0 * fp - fp2) / (2.0 * h);
     let backward = (3.0 * f0 - 4.0 * fm + fm2) / (2.0 * h);
@@ -129,9 +160,28 @@ fn gradient_coordinate_ok(
         .any(|fd| (fd - g).abs() <= tolerance)
 }
 
+/// Checks `gradient[i]` against finite differences of `cost` along coordinate `i`.
+fn gradient_coordinate_ok(
+    problem: &mut NmpcProblem<MlpPredictor>,
+    u: &[f64],
+    i: usize,
+    g: f64,
+) -> bool {
+    let mut v = u.to_vec();
+    derivative_ok(
+        |offset| {
+            v[i] = u[i] + offset;
+            problem.cost(&v).unwrap()
+        },
+        g,
+    )
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(24))]
 
+    /// Both input layouts in every case: with the previous torque, `∂J/∂u_k` also collects
+    /// the path through step `k + 1`, and step 0 reads the non-zero `u_last`.
     #[test]
     fn gradient_matches_finite_differences(
         links in 1usize..=2,
@@ -139,44 +189,144 @@ proptest! {
         seed in any::<u64>(),
         portable in any::<bool>(),
     ) {
-        let mut c = case_on(links, horizon, seed, portable);
-        let u = c.u.clone();
-        let mut gradient = vec![0.0; u.len()];
-        let cost = c.problem.cost_and_gradient(&u, &mut gradient).unwrap();
-        prop_assert_eq!(cost, c.problem.cost(&u).unwrap());
-        for (i, &g) in gradient.iter().enumerate() {
-            prop_assert!(
-                gradient_coordinate_ok(&mut c.problem, &u, i, g),
-                "coordinate {} of {}: gradient {}", i, u.len(), g
-            );
+        for previous_torque in [false, true] {
+            let mut c = case_on(links, horizon, seed, portable, previous_torque);
+            let u = c.u.clone();
+            let mut gradient = vec![0.0; u.len()];
+            let cost = c.problem.cost_and_gradient(&u, &mut gradient).unwrap();
+            prop_assert_eq!(cost, c.problem.cost(&u).unwrap());
+            for (i, &g) in gradient.iter().enumerate() {
+                prop_assert!(
+                    gradient_coordinate_ok(&mut c.problem, &u, i, g),
+                    "previous torque {}: coordinate {} of {}: gradient {}",
+                    previous_torque, i, u.len(), g
+                );
+            }
+        }
+    }
+}
+
+/// `g_nextᵀ f(x)` for the concatenated inputs `x = [z_prev, z_now, u_prev, u]`.
+fn weighted_step(model: &mut MlpPredictor, x: &[f64], g_next: &[f64], tape: &mut MlpTape) -> f64 {
+    let (n_z, n_u) = (model.n_z(), model.n_u());
+    let (z_prev, rest) = x.split_at(n_z);
+    let (z_now, rest) = rest.split_at(n_z);
+    let (u_prev, u) = rest.split_at(n_u);
+    let mut z_next = vec![0.0; n_z];
+    model
+        .step(z_prev, z_now, u_prev, u, &mut z_next, tape)
+        .unwrap();
+    z_next.iter().zip(g_next).map(|(a, b)| a * b).sum()
+}
+
+#[test]
+fn step_vjp_matches_finite_differences_in_every_input() {
+    // The problem's gradient never reads ∂f/∂u_prev at step 0 (u_last is fixed), so check
+    // the model's adjoint of each input, that one included, on its own.
+    for previous_torque in [false, true] {
+        for links in [1, 2] {
+            let mut rng = ChaCha8Rng::seed_from_u64(11 + links as u64);
+            let sizes = predictor_sizes_for(links, previous_torque);
+            let n_z = *sizes.last().unwrap();
+            let mlp = orthogonal_predictor(&sizes, &mut rng);
+            let mut model = MlpPredictor::new(&mlp, &vec![U_MAX; links]).unwrap();
+            let torques = |rng: &mut ChaCha8Rng| -> Vec<f64> {
+                (0..links)
+                    .map(|_| rng.random_range(-U_MAX..U_MAX))
+                    .collect()
+            };
+            // Inputs z_prev, z_now, u_prev, u, concatenated.
+            let mut x = random_vector(2 * n_z, &mut rng);
+            x.extend(torques(&mut rng));
+            x.extend(torques(&mut rng));
+            let g_next = random_vector(n_z, &mut rng);
+            let mut tape = model.new_tape();
+            weighted_step(&mut model, &x, &g_next, &mut tape);
+            // Adds into non-zero accumulators.
+            let mut g = vec![1.0; x.len()];
+            {
+                let (g_z, g_torques) = g.split_at_mut(2 * n_z);
+                let (g_prev, g_now) = g_z.split_at_mut(n_z);
+                let (g_u_prev, g_u) = g_torques.split_at_mut(links);
+                model.step_vjp(&tape, &g_next, g_prev, g_now, g_u_prev, g_u);
+            }
+            for (i, g) in g.iter().enumerate() {
+                let g = g - 1.0;
+                if !previous_torque && (2 * n_z..2 * n_z + links).contains(&i) {
+                    assert_eq!(g, 0.0, "input {i} is ignored by the paper's layout");
+                }
+                let mut v = x.clone();
+                let mut scratch = model.new_tape();
+                let ok = derivative_ok(
+                    |offset| {
+                        v[i] = x[i] + offset;
+                        weighted_step(&mut model, &v, &g_next, &mut scratch)
+                    },
+                    g,
+                );
+                assert!(
+                    ok,
+                    "previous torque {previous_torque}, {links} link(s): input {i}: {g}"
+                );
+            }
         }
     }
 }
 
 #[test]
 fn portable_and_simd_kernels_agree() {
-    for links in [1, 2] {
-        let mut fast = case_on(links, 15, 3, false);
-        let mut plain = case_on(links, 15, 3, true);
-        let u = fast.u.clone();
-        let (mut g_fast, mut g_plain) = (vec![0.0; u.len()], vec![0.0; u.len()]);
-        let j_fast = fast.problem.cost_and_gradient(&u, &mut g_fast).unwrap();
-        let j_plain = plain.problem.cost_and_gradient(&u, &mut g_plain).unwrap();
-        // Only the rounding differs (fused multiply–add, summation order).
-        assert!((j_fast - j_plain).abs() <= 1e-10 * j_plain.abs().max(1.0));
-        for (a, b) in g_fast.iter().zip(&g_plain) {
-            assert!((a - b).abs() <= 1e-9 * (1.0 + b.abs()), "{a} vs {b}");
+    for previous_torque in [false, true] {
+        for links in [1, 2] {
+            let mut fast = case_on(links, 15, 3, false, previous_torque);
+            let mut plain = case_on(links, 15, 3, true, previous_torque);
+            let u = fast.u.clone();
+            let (mut g_fast, mut g_plain) = (vec![0.0; u.len()], vec![0.0; u.len()]);
+            let j_fast = fast.problem.cost_and_gradient(&u, &mut g_fast).unwrap();
+            let j_plain = plain.problem.cost_and_gradient(&u, &mut g_plain).unwrap();
+            // Only the rounding differs (fused multiply–add, summation order).
+            assert!((j_fast - j_plain).abs() <= 1e-10 * j_plain.abs().max(1.0));
+            for (a, b) in g_fast.iter().zip(&g_plain) {
+                assert!((a - b).abs() <= 1e-9 * (1.0 + b.abs()), "{a} vs {b}");
+            }
         }
     }
 }
 
 #[test]
 fn predictions_follow_the_rollout() {
-    let mut c = case(1, 3, 7);
+    let mut c = case(1, 3, 7, false);
     let u = c.u.clone();
     c.problem.cost(&u).unwrap();
     assert_eq!(c.problem.predictions().len(), 3 * 2);
     assert!(c.problem.predictions().iter().all(|v| v.is_finite()));
+}
+
+#[test]
+fn the_input_layout_is_read_off_the_predictor() {
+    for links in [1, 2] {
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let u_max = vec![U_MAX; links];
+        for previous_torque in [false, true] {
+            let mlp = orthogonal_predictor(&predictor_sizes_for(links, previous_torque), &mut rng);
+            let model = MlpPredictor::new(&mlp, &u_max).unwrap();
+            assert_eq!(model.uses_previous_torque(), previous_torque);
+        }
+        // Neither 2·n_z + n_u nor 2·n_z + 2·n_u inputs.
+        let n_z = 2 * links;
+        for n_in in [2 * n_z, 2 * n_z + 3 * links] {
+            let mlp = orthogonal_predictor(&[n_in, 20, n_z], &mut rng);
+            let message = MlpPredictor::new(&mlp, &u_max).unwrap_err().to_string();
+            assert_eq!(
+                message,
+                format!(
+                    "a predictor with {n_z} output feature(s) and {links} torque(s) needs {} \
+                     inputs (z_prev, z_now, u) or {} (z_prev, z_now, u_prev, u), got {n_in}",
+                    2 * n_z + links,
+                    2 * n_z + 2 * links
+                )
+            );
+        }
+    }
 }
 
 #[test]
@@ -195,7 +345,19 @@ fn bad_inputs_are_named() {
     );
     assert!(MlpPredictor::new(&mlp, &[U_MAX, U_MAX]).is_err());
     let mut problem = NmpcProblem::new(model(), 15, 0.01, &[U_MAX], &[0.0, 0.0]).unwrap();
-    assert!(problem.set_features(&[0.0], &[0.0, 0.0]).is_err());
-    assert!(problem.set_features(&[f64::NAN, 0.0], &[0.0, 0.0]).is_err());
+    assert!(problem.set_features(&[0.0], &[0.0, 0.0], &[0.0]).is_err());
+    assert!(problem
+        .set_features(&[f64::NAN, 0.0], &[0.0, 0.0], &[0.0])
+        .is_err());
+    assert_eq!(
+        problem
+            .set_features(&[0.0, 0.0], &[0.0, 0.0], &[0.0, 0.0])
+            .unwrap_err()
+            .to_string(),
+        "u_last must have 1 value(s), got 2"
+    );
+    assert!(problem
+        .set_features(&[0.0, 0.0], &[0.0, 0.0], &[f64::INFINITY])
+        .is_err());
     assert!(problem.cost(&[0.0; 14]).is_err());
 }

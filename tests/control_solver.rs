@@ -99,7 +99,11 @@ fn nmpc_problem(links: usize, seed: u64) -> NmpcProblem<MlpPredictor> {
     let mut problem =
         NmpcProblem::new(model, 15, 0.01, &u_max, &random_vector(n_z, &mut rng)).unwrap();
     problem
-        .set_features(&random_vector(n_z, &mut rng), &random_vector(n_z, &mut rng))
+        .set_features(
+            &random_vector(n_z, &mut rng),
+            &random_vector(n_z, &mut rng),
+            &vec![0.0; links],
+        )
         .unwrap();
     problem
 }

@@ -44,6 +44,12 @@ pub struct Plan {
 /// gradient at the zero sequence is exactly zero and L-BFGS-B would stop there (DESIGN §8).
 /// With `multi_start`, the constant sequences `±u_max` are tried too and the best kept.
 ///
+/// The controller remembers the torques its last [`NmpcController::act`] returned, planned or
+/// random, and gives them to the problem as `u_{−1}`, the torque applied over the period
+/// that just ended, for a predictor that takes it (see [`LatentModel`]). It keeps torques
+/// inside `±u_max`, so they are what the system applied; [`NmpcController::reset`] sets them
+/// to zero, as for a system at rest.
+///
 /// ## Reference
 /// Paper §4.1 (apply `u_0*`, re-plan at the next frame), §4.2 and Algorithm 1 (ε-greedy);
 /// DESIGN §6, §8.
@@ -56,14 +62,17 @@ pub struct NmpcController<M: LatentModel = MlpPredictor> {
     upper: Vec<f64>,
     /// The last plan, aligned so that its first step is due now; `None` at an episode start.
     plan: Option<Vec<f64>>,
+    /// The torques the last `act` returned, zero at an episode start.
+    u_last: Vec<f64>,
     z_prev: Vec<f64>,
     z_now: Vec<f64>,
 }
 
 impl NmpcController<MlpPredictor> {
     /// The controller the learning loop uses: the learned `predictor` (input
-    /// `[z_prev, z_now, u/u_max]`), torque limits `u_max` (N·m), and `z_ref`, the encoding of
-    /// the target frame.
+    /// `[z_prev, z_now, u/u_max]`, or `[z_prev, z_now, u_prev/u_max, u/u_max]`, see
+    /// [`MlpPredictor::new`]), torque limits `u_max` (N·m), and `z_ref`, the encoding of the
+    /// target frame.
     pub fn from_predictor(
         predictor: &Mlp,
         u_max: &[f64],
@@ -80,7 +89,7 @@ impl<M: LatentModel> NmpcController<M> {
     /// A controller for any [`LatentModel`].
     pub fn new(model: M, u_max: &[f64], z_ref: &[f64], config: &NmpcConfig) -> Result<Self> {
         config.validate()?;
-        let n_z = model.n_z();
+        let (n_z, n_u) = (model.n_z(), model.n_u());
         let problem = NmpcProblem::new(model, config.horizon, config.lambda, u_max, z_ref)?;
         let (lower, upper) = problem.bounds();
         Ok(NmpcController {
@@ -91,14 +100,17 @@ impl<M: LatentModel> NmpcController<M> {
             lower,
             upper,
             plan: None,
+            u_last: vec![0.0; n_u],
             z_prev: vec![0.0; n_z],
             z_now: vec![0.0; n_z],
         })
     }
 
-    /// Forgets the plan: the next solve starts afresh, as at the start of an episode.
+    /// Forgets the plan and the last torques: the next solve starts afresh, as at the start
+    /// of an episode from rest.
     pub fn reset(&mut self) {
         self.plan = None;
+        self.u_last.fill(0.0);
     }
 
     /// Changes ε, e.g. to 0 for a greedy test episode.
@@ -112,6 +124,12 @@ impl<M: LatentModel> NmpcController<M> {
         Ok(())
     }
 
+    /// The torques the last [`NmpcController::act`] returned (zero after a reset): the
+    /// `u_{−1}` of the next solve.
+    pub fn last_torques(&self) -> &[f64] {
+        &self.u_last
+    }
+
     /// The NMPC problem, e.g. for the predictions of the last solve.
     pub fn problem(&self) -> &NmpcProblem<M> {
         &self.problem
@@ -119,7 +137,7 @@ impl<M: LatentModel> NmpcController<M> {
 
     /// One control step from the encoder's features of the previous and the current frame:
     /// with probability ε a uniform random torque in the bounds, otherwise the first torque
-    /// of the planned sequence.
+    /// of the planned sequence. Either is remembered as the next step's previous torque.
     pub fn act<R: Rng + ?Sized>(
         &mut self,
         z_prev: &[f32],
@@ -165,12 +183,13 @@ impl<M: LatentModel> NmpcController<M> {
             if let Some(plan) = self.plan.as_mut() {
                 shift_one_period(plan, n_u);
             }
-            let torques = self
+            let torques: Vec<f64> = self
                 .problem
                 .u_max()
                 .iter()
                 .map(|&u| rng.random_range(-u..=u))
                 .collect();
+            self.u_last.copy_from_slice(&torques);
             return Ok(Action {
                 torques,
                 random: true,
@@ -180,6 +199,7 @@ impl<M: LatentModel> NmpcController<M> {
         }
         let started = Instant::now();
         let plan = self.plan(z_prev, z_now, rng)?;
+        self.u_last.copy_from_slice(&plan.torques[..n_u]);
         Ok(Action {
             torques: plan.torques[..n_u].to_vec(),
             random: false,
@@ -188,15 +208,16 @@ impl<M: LatentModel> NmpcController<M> {
         })
     }
 
-    /// Solves eq. 7 from the features `(z_{−1}, z_0)` and keeps the solution as the next warm
-    /// start; `rng` draws the first initial sequence of an episode.
+    /// Solves eq. 7 from the features `(z_{−1}, z_0)` and the torques the last `act` returned,
+    /// and keeps the solution as the next warm start; `rng` draws the first initial sequence
+    /// of an episode. Planning alone applies nothing, so it leaves the last torques as they are.
     pub fn plan<R: Rng + ?Sized>(
         &mut self,
         z_prev: &[f64],
         z_now: &[f64],
         rng: &mut R,
     ) -> Result<Plan> {
-        self.problem.set_features(z_prev, z_now)?;
+        self.problem.set_features(z_prev, z_now, &self.u_last)?;
         let n_u = self.problem.n_u();
         let first = match self.plan.take() {
             Some(mut previous) => {

@@ -197,8 +197,9 @@ unsafe fn backward_layers_avx2(
     backward_layers::<true>(layers, acts, g_out, g_in, nonzero)
 }
 
-/// The learned predictor `ẑ_{k+1} = f_pred(z_{k−1}, z_k, u_k/u_max)` (DESIGN §5), evaluated in
-/// `f64` from its `f32` weights.
+/// The learned predictor `ẑ_{k+1} = f_pred(z_{k−1}, z_k, u_k/u_max)` (DESIGN §5), or
+/// `f_pred(z_{k−1}, z_k, u_{k−1}/u_max, u_k/u_max)` when trained with the previous torque
+/// (see [`LatentModel`] for why), evaluated in `f64` from its `f32` weights.
 ///
 /// Evaluating in `f64` makes the cost and its gradient smooth to ~1e-15, so L-BFGS-B's line
 /// search and its relative cost-reduction test (scipy's `factr·ε`) behave as on exact
@@ -213,6 +214,8 @@ pub struct MlpPredictor {
     layers: Vec<DenseLayer>,
     n_z: usize,
     n_u: usize,
+    /// Whether the input holds `u_prev/u_max` between `z_now` and `u/u_max`.
+    previous_torque: bool,
     inv_u_max: Vec<f64>,
     /// Widest layer, the size of the adjoint scratch vectors.
     widest: usize,
@@ -223,16 +226,20 @@ pub struct MlpPredictor {
     g_b: Vec<f64>,
 }
 
-/// The activations of one step: the input `[z_prev, z_now, u/u_max]` and each hidden layer's
-/// output after its ReLU, concatenated.
+/// The activations of one step: the input `[z_prev, z_now, u/u_max]` (or `[z_prev, z_now,
+/// u_prev/u_max, u/u_max]`) and each hidden layer's output after its ReLU, concatenated.
 #[derive(Debug, Clone)]
 pub struct MlpTape {
     activations: Vec<f64>,
 }
 
 impl MlpPredictor {
-    /// Wraps `predictor` (input `[z_prev, z_now, u/u_max]`, output `z_next`) for torque limits
-    /// `u_max` (one per torque, N·m). Fails when the widths do not fit that reading.
+    /// Wraps `predictor` (output `z_next`) for torque limits `u_max` (one per torque, N·m).
+    ///
+    /// The input layout is read off the widths, with `n_z` the output width and `n_u` the
+    /// number of limits: `2·n_z + n_u` inputs are the paper's `[z_prev, z_now, u/u_max]`,
+    /// `2·n_z + 2·n_u` are `[z_prev, z_now, u_prev/u_max, u/u_max]`. Fails on any other width
+    /// or on layers that do not chain.
     pub fn new(predictor: &Mlp, u_max: &[f64]) -> Result<Self> {
         let n_u = u_max.len();
         let n_z = predictor.n_out();
@@ -242,14 +249,19 @@ impl MlpPredictor {
         if n_u == 0 {
             return Err(Error::invalid("u_max needs at least one torque limit"));
         }
-        if predictor.n_in() != 2 * n_z + n_u {
+        let n_in = predictor.n_in();
+        let previous_torque = if n_in == 2 * n_z + n_u {
+            false
+        } else if n_in == 2 * n_z + 2 * n_u {
+            true
+        } else {
             return Err(Error::invalid(format!(
                 "a predictor with {n_z} output feature(s) and {n_u} torque(s) needs {} inputs \
-                 (z_prev, z_now, u), got {}",
+                 (z_prev, z_now, u) or {} (z_prev, z_now, u_prev, u), got {n_in}",
                 2 * n_z + n_u,
-                predictor.n_in()
+                2 * n_z + 2 * n_u,
             )));
-        }
+        };
         for (i, pair) in predictor.layers.windows(2).enumerate() {
             if pair[0].n_out != pair[1].n_in {
                 return Err(Error::invalid(format!(
@@ -297,6 +309,7 @@ impl MlpPredictor {
             layers,
             n_z,
             n_u,
+            previous_torque,
             inv_u_max: u_max.iter().map(|u| 1.0 / u).collect(),
             widest,
             kernel: Kernel::detect(),
@@ -312,6 +325,17 @@ impl MlpPredictor {
     pub fn portable(mut self) -> Self {
         self.kernel = Kernel::Portable;
         self
+    }
+
+    /// Whether the input holds the previous torque `u_prev/u_max` (`2·n_z + 2·n_u` inputs)
+    /// rather than the paper's `[z_prev, z_now, u/u_max]` alone.
+    pub fn uses_previous_torque(&self) -> bool {
+        self.previous_torque
+    }
+
+    /// Where `u/u_max` starts in the input; `u_prev/u_max`, if taken, fills `2·n_z` up to it.
+    fn u_offset(&self) -> usize {
+        2 * self.n_z + if self.previous_torque { self.n_u } else { 0 }
     }
 
     /// Whether the AVX2+FMA kernel is in use.
@@ -346,21 +370,19 @@ impl LatentModel for MlpPredictor {
         &mut self,
         z_prev: &[f64],
         z_now: &[f64],
+        u_prev: &[f64],
         u: &[f64],
         z_next: &mut [f64],
         tape: &mut MlpTape,
     ) -> Result<()> {
         let n_z = self.n_z;
+        let u_at = self.u_offset();
         let acts = &mut tape.activations;
         acts[..n_z].copy_from_slice(z_prev);
         acts[n_z..2 * n_z].copy_from_slice(z_now);
-        for ((a, &u), &s) in acts[2 * n_z..2 * n_z + self.n_u]
-            .iter_mut()
-            .zip(u)
-            .zip(&self.inv_u_max)
-        {
-            *a = u * s;
-        }
+        // Empty in the paper's layout, which ignores `u_prev`.
+        scale_into(&mut acts[2 * n_z..u_at], u_prev, &self.inv_u_max);
+        scale_into(&mut acts[u_at..u_at + self.n_u], u, &self.inv_u_max);
         match self.kernel {
             Kernel::Portable => {
                 forward_layers::<false>(&self.layers, acts, z_next, &mut self.nonzero)
@@ -384,6 +406,7 @@ impl LatentModel for MlpPredictor {
         g_next: &[f64],
         g_prev: &mut [f64],
         g_now: &mut [f64],
+        g_u_prev: &mut [f64],
         g_u: &mut [f64],
     ) {
         debug_assert!(self.widest >= g_next.len());
@@ -413,18 +436,29 @@ impl LatentModel for MlpPredictor {
         let n_z = self.n_z;
         add_into(g_prev, &g_out[..n_z]);
         add_into(g_now, &g_out[n_z..2 * n_z]);
-        for ((g, &d), &s) in g_u
-            .iter_mut()
-            .zip(&g_out[2 * n_z..2 * n_z + self.n_u])
-            .zip(&self.inv_u_max)
-        {
-            *g += d * s;
-        }
+        // The torques enter scaled by 1/u_max, so their adjoints leave scaled by it too.
+        let u_at = self.u_offset();
+        add_scaled_into(g_u_prev, &g_out[2 * n_z..u_at], &self.inv_u_max);
+        add_scaled_into(g_u, &g_out[u_at..u_at + self.n_u], &self.inv_u_max);
     }
 }
 
 fn add_into(acc: &mut [f64], values: &[f64]) {
     for (a, v) in acc.iter_mut().zip(values) {
         *a += v;
+    }
+}
+
+/// `out_j = values_j · scale_j`.
+fn scale_into(out: &mut [f64], values: &[f64], scale: &[f64]) {
+    for ((o, &v), &s) in out.iter_mut().zip(values).zip(scale) {
+        *o = v * s;
+    }
+}
+
+/// `acc_j += values_j · scale_j`.
+fn add_scaled_into(acc: &mut [f64], values: &[f64], scale: &[f64]) {
+    for ((a, &v), &s) in acc.iter_mut().zip(values).zip(scale) {
+        *a += v * s;
     }
 }

@@ -15,8 +15,8 @@ use crate::{Error, Result};
 /// `(cos θ_1, sin θ_1, …, cos θ_n, sin θ_n, w·ω_1, …, w·ω_n)` with the rate weight `w`.
 /// On (cos, sin) the squared distance to the target is `2 − 2 cos(θ − π)`, wrap-free like an
 /// image, and like the learned latent it is symmetric about "down", so the oracle also
-/// exercises the non-zero first start of DESIGN §8. The prediction ignores `z_prev`: the
-/// features hold the whole state.
+/// exercises the non-zero first start of DESIGN §8. The prediction ignores `z_prev` and
+/// `u_prev`: the features hold the whole state.
 ///
 /// **Gradients by finite differences through the simulator.** The step map
 /// `z ↦ φ(simulate(φ⁻¹(z), u))` is smooth (fixed-step RK4 of a smooth ODE, with `φ⁻¹`
@@ -151,6 +151,7 @@ impl LatentModel for SimulatorModel {
         &mut self,
         _z_prev: &[f64],
         z_now: &[f64],
+        _u_prev: &[f64],
         u: &[f64],
         z_next: &mut [f64],
         tape: &mut SimulatorTape,
@@ -199,6 +200,7 @@ impl LatentModel for SimulatorModel {
         g_next: &[f64],
         _g_prev: &mut [f64],
         g_now: &mut [f64],
+        _g_u_prev: &mut [f64],
         g_u: &mut [f64],
     ) {
         let n_z = self.n_z();

@@ -5,7 +5,13 @@ use super::{LatentModel, Objective};
 use crate::{Error, Result};
 
 /// `J(u) = Σ_{k=1..K} ‖ẑ_k − z_ref‖² + λ Σ_{k=0..K−1} ‖u_k‖²`, with `ẑ_{k+1} =
-/// f(ẑ_{k−1}, ẑ_k, u_k)` rolled out from the two latest features `(z_{−1}, z_0)`.
+/// f(ẑ_{k−1}, ẑ_k, u_{k−1}, u_k)` rolled out from the two latest features `(z_{−1}, z_0)`
+/// and the torque `u_{−1}` applied over the period between them.
+///
+/// `u_{−1}` is a fixed input, like the features; from step 1 on, a step's previous torque is
+/// the decision variable of the step before, so the gradient with respect to `u_k` collects
+/// the paths through steps `k` and `k + 1`. A model that ignores the previous torque (the
+/// paper's, see [`LatentModel`]) contributes nothing along the second.
 ///
 /// The decision variable is the horizon's torques, step-major (`u[k·n_u + j]` is torque `j` at
 /// step `k`), in physical units (N·m); the bounds are `|u| ≤ u_max`. Every buffer the
@@ -25,15 +31,19 @@ pub struct NmpcProblem<M: LatentModel> {
     z_ref: Vec<f64>,
     /// Features `z_{−1}, z_0, ẑ_1 … ẑ_K`, one row of `n_z` each: row `k + 1` holds `z_k`.
     z: Vec<f64>,
+    /// `u_{−1}`, the torque applied over the period that ended at `z_0`.
+    u_last: Vec<f64>,
     /// `∂J/∂z_k` in the same layout.
     adjoint: Vec<f64>,
+    /// `∂J/∂u_{−1}`, which the reverse sweep computes but nobody decides: scratch.
+    g_u_last: Vec<f64>,
     tapes: Vec<M::Tape>,
 }
 
 impl<M: LatentModel> NmpcProblem<M> {
     /// The problem for `model` with horizon `K`, torque weight `λ`, limits `u_max` (N·m, one
-    /// per torque) and target feature `z_ref`; the initial features are zero until
-    /// [`NmpcProblem::set_features`].
+    /// per torque) and target feature `z_ref`; the initial features and the last torque are
+    /// zero until [`NmpcProblem::set_features`].
     pub fn new(
         model: M,
         horizon: usize,
@@ -69,7 +79,9 @@ impl<M: LatentModel> NmpcProblem<M> {
             u_max: u_max.to_vec(),
             z_ref: vec![0.0; n_z],
             z: vec![0.0; (horizon + 2) * n_z],
+            u_last: vec![0.0; n_u],
             adjoint: vec![0.0; (horizon + 2) * n_z],
+            g_u_last: vec![0.0; n_u],
             tapes,
         };
         problem.set_reference(z_ref)?;
@@ -83,13 +95,26 @@ impl<M: LatentModel> NmpcProblem<M> {
         Ok(())
     }
 
-    /// Sets the two latest features `z_{−1}` (previous frame) and `z_0` (current frame).
-    pub fn set_features(&mut self, z_prev: &[f64], z_now: &[f64]) -> Result<()> {
+    /// Sets the two latest features `z_{−1}` (previous frame) and `z_0` (current frame), and
+    /// `u_last = u_{−1}`, the torques (N·m) applied between them: zero at an episode start,
+    /// when the system starts at rest.
+    pub fn set_features(&mut self, z_prev: &[f64], z_now: &[f64], u_last: &[f64]) -> Result<()> {
         self.check_feature(z_prev, "z_prev")?;
         self.check_feature(z_now, "z_now")?;
+        if u_last.len() != self.n_u() {
+            return Err(Error::invalid(format!(
+                "u_last must have {} value(s), got {}",
+                self.n_u(),
+                u_last.len()
+            )));
+        }
+        if !u_last.iter().all(|v| v.is_finite()) {
+            return Err(Error::NonFinite(format!("u_last {u_last:?}")));
+        }
         let n_z = self.n_z();
         self.z[..n_z].copy_from_slice(z_prev);
         self.z[n_z..2 * n_z].copy_from_slice(z_now);
+        self.u_last.copy_from_slice(u_last);
         Ok(())
     }
 
@@ -136,6 +161,11 @@ impl<M: LatentModel> NmpcProblem<M> {
     /// The target feature.
     pub fn z_ref(&self) -> &[f64] {
         &self.z_ref
+    }
+
+    /// The torques `u_{−1}` of the last [`NmpcProblem::set_features`].
+    pub fn u_last(&self) -> &[f64] {
+        &self.u_last
     }
 
     /// The model, e.g. to inspect an oracle's simulator.
@@ -206,9 +236,13 @@ impl<M: LatentModel> NmpcProblem<M> {
             let z_prev = &history[k * n_z..(k + 1) * n_z];
             let z_now = &history[(k + 1) * n_z..];
             let z_next = &mut ahead[..n_z];
+            let u_prev = match k {
+                0 => &self.u_last[..],
+                _ => &u[(k - 1) * n_u..k * n_u],
+            };
             let u_k = &u[k * n_u..(k + 1) * n_u];
             self.model
-                .step(z_prev, z_now, u_k, z_next, &mut self.tapes[k])?;
+                .step(z_prev, z_now, u_prev, u_k, z_next, &mut self.tapes[k])?;
             state_cost += squared_distance(z_next, &self.z_ref);
         }
         let control_cost: f64 = u.iter().map(|v| v * v).sum();
@@ -231,19 +265,22 @@ impl<M: LatentModel> NmpcProblem<M> {
         for (g, &v) in gradient.iter_mut().zip(u) {
             *g = 2.0 * self.lambda * v;
         }
-        // Step k maps (z_{k−1}, z_k, u_k) to z_{k+1}; z_{k+1} feeds only steps k+1 and k+2,
-        // already swept, so its adjoint is complete when step k is reached.
+        // Step k maps (z_{k−1}, z_k, u_{k−1}, u_k) to z_{k+1}; z_{k+1} feeds only steps k+1
+        // and k+2, already swept, so its adjoint is complete when step k is reached. u_k
+        // feeds steps k+1 (as its u_prev, already added) and k.
         for k in (0..self.horizon).rev() {
             let (earlier, later) = self.adjoint.split_at_mut((k + 2) * n_z);
             let (g_prev, g_now) = earlier[k * n_z..].split_at_mut(n_z);
             let g_next = &later[..n_z];
-            self.model.step_vjp(
-                &self.tapes[k],
-                g_next,
-                g_prev,
-                g_now,
-                &mut gradient[k * n_u..(k + 1) * n_u],
-            );
+            let (g_u_prev, g_u) = match k {
+                0 => {
+                    self.g_u_last.fill(0.0);
+                    (&mut self.g_u_last[..], &mut gradient[..n_u])
+                }
+                _ => gradient[(k - 1) * n_u..(k + 1) * n_u].split_at_mut(n_u),
+            };
+            self.model
+                .step_vjp(&self.tapes[k], g_next, g_prev, g_now, g_u_prev, g_u);
         }
     }
 }

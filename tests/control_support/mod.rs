@@ -16,6 +16,16 @@ pub fn predictor_sizes(links: usize) -> Vec<usize> {
     }
 }
 
+/// The paper's widths with the previous torque as an input too (`6×100×100×2`,
+/// `12×200×200×4`) when `previous_torque`, else [`predictor_sizes`].
+pub fn predictor_sizes_for(links: usize, previous_torque: bool) -> Vec<usize> {
+    let mut sizes = predictor_sizes(links);
+    if previous_torque {
+        sizes[0] += links;
+    }
+    sizes
+}
+
 /// An MLP of the given widths whose weight matrices have orthonormal rows (or columns, when
 /// taller than wide) and whose biases are small and random.
 pub fn orthogonal_predictor(sizes: &[usize], rng: &mut impl Rng) -> Mlp {
