@@ -178,7 +178,12 @@ fn gradient_coordinate_ok(
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(24))]
+    #![proptest_config(ProptestConfig {
+        cases: 24,
+        // A fixed seed: the same cases on every run, so a failure reproduces.
+        rng_seed: proptest::test_runner::RngSeed::Fixed(1),
+        ..ProptestConfig::default()
+    })]
 
     /// Both input layouts in every case: with the previous torque, `∂J/∂u_k` also collects
     /// the path through step `k + 1`, and step 0 reads the non-zero `u_last`.
