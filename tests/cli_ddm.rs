@@ -58,6 +58,8 @@ fn collect_train_predict_latent_on_a_tiny_budget() {
             "--set",
             "max_steps=20",
             "--set",
+            "init_probe_steps=5",
+            "--set",
             "eval_every=5",
             "--set",
             "pca_dim=20",
@@ -177,6 +179,8 @@ fn latent_draws_one_panel_per_link_for_the_double_pendulum() {
             "model",
             "--set",
             "max_steps=3",
+            "--set",
+            "init_candidates=1",
         ])
         .args([
             "--set",

@@ -22,6 +22,8 @@ const TINY: &[&str] = &[
     "train.eval_every=20",
     "--set",
     "warm_max_steps=40",
+    "--set",
+    "train.init_probe_steps=20",
 ];
 
 fn p2t() -> Command {
@@ -184,24 +186,22 @@ fn a_tiny_run_writes_every_file_of_the_run_folder() {
     );
 }
 
-/// Kills the run with SIGKILL once `ready` holds for its folder, or after `limit`.
-fn run_and_kill(out: &Path, ready: impl Fn(&Path) -> bool, limit: Duration) {
+/// Runs `p2t` with `args` and kills it with SIGKILL as soon as `ready` holds for the run
+/// folder `out` (or after a minute, or when it ends by itself).
+fn run_and_kill(args: &[&str], out: &Path, ready: impl Fn(&Path) -> bool) {
     let mut cmd = std::process::Command::new(assert_cmd::cargo::cargo_bin("p2t"));
-    cmd.args(["learn", "--trials", "3", "--seed", "5"])
-        .args(TINY)
-        .arg("--out")
-        .arg(out);
+    cmd.args(args).arg(out);
     let mut child = cmd
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
     let start = Instant::now();
-    while !ready(out) && start.elapsed() < limit {
+    while !ready(out) && start.elapsed() < Duration::from_secs(60) {
         if child.try_wait().unwrap().is_some() {
             break;
         }
-        std::thread::sleep(Duration::from_millis(2));
+        std::thread::sleep(Duration::from_millis(1));
     }
     let _ = child.kill(); // SIGKILL on Unix
     let _ = child.wait();
@@ -230,28 +230,18 @@ fn a_killed_run_resumes_to_the_same_numbers() {
 
     // Killed during trial 2 (its checkpoint of trial 1 exists, trial 2's does not yet).
     let killed = dir.path().join("killed");
-    run_and_kill(
-        &killed,
-        |d| d.join("checkpoints/trial-1").is_dir(),
-        Duration::from_secs(60),
+    let mut fresh = vec!["learn", "--trials", "3", "--seed", "5"];
+    fresh.extend_from_slice(TINY);
+    fresh.push("--out");
+    run_and_kill(&fresh, &killed, |d| d.join("checkpoints/trial-1").is_dir());
+    assert!(
+        completed_trials(&killed) < 3,
+        "the first kill came too late to interrupt the run"
     );
     // Killed again during the resumed run, as soon as trial 2's test episode is written.
-    let mut cmd = std::process::Command::new(assert_cmd::cargo::cargo_bin("p2t"));
-    cmd.args(["learn", "--resume"]).arg(&killed);
-    let mut child = cmd
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let start = Instant::now();
-    while !killed.join("tests/trial-2.csv").exists() && start.elapsed() < Duration::from_secs(60) {
-        if child.try_wait().unwrap().is_some() {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(1));
-    }
-    let _ = child.kill();
-    let _ = child.wait();
+    run_and_kill(&["learn", "--resume"], &killed, |d| {
+        d.join("tests/trial-2.csv").exists()
+    });
     assert!(
         completed_trials(&killed) < 3,
         "the second kill came too late to interrupt the run"

@@ -47,8 +47,23 @@ pub fn run(args: Args) -> Result<()> {
         widths(&ddm.predictor_sizes(c.links))
     );
     println!(
-        "parameters    {} (trainable, PCA excluded)",
+        "parameters    {} (the paper's architecture; trainable, PCA excluded)",
         ddm.n_params(c.links)
+    );
+    let learn = crate::learn::LearnConfig::for_preset(preset);
+    if learn.ddm.previous_torque {
+        println!(
+            "p2t learn     predictor {} reading the previous torque too: {} parameters",
+            widths(&learn.ddm.predictor_sizes(c.links)),
+            learn.ddm.n_params(c.links)
+        );
+    }
+    println!(
+        "learning      {} trials of {} episodes × {} steps ({} frames per trial)",
+        learn.trials,
+        learn.episodes_per_trial,
+        learn.episode_steps,
+        learn.frames_per_trial()
     );
     Ok(())
 }

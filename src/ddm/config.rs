@@ -264,31 +264,14 @@ pub fn field_names<T: Serialize>(config: &T) -> Vec<String> {
 }
 
 /// Sets field `key` of a config struct from `value` written as a TOML value (`1e-3`, `true`,
-/// `128`; anything that does not parse as one is taken as a string). An unknown key or a value
-/// of the wrong type is an error naming the key; the result is not validated here.
+/// `128`); an unknown key or a value of the wrong type is an error naming the key. One
+/// mechanism with `p2t learn --set` ([`crate::config::apply_overrides`]); the result is not
+/// validated here.
 pub fn set_field<T: Serialize + DeserializeOwned>(
     config: &mut T,
     key: &str,
     value: &str,
 ) -> Result<()> {
-    let mut object = match serde_json::to_value(&*config) {
-        Ok(serde_json::Value::Object(map)) => map,
-        _ => return Err(Error::invalid("configuration is not a table of fields")),
-    };
-    if !object.contains_key(key) {
-        let known: Vec<&str> = object.keys().map(String::as_str).collect();
-        return Err(Error::invalid(format!(
-            "unknown key '{key}' (known: {})",
-            known.join(", ")
-        )));
-    }
-    let parsed = toml::from_str::<toml::Table>(&format!("v = {value}"))
-        .ok()
-        .and_then(|mut t| t.remove("v"))
-        .unwrap_or_else(|| toml::Value::String(value.to_string()));
-    let json = serde_json::to_value(parsed).map_err(|e| Error::invalid(format!("{key}: {e}")))?;
-    object.insert(key.to_string(), json);
-    *config = serde_json::from_value(serde_json::Value::Object(object))
-        .map_err(|e| Error::invalid(format!("{key}={value}: {e}")))?;
+    *config = crate::config::apply_overrides(config, &[format!("{key}={value}")])?;
     Ok(())
 }

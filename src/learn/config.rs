@@ -7,6 +7,9 @@ use crate::ddm::{DdmConfig, TrainConfig};
 use crate::env::{EnvConfig, Preset};
 use crate::{Error, Result};
 
+/// Adam-step cap of each trial's training.
+const LEARN_MAX_STEPS: usize = 10_000;
+
 /// Everything that decides a learning run: with the same configuration (seed included) the
 /// same machine produces the same numbers. Defaults come from the preset (§2's table, §7).
 ///
@@ -64,10 +67,22 @@ impl LearnConfig {
             score_steps: 10,
             pca_include_target: false,
             warm_start: false,
-            warm_max_steps: TrainConfig::for_preset(preset).max_steps,
+            warm_max_steps: LEARN_MAX_STEPS,
             env: preset.env_config(),
-            ddm: DdmConfig::for_preset(preset),
-            train: TrainConfig::for_preset(preset),
+            ddm: DdmConfig {
+                // Our addition, on by default for learning: the predictor also reads the
+                // previous torque, without which two frames leave the rate undetermined
+                // (README, "Results"). On `pendulum`, seeds 1–5, 3 trials: trial-1 successes
+                // 1/5 → 4/5, trial-3 errors 4–39° → 0.03–0.4°.
+                previous_torque: true,
+                ..DdmConfig::for_preset(preset)
+            },
+            // Early stopping rarely runs past 10k steps here, and trial errors with a 10k cap
+            // matched those with 20k on `pendulum` seeds 1–5 at half the time.
+            train: TrainConfig {
+                max_steps: LEARN_MAX_STEPS,
+                ..TrainConfig::for_preset(preset)
+            },
             nmpc: NmpcConfig::default(),
         }
     }
