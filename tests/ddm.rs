@@ -351,35 +351,70 @@ fn prediction_ratio(ddm: &Ddm, data: &Dataset, horizon: usize) -> f64 {
     repeat / model
 }
 
-/// On 1 000 random frames of `pendulum` (g = 0) the model learns the angle: the latent curve
-/// of a full turn winds exactly once around its centre (paper Fig. 4), and open-loop
-/// predictions on held-out episodes beat repeating the last frame.
-///
-/// Why the prediction bars are 1.8× at one step and 1.25× over eight, not more: with a fresh
-/// random torque every period the angular rate is not determined by two frames (it depends on
-/// the unseen previous torque, ±0.9 rad/s here), so even the true physics started from the
-/// exact angle and the best two-frame rate estimate beats "repeat the last frame" by only 1.37×
-/// over eight steps on this data. The trained model reaches 1.4–1.7×.
+/// Trains a model of `config` on 1 000 random `pendulum` frames (g = 0) and returns the winding
+/// of its feature curve over a full turn and its 1- and 8-step prediction ratios against
+/// "repeat the last frame" on three held-out episodes.
+fn learn_random_pendulum(
+    config: &DdmConfig,
+    train_config: &TrainConfig,
+    seed: u64,
+) -> (f64, f64, f64) {
+    let data = random_dataset(Preset::Pendulum, 10, 99, seed);
+    assert_eq!(data.len(), 1000);
+    let held_out = random_dataset(Preset::Pendulum, 3, 99, 100 + seed);
+    let mut ddm = model_for(&data, config, seed);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    train_fresh(&mut ddm, &data, train_config, &mut rng, |_| {}).unwrap();
+    let sweep = latent_sweep(&ddm, &data.meta().env, 0, 360).unwrap();
+    let winding = winding_number(&sweep.z);
+    let one = prediction_ratio(&ddm, &held_out, 1);
+    let eight = prediction_ratio(&ddm, &held_out, 8);
+    eprintln!("seed {seed}: winding {winding:.3}, 1-step ratio {one:.2}, 8-step ratio {eight:.2}");
+    (winding, one, eight)
+}
+
+/// The model `p2t learn` trains (the predictor also reads the previous torque): on 1 000
+/// random frames the latent curve of a full turn winds exactly once around its centre (paper
+/// Fig. 4), and its open-loop predictions on held-out episodes beat repeating the last frame
+/// at least 3× over one step and 2.5× over eight (measured: 8.5, 2.7 and 3.3× over eight for
+/// seeds 1–3; what remains is mostly the decoder's blur, R ≈ 4 per frame, which bounds the
+/// ratio where the held-out arm moves slowly).
 #[test]
 fn on_random_pendulum_frames_the_model_learns_the_angle_and_predicts() {
+    let config = DdmConfig {
+        previous_torque: true,
+        ..DdmConfig::default()
+    };
+    let train_config = TrainConfig {
+        max_steps: 6000,
+        ..TrainConfig::default()
+    };
     for seed in 1..=3u64 {
-        let data = random_dataset(Preset::Pendulum, 10, 99, seed);
-        assert_eq!(data.len(), 1000);
-        let held_out = random_dataset(Preset::Pendulum, 3, 99, 100 + seed);
-        let mut ddm = model_for(&data, &DdmConfig::default(), seed);
-        let config = TrainConfig {
+        let (winding, one, eight) = learn_random_pendulum(&config, &train_config, seed);
+        assert!(
+            (winding.abs() - 1.0).abs() < 1e-6,
+            "seed {seed}: winding {winding}"
+        );
+        assert!(one >= 3.0, "seed {seed}: 1-step ratio {one}");
+        assert!(eight >= 2.5, "seed {seed}: 8-step ratio {eight}");
+    }
+}
+
+/// The paper's predictor, `(z_{t−1}, z_t, u_t)`, learns the angle as well, but cannot reach
+/// those prediction bars: with a fresh random torque every period the angular rate is not
+/// determined by two frames (it depends on the unseen previous torque, ±0.9 rad/s here), so
+/// even the true physics started from the exact angle and the best two-frame rate estimate
+/// beats "repeat the last frame" by only 1.37× over eight steps on this data. The trained model
+/// reaches 1.4–1.6×.
+#[test]
+fn the_papers_predictor_learns_the_angle_but_not_the_rate() {
+    for seed in 1..=3u64 {
+        let train_config = TrainConfig {
             max_steps: 3000,
             ..TrainConfig::default()
         };
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        train_fresh(&mut ddm, &data, &config, &mut rng, |_| {}).unwrap();
-        let sweep = latent_sweep(&ddm, &data.meta().env, 0, 360).unwrap();
-        let winding = winding_number(&sweep.z);
-        let one = prediction_ratio(&ddm, &held_out, 1);
-        let eight = prediction_ratio(&ddm, &held_out, 8);
-        eprintln!(
-            "seed {seed}: winding {winding:.3}, 1-step ratio {one:.2}, 8-step ratio {eight:.2}"
-        );
+        let (winding, one, eight) =
+            learn_random_pendulum(&DdmConfig::default(), &train_config, seed);
         assert!(
             (winding.abs() - 1.0).abs() < 1e-6,
             "seed {seed}: winding {winding}"
