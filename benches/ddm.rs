@@ -1,5 +1,6 @@
 //! Training speed of the DDM (DESIGN §9): one epoch over 5 000 triples at batch 128 for both
-//! architectures, and the bare Adam step (joint loss, gradient, update) on one thread.
+//! architectures, the bare Adam step (joint loss, gradient, update) on one thread, and the
+//! PCA fit.
 //!
 //! Run with `cargo bench --bench ddm`.
 
@@ -147,9 +148,21 @@ fn bench(c: &mut Criterion) {
     }
 }
 
+/// The PCA fit of §4 at the size of a few pendulum trials: 2 000 frames of 40×40 to 100.
+fn pca_fit_bench(c: &mut Criterion) {
+    let config = Preset::Pendulum.env_config();
+    let renderer = p2t::env::Renderer::new(&config);
+    let frames: Vec<f32> = (0..2000)
+        .flat_map(|i| renderer.render(&[i as f64 * 0.7]))
+        .collect();
+    c.bench_function("pca fit 2000x1600 to 100", |b| {
+        b.iter(|| Pca::fit(&frames, 1600, 100).unwrap())
+    });
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(10).measurement_time(std::time::Duration::from_secs(4));
-    targets = bench
+    targets = bench, pca_fit_bench
 }
 criterion_main!(benches);

@@ -136,17 +136,3 @@ fn the_extra_target_frame_is_part_of_the_fit() {
         err(&without)
     );
 }
-
-#[test]
-#[ignore = "timing, run with --ignored --nocapture"]
-fn fit_time_2000_frames_of_40x40_to_100() {
-    let config = Preset::Pendulum.env_config();
-    let renderer = Renderer::new(&config);
-    let frames: Vec<f32> = (0..2000)
-        .flat_map(|i| renderer.render(&[i as f64 * 0.7]))
-        .collect();
-    let start = std::time::Instant::now();
-    let pca = Pca::fit(&frames, 1600, 100).unwrap();
-    println!("pca fit 2000×1600 → 100: {:?}", start.elapsed());
-    assert_eq!(pca.n_components(), 100);
-}
