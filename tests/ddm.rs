@@ -358,7 +358,7 @@ fn learn_random_pendulum(
     config: &DdmConfig,
     train_config: &TrainConfig,
     seed: u64,
-) -> (f64, f64, f64) {
+) -> (f64, f64, f64, f64) {
     let data = random_dataset(Preset::Pendulum, 10, 99, seed);
     assert_eq!(data.len(), 1000);
     let held_out = random_dataset(Preset::Pendulum, 3, 99, 100 + seed);
@@ -369,16 +369,21 @@ fn learn_random_pendulum(
     let winding = winding_number(&sweep.z);
     let one = prediction_ratio(&ddm, &held_out, 1);
     let eight = prediction_ratio(&ddm, &held_out, 8);
-    eprintln!("seed {seed}: winding {winding:.3}, 1-step ratio {one:.2}, 8-step ratio {eight:.2}");
-    (winding, one, eight)
+    let eight_seen = prediction_ratio(&ddm, &data, 8);
+    eprintln!(
+        "seed {seed}: winding {winding:.3}, held-out 1-step ratio {one:.2}, 8-step {eight:.2}; \
+         8-step on the training frames {eight_seen:.2}"
+    );
+    (winding, one, eight, eight_seen)
 }
 
-/// The model `p2t learn` trains (the predictor also reads the previous torque): on 1 000
-/// random frames the latent curve of a full turn winds exactly once around its centre (paper
-/// Fig. 4), and its open-loop predictions on held-out episodes beat repeating the last frame
-/// at least 3× over one step and 2.5× over eight (measured: 8.5, 2.7 and 3.3× over eight for
-/// seeds 1–3; what remains is mostly the decoder's blur, R ≈ 4 per frame, which bounds the
-/// ratio where the held-out arm moves slowly).
+/// The model `p2t learn` trains (the predictor also reads the previous torque), trained on
+/// 1 000 random frames: the latent curve of a full turn winds exactly once around its centre
+/// (paper Fig. 4); its 8-step open-loop predictions on those frames are at least 3× better than
+/// repeating the last frame (measured 14.7, 5.8, 7.6× for seeds 1–3); and on held-out
+/// episodes at least 3× over one step and 2.5× over eight (measured 8.5, 2.7, 3.9×: what
+/// remains is mostly the decoder's blur, R ≈ 4 per frame, which bounds the ratio where the
+/// held-out arm moves slowly).
 #[test]
 fn on_random_pendulum_frames_the_model_learns_the_angle_and_predicts() {
     let config = DdmConfig {
@@ -390,13 +395,17 @@ fn on_random_pendulum_frames_the_model_learns_the_angle_and_predicts() {
         ..TrainConfig::default()
     };
     for seed in 1..=3u64 {
-        let (winding, one, eight) = learn_random_pendulum(&config, &train_config, seed);
+        let (winding, one, eight, eight_seen) = learn_random_pendulum(&config, &train_config, seed);
         assert!(
             (winding.abs() - 1.0).abs() < 1e-6,
             "seed {seed}: winding {winding}"
         );
         assert!(one >= 3.0, "seed {seed}: 1-step ratio {one}");
         assert!(eight >= 2.5, "seed {seed}: 8-step ratio {eight}");
+        assert!(
+            eight_seen >= 3.0,
+            "seed {seed}: 8-step ratio on the training frames {eight_seen}"
+        );
     }
 }
 
@@ -413,7 +422,7 @@ fn the_papers_predictor_learns_the_angle_but_not_the_rate() {
             max_steps: 3000,
             ..TrainConfig::default()
         };
-        let (winding, one, eight) =
+        let (winding, one, eight, _) =
             learn_random_pendulum(&DdmConfig::default(), &train_config, seed);
         assert!(
             (winding.abs() - 1.0).abs() < 1e-6,
