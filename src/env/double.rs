@@ -1,6 +1,8 @@
 //! The two-link arm: two uniform rods, a torque at each joint (§2).
 
-use super::{check_finite_state, rk4_step, saturate, wrapped_error_deg, Env, EnvConfig, Renderer};
+use super::{
+    check_finite_state, integrate_period, saturate, wrapped_error_deg, Env, EnvConfig, Renderer,
+};
 use crate::{Error, Result};
 use std::f64::consts::PI;
 
@@ -133,13 +135,7 @@ impl Env for DoublePendulum {
 
     fn step(&mut self, torques: &[f64]) -> Result<Vec<f64>> {
         let applied = saturate(torques, &self.config.u_max)?;
-        let h = self.config.dt / self.config.substeps as f64;
-        let mut x = self.state;
-        for _ in 0..self.config.substeps {
-            x = rk4_step(|s| self.derivative(s, &applied), &x, h);
-        }
-        check_finite_state(&x, "state after step")?;
-        self.state = x;
+        self.state = integrate_period(&self.config, self.state, |s| self.derivative(s, &applied))?;
         Ok(applied)
     }
 

@@ -100,6 +100,22 @@ pub(crate) fn saturate(torques: &[f64], limits: &[f64]) -> Result<Vec<f64>> {
         .collect()
 }
 
+/// Integrates `ẋ = f(x)` over one control period with the configured RK4 sub-steps (the torque
+/// inside `f` is held constant: zero-order hold), rejecting a non-finite result.
+pub(crate) fn integrate_period<const N: usize>(
+    config: &EnvConfig,
+    x: [f64; N],
+    f: impl Fn(&[f64; N]) -> [f64; N],
+) -> Result<[f64; N]> {
+    let h = config.dt / config.substeps as f64;
+    let mut x = x;
+    for _ in 0..config.substeps {
+        x = rk4_step(&f, &x, h);
+    }
+    check_finite_state(&x, "state after step")?;
+    Ok(x)
+}
+
 /// Rejects a state that holds NaN or infinity.
 pub(crate) fn check_finite_state(state: &[f64], what: &str) -> Result<()> {
     if state.iter().all(|v| v.is_finite()) {

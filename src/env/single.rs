@@ -1,6 +1,8 @@
 //! The single link: a uniform rod on a motorised joint (§2).
 
-use super::{check_finite_state, rk4_step, saturate, wrapped_error_deg, Env, EnvConfig, Renderer};
+use super::{
+    check_finite_state, integrate_period, saturate, wrapped_error_deg, Env, EnvConfig, Renderer,
+};
 use crate::{Error, Result};
 
 /// A uniform rod of length `l` and mass `m` turning about one end:
@@ -98,13 +100,8 @@ impl Env for Pendulum {
 
     fn step(&mut self, torques: &[f64]) -> Result<Vec<f64>> {
         let applied = saturate(torques, &self.config.u_max)?;
-        let h = self.config.dt / self.config.substeps as f64;
-        let mut x = self.state;
-        for _ in 0..self.config.substeps {
-            x = rk4_step(|s| self.derivative(s, applied[0]), &x, h);
-        }
-        check_finite_state(&x, "state after step")?;
-        self.state = x;
+        self.state =
+            integrate_period(&self.config, self.state, |s| self.derivative(s, applied[0]))?;
         Ok(applied)
     }
 
