@@ -408,3 +408,64 @@ fn bad_input_is_refused_with_one_line_and_nothing_is_overwritten() {
     assert!(err.contains("config.toml"), "{err}");
     assert_eq!(read(&out.join("keep.txt")), "mine");
 }
+
+#[test]
+fn a_tiny_two_link_run_scores_both_links() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let result = p2t()
+        .args([
+            "learn",
+            "--env",
+            "double-pendulum",
+            "--trials",
+            "2",
+            "--seed",
+            "3",
+        ])
+        .args(TINY)
+        .args(["--set", "ddm.hidden=16", "--set", "ddm.pred_hidden=16"])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let trials = read(&out.join("trials.csv"));
+    let header = trials.lines().next().unwrap();
+    for column in [
+        "test_error_link1_deg",
+        "test_error_link2_deg",
+        "data_max_angle2_deg",
+    ] {
+        assert!(header.contains(column), "no {column}: {header}");
+    }
+    let test = read(&out.join("tests/trial-2.csv"));
+    assert!(test.starts_with("t,q1,q2,w1,w2,u1,u2\n"), "{test}");
+    let summary = json(&out.join("summary.json"));
+    assert_eq!(summary["env"], "double-pendulum");
+    let trial = &summary["trials"][1];
+    let links: Vec<f64> = trial["test_error_link_deg"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert_eq!(links.len(), 2);
+    assert_eq!(
+        trial["test_error_deg"].as_f64().unwrap(),
+        links[0].max(links[1]),
+        "the larger link error counts"
+    );
+    for file in [
+        "latent.png",
+        "prediction.png",
+        "test_trial.gif",
+        "learning_curve.png",
+    ] {
+        assert!(out.join(file).is_file(), "missing {file}");
+    }
+}
