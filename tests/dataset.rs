@@ -130,3 +130,37 @@ fn push_episode_rejects_an_episode_of_another_shape() {
     assert!(data.push_episode(episode).is_err());
     assert!(data.append(&other).is_err());
 }
+
+#[test]
+fn held_random_torques_change_every_hold_periods() {
+    let config = Preset::PendulumGravity.env_config();
+    let mut env = make_env(&config).unwrap();
+    let held =
+        p2t::data::collect_random_held(env.as_mut(), 2, 10, 3, &mut ChaCha8Rng::seed_from_u64(4))
+            .unwrap();
+    for episode in &held {
+        let u = &episode.controls;
+        assert_eq!(u.len(), 11);
+        for t in 0..10 {
+            if t % 3 != 0 {
+                assert_eq!(u[t], u[t - 1], "period {t} keeps the torque");
+            }
+        }
+        assert_ne!(u[0], u[3], "a new draw every 3 periods");
+        assert_eq!(u[10], 0.0);
+    }
+    // Holding for one period is exactly the fresh-draw collection.
+    let once =
+        p2t::data::collect_random_held(env.as_mut(), 2, 10, 1, &mut ChaCha8Rng::seed_from_u64(4))
+            .unwrap();
+    let fresh = collect_random(env.as_mut(), 2, 10, &mut ChaCha8Rng::seed_from_u64(4)).unwrap();
+    assert_eq!(once, fresh);
+    assert!(p2t::data::collect_random_held(
+        env.as_mut(),
+        1,
+        5,
+        0,
+        &mut ChaCha8Rng::seed_from_u64(4)
+    )
+    .is_err());
+}

@@ -6,7 +6,7 @@ use anyhow::Result;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::data::{collect_random, Dataset};
+use crate::data::{collect_random_held, Dataset};
 use crate::env::make_env;
 
 #[derive(Debug, clap::Args)]
@@ -23,6 +23,9 @@ pub struct Args {
     /// Seed of the random torques.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Hold each random torque for this many periods (1: a fresh draw every period).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+    pub hold: u64,
     /// Output folder (frames.npy, states.npy, controls.npy, episodes.npy, meta.json).
     #[arg(long)]
     pub out: PathBuf,
@@ -36,10 +39,11 @@ pub fn run(args: Args) -> Result<()> {
     let mut env = make_env(&config)?;
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
     let mut dataset = Dataset::new(config, Some(preset), args.seed)?;
-    dataset.extend(collect_random(
+    dataset.extend(collect_random_held(
         env.as_mut(),
         args.episodes,
         args.steps,
+        args.hold as usize,
         &mut rng,
     )?)?;
     dataset.save(&args.out)?;

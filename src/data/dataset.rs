@@ -90,11 +90,32 @@ pub fn collect_random<R: Rng + ?Sized>(
     steps: usize,
     rng: &mut R,
 ) -> Result<Vec<Episode>> {
+    collect_random_held(env, episodes, steps, 1, rng)
+}
+
+/// Like [`collect_random`], but each random torque is held for `hold` periods before the next
+/// draw. White noise pumps little energy into a pendulum under gravity; a torque held for a few
+/// periods swings it far higher (DESIGN §8: 75–92° of reach with a fresh draw per period,
+/// 134–180° when held for 3). `hold = 1` draws exactly as [`collect_random`].
+pub fn collect_random_held<R: Rng + ?Sized>(
+    env: &mut dyn Env,
+    episodes: usize,
+    steps: usize,
+    hold: usize,
+    rng: &mut R,
+) -> Result<Vec<Episode>> {
+    if hold == 0 {
+        return Err(Error::invalid("hold must be at least 1 period, got 0"));
+    }
     let limits = env.torque_limits().to_vec();
     (0..episodes)
         .map(|_| {
-            record_episode(env, steps, |_, _| {
-                Ok(limits.iter().map(|&l| rng.random_range(-l..=l)).collect())
+            let mut held: Vec<f64> = Vec::new();
+            record_episode(env, steps, |t, _| {
+                if t % hold == 0 {
+                    held = limits.iter().map(|&l| rng.random_range(-l..=l)).collect();
+                }
+                Ok(held.clone())
             })
         })
         .collect()

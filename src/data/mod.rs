@@ -7,6 +7,7 @@ mod trajectory;
 
 pub use csv::{parse_number_list, read_controls_csv};
 pub use dataset::{
-    collect_random, record_episode, Dataset, DatasetMeta, Episode, Triple, DATASET_FORMAT_VERSION,
+    collect_random, collect_random_held, record_episode, Dataset, DatasetMeta, Episode, Triple,
+    DATASET_FORMAT_VERSION,
 };
 pub use trajectory::Trajectory;

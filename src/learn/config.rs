@@ -7,6 +7,10 @@ use crate::ddm::{DdmConfig, TrainConfig};
 use crate::env::{EnvConfig, Preset};
 use crate::{Error, Result};
 
+fn one() -> usize {
+    1
+}
+
 /// Adam-step cap of each trial's training.
 const LEARN_MAX_STEPS: usize = 10_000;
 
@@ -32,6 +36,11 @@ pub struct LearnConfig {
     pub test_steps: usize,
     /// Test-episode steps at the end whose mean error is the trial's score (§7: 10).
     pub score_steps: usize,
+    /// Periods each random torque of the random trial is held for (1: a fresh draw every
+    /// period, as the paper). Held torques swing a pendulum under gravity much higher
+    /// (DESIGN §8); for the planar presets 1 already covers the whole circle.
+    #[serde(default = "one")]
+    pub explore_hold: usize,
     /// Add the target frame to the frames PCA is fitted on, so that its projection is exact.
     pub pca_include_target: bool,
     /// Start each trial's training from the previous trial's weights (carried across the PCA
@@ -65,6 +74,7 @@ impl LearnConfig {
             episode_steps: 100,
             test_steps: 100,
             score_steps: 10,
+            explore_hold: 1,
             pca_include_target: false,
             warm_start: false,
             warm_max_steps: LEARN_MAX_STEPS,
@@ -96,6 +106,7 @@ impl LearnConfig {
             ("test_steps", self.test_steps),
             ("score_steps", self.score_steps),
             ("warm_max_steps", self.warm_max_steps),
+            ("explore_hold", self.explore_hold),
         ];
         for (name, v) in at_least_one {
             if v == 0 {

@@ -34,7 +34,7 @@ pub use warm_start::carry_across_pca;
 use std::time::Instant;
 
 use crate::control::NmpcController;
-use crate::data::{collect_random, Dataset, Episode};
+use crate::data::{collect_random_held, Dataset, Episode};
 use crate::ddm::{train, train_fresh, Ddm, TrainConfig};
 use crate::env::{make_env, Env};
 use crate::pca::Pca;
@@ -173,10 +173,11 @@ fn random_trial(
 ) -> Result<Dataset> {
     let mut data = Dataset::new(config.env.clone(), Some(config.preset), config.seed)?;
     let mut rng = state::stream_rng(config.seed, Stream::Explore, 0, 0);
-    let episodes: Vec<Episode> = collect_random(
+    let episodes: Vec<Episode> = collect_random_held(
         env,
         config.episodes_per_trial,
         config.episode_steps,
+        config.explore_hold,
         &mut rng,
     )?;
     data.extend(episodes)?;
