@@ -33,14 +33,24 @@ pub fn apply_overrides<T: Serialize + DeserializeOwned>(
 ) -> Result<T> {
     let mut tree =
         toml::Value::try_from(base).map_err(|e| Error::invalid(format!("configuration: {e}")))?;
+    let mut config = None;
     for item in overrides {
         let (key, raw) = item
             .split_once('=')
             .ok_or_else(|| Error::invalid(format!("--set expects key=value, got '{item}'")))?;
         set_leaf(&mut tree, key.trim(), raw.trim())?;
+        // Deserialise after each override, so that a value of the right TOML type but out of
+        // the field's range (a negative count) is reported with its key.
+        config = Some(tree.clone().try_into().map_err(|e: toml::de::Error| {
+            Error::invalid(format!("{}: {}", key.trim(), e.message().trim()))
+        })?);
     }
-    tree.try_into()
-        .map_err(|e: toml::de::Error| Error::invalid(format!("--set: {}", e.message().trim())))
+    match config {
+        Some(config) => Ok(config),
+        None => tree
+            .try_into()
+            .map_err(|e: toml::de::Error| Error::invalid(e.message().trim().to_string())),
+    }
 }
 
 /// Replaces the leaf at dotted `key` with `raw`, parsed as a TOML value of the leaf's type.
@@ -72,7 +82,7 @@ fn set_leaf(tree: &mut toml::Value, key: &str, raw: &str) -> Result<()> {
             .get_mut(*part)
             .ok_or_else(|| Error::invalid(format!("unknown key '{key}'")))?;
     }
-    *node = parse_like(node, raw).map_err(|m| Error::invalid(format!("--set {key}: {m}")))?;
+    *node = parse_like(node, raw).map_err(|m| Error::invalid(format!("{key}: {m}")))?;
     Ok(())
 }
 

@@ -363,6 +363,8 @@ fn bad_input_is_refused_with_one_line_and_nothing_is_overwritten() {
     assert!(err.contains("unknown key 'train.learning_rate'"), "{err}");
     let err = one_line_error(learn(&out, &["--set", "nmpc.horizon=0"]));
     assert!(err.contains("horizon must be at least 1"), "{err}");
+    let err = one_line_error(learn(&out, &["--set", "nmpc.horizon=-1"]));
+    assert!(err.contains("nmpc.horizon"), "{err}");
     let err = one_line_error(learn(&out, &["--set", "nmpc.epsilon=2"]));
     assert!(err.contains("epsilon"), "{err}");
     let err = one_line_error(learn(&out, &["--env", "cartpole"]));
