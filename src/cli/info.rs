@@ -65,5 +65,16 @@ pub fn run(args: Args) -> Result<()> {
         learn.episode_steps,
         learn.frames_per_trial()
     );
+    if learn.explore_hold > 1 || learn.pca_include_target {
+        println!(
+            "exploration   random torques held {} period(s){}",
+            learn.explore_hold,
+            if learn.pca_include_target {
+                "; the target frame is part of the PCA fit"
+            } else {
+                ""
+            }
+        );
+    }
     Ok(())
 }

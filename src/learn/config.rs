@@ -74,8 +74,15 @@ impl LearnConfig {
             episode_steps: 100,
             test_steps: 100,
             score_steps: 10,
-            explore_hold: 1,
-            pca_include_target: false,
+            // Under gravity, white-noise torques never lift the rod past ~95° (the target's
+            // feature is then an extrapolation); torques held for 5 periods reach 157–180°
+            // (seeds 1–5), and the target frame in the PCA keeps its projection exact.
+            explore_hold: if preset == Preset::PendulumGravity {
+                5
+            } else {
+                1
+            },
+            pca_include_target: preset == Preset::PendulumGravity,
             warm_start: false,
             warm_max_steps: LEARN_MAX_STEPS,
             env: preset.env_config(),
