@@ -41,6 +41,15 @@ fn learn(out: &Path, extra: &[&str]) -> std::process::Output {
         .unwrap()
 }
 
+/// Asserts a command succeeded, showing its error output if not.
+fn assert_success(output: &std::process::Output) {
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+}
+
 fn read(path: &Path) -> String {
     std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
@@ -82,11 +91,7 @@ fn a_tiny_run_writes_every_file_of_the_run_folder() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
     let result = learn(&out, &[]);
-    assert!(
-        result.status.success(),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
+    assert_success(&result);
     for file in [
         "config.toml",
         "state.json",
@@ -215,11 +220,7 @@ fn completed_trials(out: &Path) -> u64 {
 
 fn resume(out: &Path) {
     let result = p2t().args(["learn", "--resume"]).arg(out).output().unwrap();
-    assert!(
-        result.status.success(),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
+    assert_success(&result);
 }
 
 #[test]
@@ -280,21 +281,13 @@ fn resuming_a_finished_run_extends_it() {
         .arg(&out)
         .output()
         .unwrap();
-    assert!(
-        first.status.success(),
-        "{}",
-        String::from_utf8_lossy(&first.stderr)
-    );
+    assert_success(&first);
     let more = p2t()
         .args(["learn", "--trials", "2", "--resume"])
         .arg(&out)
         .output()
         .unwrap();
-    assert!(
-        more.status.success(),
-        "{}",
-        String::from_utf8_lossy(&more.stderr)
-    );
+    assert_success(&more);
     assert_eq!(read(&out.join("trials.csv")).lines().count(), 3);
 }
 
@@ -309,11 +302,7 @@ fn many_seeds_write_an_aggregate() {
         .arg(&out)
         .output()
         .unwrap();
-    assert!(
-        result.status.success(),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
+    assert_success(&result);
     for file in [
         "aggregate.json",
         "learning_curves.png",
@@ -431,11 +420,7 @@ fn a_tiny_two_link_run_scores_both_links() {
         .arg(&out)
         .output()
         .unwrap();
-    assert!(
-        result.status.success(),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
+    assert_success(&result);
     let trials = read(&out.join("trials.csv"));
     let header = trials.lines().next().unwrap();
     for column in [
