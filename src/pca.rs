@@ -81,20 +81,7 @@ impl Pca {
         } else {
             // Right singular vectors from the left ones: v = Xᵀu / ‖Xᵀu‖.
             let (left, variances) = top_eigenvectors(&(&centred * centred.transpose()), k)?;
-            let mut right = vec![0.0f64; k * d];
-            for c in 0..k {
-                let u = &left[c * n..(c + 1) * n];
-                let v = &mut right[c * d..(c + 1) * d];
-                for (i, &ui) in u.iter().enumerate() {
-                    v.iter_mut()
-                        .enumerate()
-                        .for_each(|(j, vj)| *vj += centred[(i, j)] * ui);
-                }
-                let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
-                if norm > 0.0 {
-                    v.iter_mut().for_each(|x| *x /= norm);
-                }
-            }
+            let right = right_singular_vectors(&centred, &left, k);
             (right, variances)
         };
         for c in components.chunks_exact_mut(d) {
@@ -225,6 +212,41 @@ fn top_eigenvectors(symmetric: &Mat<f64>, k: usize) -> Result<(Vec<f64>, Vec<f64
         }
     }
     Ok((rows, order.iter().map(|&c| values[c]).collect()))
+}
+
+/// The right singular vectors `v_c = Xᵀu_c / ‖Xᵀu_c‖` of the centred `n × d` data `X` from its
+/// left ones `u_c` (rows of the row-major `k × n` `left`), as rows of a `k × d` vector.
+///
+/// Each `v_c` is summed over the frames in order, as a plain triple loop would (so the result
+/// is the same to the last bit), but eight components share one pass over `X` stored by rows:
+/// with 512 components of 2 304-pixel frames, one pass per component streamed the whole matrix
+/// from memory 512 times and took longer than the eigendecomposition.
+fn right_singular_vectors(centred: &Mat<f64>, left: &[f64], k: usize) -> Vec<f64> {
+    const BLOCK: usize = 8;
+    let (n, d) = (centred.nrows(), centred.ncols());
+    let mut rows = vec![0.0f64; n * d];
+    for (i, row) in rows.chunks_exact_mut(d).enumerate() {
+        row.iter_mut()
+            .enumerate()
+            .for_each(|(j, x)| *x = centred[(i, j)]);
+    }
+    let mut right = vec![0.0f64; k * d];
+    for (block, vs) in right.chunks_mut(BLOCK * d).enumerate() {
+        let first = block * BLOCK;
+        for (i, row) in rows.chunks_exact(d).enumerate() {
+            for (offset, v) in vs.chunks_exact_mut(d).enumerate() {
+                let ui = left[(first + offset) * n + i];
+                v.iter_mut().zip(row).for_each(|(vj, &x)| *vj += x * ui);
+            }
+        }
+    }
+    for v in right.chunks_exact_mut(d) {
+        let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if norm > 0.0 {
+            v.iter_mut().for_each(|x| *x /= norm);
+        }
+    }
+    right
 }
 
 /// Flips `v` so that its entry of largest magnitude is positive.
