@@ -62,7 +62,12 @@ fn json(path: &Path) -> serde_json::Value {
 fn result_columns(csv: &str) -> Vec<Vec<String>> {
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let timing = ["train_seconds", "control_ms_median"];
+    let timing = [
+        "pca_seconds",
+        "train_seconds",
+        "control_ms_median",
+        "control_seconds",
+    ];
     lines
         .map(|l| {
             l.split(',')
@@ -131,13 +136,14 @@ fn a_tiny_run_writes_every_file_of_the_run_folder() {
     let lines: Vec<&str> = trials.lines().collect();
     assert_eq!(lines.len(), 4, "{trials}");
     assert!(
-        lines[0].starts_with("trial,frames,train_seconds"),
+        lines[0].starts_with("trial,frames,pca_seconds,train_seconds"),
         "{}",
         lines[0]
     );
     for column in [
         "test_error_deg",
         "control_ms_median",
+        "control_evaluations_median",
         "target_feature_gap",
         "data_max_angle1_deg",
         "val_p",
@@ -455,4 +461,60 @@ fn a_tiny_two_link_run_scores_both_links() {
     ] {
         assert!(out.join(file).is_file(), "missing {file}");
     }
+}
+
+#[test]
+fn a_learned_model_controls_again_from_its_run_or_checkpoint_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let first = p2t()
+        .args(["learn", "--trials", "1", "--seed", "2"])
+        .args(TINY)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_success(&first);
+    let control = |model: &Path, extra: &[&str], csv: &Path| {
+        p2t()
+            .args(["control", "--steps", "12", "--model"])
+            .arg(model)
+            .args(extra)
+            .arg("--out")
+            .arg(csv)
+            .output()
+            .unwrap()
+    };
+    for (model, name) in [
+        (out.clone(), "from-run.csv"),
+        (out.join("checkpoints/trial-1"), "from-checkpoint.csv"),
+    ] {
+        let csv = dir.path().join(name);
+        let result = control(&model, &["--set", "max_iter=5"], &csv);
+        assert_success(&result);
+        let stdout = String::from_utf8_lossy(&result.stdout);
+        assert!(stdout.contains("final error"), "{stdout}");
+        let text = read(&csv);
+        let mut lines = text.lines();
+        assert_eq!(lines.next(), Some("t,q1,w1,u1"));
+        let rows: Vec<Vec<f64>> = lines
+            .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+            .collect();
+        assert_eq!(rows.len(), 13, "{text}");
+        assert!(rows.iter().all(|r| r[3].abs() <= 6.0), "{text}");
+        assert!(csv.with_extension("gif").is_file());
+    }
+
+    let csv = dir.path().join("bad.csv");
+    let missing = one_line_error(control(&dir.path().join("nowhere"), &[], &csv));
+    assert!(missing.contains("no such folder"), "{missing}");
+    let not_a_model = one_line_error(control(dir.path(), &[], &csv));
+    assert!(not_a_model.contains("loading the model"), "{not_a_model}");
+    let wrong_system = one_line_error(control(&out, &["--env", "double-pendulum"], &csv));
+    assert!(wrong_system.contains("images"), "{wrong_system}");
+    let unknown_key = one_line_error(control(&out, &["--set", "max_iterations=5"], &csv));
+    assert!(unknown_key.contains("max_iterations"), "{unknown_key}");
+    let bad_value = one_line_error(control(&out, &["--set", "max_iter=0"], &csv));
+    assert!(bad_value.contains("max_iter"), "{bad_value}");
+    assert!(!csv.exists());
 }

@@ -1,23 +1,32 @@
-//! `p2t control`: run the NMPC controller on a system and record the episode.
+//! `p2t control`: run the NMPC controller on a system and record the episode, with the true
+//! dynamics (the oracle check) or with a model learned by `p2t learn`.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::control::{oracle_episode, NmpcConfig};
-use crate::env::Renderer;
+use crate::control::{oracle_episode, NmpcConfig, NmpcController};
+use crate::data::Trajectory;
+use crate::ddm::Ddm;
+use crate::env::{make_env, EnvConfig, Preset, Renderer};
+use crate::learn::{controlled_episode, score_episode, LearnConfig, Quiet};
 use crate::report::{write_gif, GifFrame};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Environment preset: pendulum, double-pendulum or pendulum-gravity.
-    #[arg(long, default_value = "pendulum")]
-    pub env: String,
-    /// Control with the true dynamics instead of a learned model (the oracle check).
+    /// Environment preset: pendulum, double-pendulum or pendulum-gravity (default: the
+    /// model's, or pendulum with --oracle).
     #[arg(long)]
+    pub env: Option<String>,
+    /// Control with the true dynamics instead of a learned model (the oracle check).
+    #[arg(long, conflicts_with = "model")]
     pub oracle: bool,
+    /// A learned model: a run folder of `p2t learn` (its latest checkpoint, system and NMPC
+    /// settings) or a checkpoint folder (`RUN/checkpoints/trial-K`, or `p2t train --out`).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
     /// Output CSV (`t,q1,w1,u1` or `t,q1,q2,w1,w2,u1,u2`); the animation goes beside it as
     /// `.gif`.
     #[arg(long)]
@@ -28,30 +37,226 @@ pub struct Args {
     /// Seed of the first initial torque sequence.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Override one NMPC setting, e.g. `--set max_iter=20` (keys as in a run's `[nmpc]`
+    /// table; repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
     /// Enlarge the animation this many times.
     #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(1..=32))]
     pub scale: u32,
 }
 
+/// What one controlled episode produced, whichever model drove it.
+struct Outcome {
+    trajectory: Trajectory,
+    final_error_deg: f64,
+    /// Per planned decision: solver iterations, evaluations and wall time (ms).
+    iterations: Vec<f64>,
+    evaluations: Vec<f64>,
+    control_ms: Vec<f64>,
+}
+
 pub fn run(args: Args) -> Result<()> {
-    let (preset, config) = super::env_config(&args.env)?;
-    if !args.oracle {
+    let (label, env, nmpc, outcome) = match &args.model {
+        Some(model) => learned(&args, model)?,
+        None if args.oracle => oracle(&args)?,
+        None => bail!(
+            "control needs a model: pass --model DIR (a run folder of `p2t learn` or a checkpoint) \
+             or --oracle to control with the true dynamics"
+        ),
+    };
+    outcome.trajectory.write_csv(&args.out)?;
+    let gif_path = args.out.with_extension("gif");
+    write_animation(&gif_path, &env, &outcome.trajectory, args.scale as usize)?;
+    let iterations = median(&outcome.iterations);
+    let evaluations = median(&outcome.evaluations);
+    let ms = median(&outcome.control_ms);
+    eprintln!(
+        "{label} (K = {}, λ = {}), {} steps from rest; median solve {iterations:.0} \
+         iteration(s), {evaluations:.0} evaluation(s), {ms:.2} ms",
+        nmpc.horizon, nmpc.lambda, args.steps,
+    );
+    println!(
+        "final error {:.2}° (mean of the last {} steps) -> {}, {}",
+        outcome.final_error_deg,
+        (args.steps as usize).min(10),
+        args.out.display(),
+        gif_path.display()
+    );
+    Ok(())
+}
+
+/// The oracle check: the same NMPC driven by the simulator's own dynamics.
+fn oracle(args: &Args) -> Result<(String, EnvConfig, NmpcConfig, Outcome)> {
+    let (preset, env) = super::env_config(args.env.as_deref().unwrap_or("pendulum"))?;
+    let nmpc = nmpc_config(&NmpcConfig::default(), &args.set)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
+    let episode = oracle_episode(&env, &nmpc, args.steps as usize, &mut rng)
+        .with_context(|| format!("oracle NMPC on {preset}"))?;
+    let outcome = Outcome {
+        final_error_deg: episode.final_error_deg(),
+        iterations: episode.solves.iter().map(|s| s.iterations as f64).collect(),
+        evaluations: episode
+            .solves
+            .iter()
+            .map(|s| s.evaluations as f64)
+            .collect(),
+        control_ms: episode
+            .solves
+            .iter()
+            .map(|s| s.elapsed.as_secs_f64() * 1e3)
+            .collect(),
+        trajectory: episode.trajectory,
+    };
+    Ok((format!("{preset}: oracle NMPC"), env, nmpc, outcome))
+}
+
+/// A greedy episode under the latent NMPC of a learned model, from pixels only.
+fn learned(args: &Args, model: &Path) -> Result<(String, EnvConfig, NmpcConfig, Outcome)> {
+    let source = ModelSource::find(model)?;
+    let ddm = Ddm::load(&source.checkpoint)
+        .with_context(|| format!("loading the model in {}", source.checkpoint.display()))?;
+    let (env_config, base_nmpc) = match (&args.env, &source.run_config) {
+        (Some(name), _) => (super::env_config(name)?.1, NmpcConfig::default()),
+        (None, Some(run)) => (run.env.clone(), run.nmpc.clone()),
+        (None, None) => match ddm.preset() {
+            Some(preset) => (preset.env_config(), NmpcConfig::default()),
+            None => bail!(
+                "{} does not name the system it was trained on; pass --env",
+                source.checkpoint.display()
+            ),
+        },
+    };
+    check_model_fits(&ddm, &env_config)?;
+    let nmpc = nmpc_config(&base_nmpc, &args.set)?;
+    let mut env = make_env(&env_config)?;
+    let z_ref = ddm.encode(&env.target_frame());
+    let mut controller =
+        NmpcController::from_predictor(ddm.predictor(), ddm.u_max(), z_ref, &nmpc)?;
+    controller.set_epsilon(0.0)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
+    let steps = args.steps as usize;
+    let episode = controlled_episode(
+        env.as_mut(),
+        &ddm,
+        &mut controller,
+        steps,
+        &mut rng,
+        "control",
+        &mut Quiet,
+    )?;
+    let links = env_config.links;
+    let score = score_episode(&episode.episode, links, steps.min(10));
+    let outcome = Outcome {
+        trajectory: episode.trajectory(links, env_config.dt),
+        final_error_deg: score.error_deg,
+        iterations: episode.iterations.clone(),
+        evaluations: episode.evaluations.clone(),
+        control_ms: episode.control_ms.clone(),
+    };
+    let name = preset_name(ddm.preset());
+    Ok((
+        format!("{name}: learned NMPC from {}", model.display()),
+        env_config,
+        nmpc,
+        outcome,
+    ))
+}
+
+fn preset_name(preset: Option<Preset>) -> String {
+    preset.map_or_else(|| "custom system".to_string(), |p| p.to_string())
+}
+
+/// Where a model and (for a run folder) its run's settings are.
+struct ModelSource {
+    checkpoint: PathBuf,
+    run_config: Option<LearnConfig>,
+}
+
+impl ModelSource {
+    fn find(path: &Path) -> Result<Self> {
+        if !path.is_dir() {
+            bail!("--model {}: no such folder", path.display());
+        }
+        let config = path.join("config.toml");
+        if !config.is_file() {
+            return Ok(ModelSource {
+                checkpoint: path.to_path_buf(),
+                run_config: None,
+            });
+        }
+        let run_config: LearnConfig = crate::config::read_toml(&config)?;
+        let checkpoint = latest_checkpoint(&path.join("checkpoints")).with_context(|| {
+            format!(
+                "{} has no checkpoint yet (no trial completed)",
+                path.display()
+            )
+        })?;
+        Ok(ModelSource {
+            checkpoint,
+            run_config: Some(run_config),
+        })
+    }
+}
+
+/// The `trial-K` folder with the largest K in `dir`.
+fn latest_checkpoint(dir: &Path) -> Result<PathBuf> {
+    let entries = std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))?;
+    let mut best: Option<(usize, PathBuf)> = None;
+    for entry in entries {
+        let entry = entry?;
+        let name = entry.file_name();
+        let Some(k) = name
+            .to_str()
+            .and_then(|n| n.strip_prefix("trial-"))
+            .and_then(|k| k.parse::<usize>().ok())
+        else {
+            continue;
+        };
+        if best.as_ref().is_none_or(|(b, _)| k > *b) {
+            best = Some((k, entry.path()));
+        }
+    }
+    best.map(|(_, p)| p)
+        .with_context(|| format!("no trial-K checkpoint in {}", dir.display()))
+}
+
+/// Refuses a model whose images or torques do not match the system it would control.
+fn check_model_fits(ddm: &Ddm, env: &EnvConfig) -> Result<()> {
+    if ddm.image_side() != env.image_side {
         bail!(
-            "control needs a model: a learned one (--model DIR, written by `p2t learn`) is not \
-             available in this version; pass --oracle to control {preset} with its true dynamics"
+            "the model sees {0}×{0} images, the system renders {1}×{1}",
+            ddm.image_side(),
+            env.image_side
         );
     }
-    let nmpc = NmpcConfig::default();
-    let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
-    let episode = oracle_episode(&config, &nmpc, args.steps as usize, &mut rng)
-        .with_context(|| format!("oracle NMPC on {preset}"))?;
-    episode.trajectory.write_csv(&args.out)?;
-    let gif_path = args.out.with_extension("gif");
-    let renderer = Renderer::new(&config);
-    let frames: Vec<Vec<f32>> = (0..episode.trajectory.states.len())
-        .map(|i| renderer.render(&episode.trajectory.absolute_angles(i)))
+    if ddm.n_controls() != env.links {
+        bail!(
+            "the model has {} torque input(s), the system {} joint(s)",
+            ddm.n_controls(),
+            env.links
+        );
+    }
+    Ok(())
+}
+
+fn nmpc_config(base: &NmpcConfig, overrides: &[String]) -> Result<NmpcConfig> {
+    let config = crate::config::apply_overrides(base, overrides)?;
+    config.validate().context("nmpc settings")?;
+    Ok(config)
+}
+
+fn write_animation(
+    path: &Path,
+    env: &EnvConfig,
+    trajectory: &Trajectory,
+    scale: usize,
+) -> Result<()> {
+    let renderer = Renderer::new(env);
+    let frames: Vec<Vec<f32>> = (0..trajectory.states.len())
+        .map(|i| renderer.render(&trajectory.absolute_angles(i)))
         .collect();
-    let side = config.image_side;
+    let side = env.image_side;
     let gif_frames: Vec<GifFrame> = frames
         .iter()
         .map(|pixels| GifFrame {
@@ -60,34 +265,13 @@ pub fn run(args: Args) -> Result<()> {
             height: side,
         })
         .collect();
-    write_gif(&gif_path, &gif_frames, config.dt, args.scale as usize)?;
-    let mut iterations: Vec<usize> = episode.solves.iter().map(|s| s.iterations).collect();
-    iterations.sort_unstable();
-    let mut seconds: Vec<f64> = episode
-        .solves
-        .iter()
-        .map(|s| s.elapsed.as_secs_f64())
-        .collect();
-    seconds.sort_by(f64::total_cmp);
-    let median = |n: usize| n / 2;
-    eprintln!(
-        "{preset}: oracle NMPC (K = {}, λ = {}), {} steps from rest; median solve {} \
-         iteration(s), {:.2} ms",
-        nmpc.horizon,
-        nmpc.lambda,
-        args.steps,
-        iterations
-            .get(median(iterations.len()))
-            .copied()
-            .unwrap_or(0),
-        seconds.get(median(seconds.len())).copied().unwrap_or(0.0) * 1e3,
-    );
-    println!(
-        "final error {:.2}° (mean of the last {} steps) -> {}, {}",
-        episode.final_error_deg(),
-        episode.errors_deg.len().min(10),
-        args.out.display(),
-        gif_path.display()
-    );
+    write_gif(path, &gif_frames, env.dt, scale)?;
     Ok(())
+}
+
+/// The median of `values` (the upper one of an even count; 0 if empty).
+fn median(values: &[f64]) -> f64 {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied().unwrap_or(0.0)
 }

@@ -1,7 +1,7 @@
 //! Episodes under the latent NMPC controller, and how a test episode is scored (§7).
 
 use crate::control::NmpcController;
-use crate::data::{record_episode, Episode};
+use crate::data::{record_episode, Episode, Trajectory};
 use crate::ddm::Ddm;
 use crate::env::{wrapped_error_deg, Env};
 use crate::Result;
@@ -17,12 +17,35 @@ pub struct ControlledEpisode {
     pub control_ms: Vec<f64>,
     /// Final NMPC cost of each planned decision (random actions have none).
     pub costs: Vec<f64>,
+    /// L-BFGS-B iterations of each planned decision.
+    pub iterations: Vec<f64>,
+    /// Cost-and-gradient evaluations of each planned decision.
+    pub evaluations: Vec<f64>,
 }
 
 impl ControlledEpisode {
     /// Median decision time in milliseconds (0 for an empty episode).
     pub fn control_ms_median(&self) -> f64 {
         median(&self.control_ms)
+    }
+
+    /// Median solver iterations and evaluations of one planned decision (0 if none).
+    pub fn solver_effort_median(&self) -> (f64, f64) {
+        (median(&self.iterations), median(&self.evaluations))
+    }
+
+    /// The episode's states and torques in the `simulate` CSV layout (`links` joints, period
+    /// `dt`).
+    pub fn trajectory(&self, links: usize, dt: f64) -> Trajectory {
+        let rows = |values: &[f64], width: usize| -> Vec<Vec<f64>> {
+            values.chunks_exact(width).map(<[f64]>::to_vec).collect()
+        };
+        Trajectory {
+            links,
+            dt,
+            states: rows(&self.episode.states, 2 * links),
+            controls: rows(&self.episode.controls, links),
+        }
     }
 
     /// Mean final cost of the planned decisions.
@@ -52,6 +75,8 @@ pub fn controlled_episode(
     let mut z_prev: Option<Vec<f32>> = None;
     let mut control_ms = Vec::with_capacity(steps);
     let mut costs = Vec::with_capacity(steps);
+    let mut iterations = Vec::with_capacity(steps);
+    let mut evaluations = Vec::with_capacity(steps);
     let episode = record_episode(env, steps, |t, frames| {
         let z_now = ddm.encode(&frames[t * frame_len..(t + 1) * frame_len]);
         let previous = z_prev.take().unwrap_or_else(|| z_now.clone());
@@ -59,6 +84,8 @@ pub fn controlled_episode(
         control_ms.push(action.elapsed.as_secs_f64() * 1e3);
         if let Some(solve) = &action.solve {
             costs.push(solve.cost);
+            iterations.push(solve.iterations as f64);
+            evaluations.push(solve.evaluations as f64);
         }
         z_prev = Some(z_now);
         observer.on(Event::Episode {
@@ -72,6 +99,8 @@ pub fn controlled_episode(
         episode,
         control_ms,
         costs,
+        iterations,
+        evaluations,
     })
 }
 

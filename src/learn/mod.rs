@@ -31,6 +31,7 @@ pub use run_dir::{timestamp_utc, write_atomic, RunDir};
 pub use state::{RunState, Stream};
 pub use warm_start::carry_across_pca;
 
+use records::TrialTimes;
 use std::time::Instant;
 
 use crate::control::NmpcController;
@@ -69,9 +70,9 @@ pub fn learn(config: &LearnConfig, run: &RunDir, observer: &mut dyn Observer) ->
             frames: data.len(),
         });
         // Update the DDM with all data collected so far.
-        let trained = Instant::now();
-        let (ddm, report) = fit_model(config, &data, &target, model.take(), trial, observer)?;
-        let train_seconds = trained.elapsed().as_secs_f64();
+        let (ddm, report, fit_times) =
+            fit_model(config, &data, &target, model.take(), trial, observer)?;
+        let controlled = Instant::now();
 
         // Greedy test episode (ε = 0, not added to the data): the trial's score.
         let z_ref = ddm.encode(&target);
@@ -116,7 +117,10 @@ pub fn learn(config: &LearnConfig, run: &RunDir, observer: &mut dyn Observer) ->
             &z_ref,
             &report,
             config.train.alpha as f64,
-            train_seconds,
+            TrialTimes {
+                control: controlled.elapsed().as_secs_f64(),
+                ..fit_times
+            },
             &test,
             &score,
         );
@@ -197,13 +201,16 @@ fn fit_model(
     previous: Option<Ddm>,
     trial: usize,
     observer: &mut dyn Observer,
-) -> Result<(Ddm, crate::ddm::TrainReport)> {
+) -> Result<(Ddm, crate::ddm::TrainReport, TrialTimes)> {
     let d = data.frame_len();
+    let started = Instant::now();
     let pca = if config.pca_include_target {
         Pca::fit_with_extra(data.frames(), target, d, config.ddm.pca_dim)?
     } else {
         Pca::fit(data.frames(), d, config.ddm.pca_dim)?
     };
+    let pca_seconds = started.elapsed().as_secs_f64();
+    let trained = Instant::now();
     let seed = config.seed;
     let (mut ddm, train_config, warm) = match previous {
         Some(mut ddm) if config.warm_start => {
@@ -242,5 +249,10 @@ fn fit_model(
     } else {
         train_fresh(&mut ddm, data, &train_config, &mut rng, on_epoch)?
     };
-    Ok((ddm, report))
+    let times = TrialTimes {
+        pca: pca_seconds,
+        train: trained.elapsed().as_secs_f64(),
+        control: 0.0,
+    };
+    Ok((ddm, report, times))
 }

@@ -192,12 +192,14 @@ impl Observer for RunProgress {
                 }
                 let mark = if record.success() { "success" } else { "" };
                 self.line(&format!(
-                    "trial {}: test error {:.1}° ({} frames, {:.1} s training, {} steps, {:.2} ms/control) {mark}",
+                    "trial {}: test error {:.1}° ({} frames; PCA {:.1} s, training {:.1} s over {} steps, control {:.1} s at {:.2} ms per decision) {mark}",
                     record.trial,
                     record.test_error_deg,
                     record.frames,
+                    record.pca_seconds,
                     record.train_seconds,
                     record.train_steps,
+                    record.control_seconds,
                     record.control_ms_median
                 ));
             }

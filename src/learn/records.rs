@@ -17,7 +17,10 @@ pub struct TrialRecord {
     pub trial: usize,
     /// Frames the model of this trial was trained on.
     pub frames: usize,
-    /// Wall time of PCA and DDM training, seconds.
+    /// Wall time of fitting the PCA, seconds.
+    #[serde(default)]
+    pub pca_seconds: f64,
+    /// Wall time of DDM training (initialisation probes included), seconds.
     pub train_seconds: f64,
     /// Adam steps taken (early stopping may end before the cap).
     pub train_steps: usize,
@@ -29,6 +32,15 @@ pub struct TrialRecord {
     pub val_loss: LossTerms,
     /// Median wall time of one NMPC decision in the test episode, milliseconds.
     pub control_ms_median: f64,
+    /// Median L-BFGS-B iterations of one decision in the test episode.
+    #[serde(default)]
+    pub control_iterations_median: f64,
+    /// Median cost-and-gradient evaluations of one decision in the test episode.
+    #[serde(default)]
+    pub control_evaluations_median: f64,
+    /// Wall time of the test and ε-greedy episodes (simulation, encoding, NMPC), seconds.
+    #[serde(default)]
+    pub control_seconds: f64,
     /// Test error (§7): the larger link error, mean of the last 10 steps, degrees.
     pub test_error_deg: f64,
     /// The same per link (one entry per link).
@@ -56,6 +68,7 @@ pub fn trials_csv_header(links: usize) -> String {
     let mut cols: Vec<String> = [
         "trial",
         "frames",
+        "pca_seconds",
         "train_seconds",
         "train_steps",
         "train_loss",
@@ -67,6 +80,9 @@ pub fn trials_csv_header(links: usize) -> String {
         "val_p",
         "val_l",
         "control_ms_median",
+        "control_iterations_median",
+        "control_evaluations_median",
+        "control_seconds",
         "test_error_deg",
     ]
     .iter()
@@ -88,8 +104,8 @@ pub fn trials_csv(records: &[TrialRecord], links: usize) -> String {
     out.push('\n');
     for r in records {
         let mut row = format!(
-            "{},{},{:.3},{}",
-            r.trial, r.frames, r.train_seconds, r.train_steps
+            "{},{},{:.3},{:.3},{}",
+            r.trial, r.frames, r.pca_seconds, r.train_seconds, r.train_steps
         );
         for l in [r.train_loss, r.val_loss] {
             let _ = write!(
@@ -101,7 +117,15 @@ pub fn trials_csv(records: &[TrialRecord], links: usize) -> String {
                 l.consistency
             );
         }
-        let _ = write!(row, ",{:.4},{:.3}", r.control_ms_median, r.test_error_deg);
+        let _ = write!(
+            row,
+            ",{:.4},{:.1},{:.1},{:.3},{:.3}",
+            r.control_ms_median,
+            r.control_iterations_median,
+            r.control_evaluations_median,
+            r.control_seconds,
+            r.test_error_deg
+        );
         if links > 1 {
             for e in &r.test_error_link_deg {
                 let _ = write!(row, ",{e:.3}");
@@ -186,6 +210,14 @@ impl Summary {
     }
 }
 
+/// Where a trial's wall time went, seconds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct TrialTimes {
+    pub pca: f64,
+    pub train: f64,
+    pub control: f64,
+}
+
 /// The record of a finished trial. `data` is what the model was trained on (before this
 /// trial's episodes are appended).
 #[allow(clippy::too_many_arguments)]
@@ -196,20 +228,25 @@ pub(crate) fn trial_record(
     z_ref: &[f32],
     report: &TrainReport,
     alpha: f64,
-    train_seconds: f64,
+    times: TrialTimes,
     test: &ControlledEpisode,
     score: &EpisodeScore,
 ) -> TrialRecord {
     let links = score.link_error_deg.len();
+    let (iterations, evaluations) = test.solver_effort_median();
     TrialRecord {
         trial,
         frames: data.len(),
-        train_seconds,
+        pca_seconds: times.pca,
+        train_seconds: times.train,
         train_steps: report.steps,
         alpha,
         train_loss: report.train,
         val_loss: report.validation.unwrap_or_default(),
         control_ms_median: test.control_ms_median(),
+        control_iterations_median: iterations,
+        control_evaluations_median: evaluations,
+        control_seconds: times.control,
         test_error_deg: score.error_deg,
         test_error_link_deg: score.link_error_deg.clone(),
         test_max_angle_deg: score.max_angle_deg.clone(),

@@ -13,7 +13,7 @@ use super::config::LearnConfig;
 use super::episode::ControlledEpisode;
 use super::records::{trials_csv, Summary, TrialRecord};
 use super::run_dir::RunDir;
-use crate::data::{Dataset, Episode, Trajectory};
+use crate::data::{Dataset, Episode};
 use crate::ddm::Ddm;
 use crate::{Error, Result};
 
@@ -298,23 +298,7 @@ fn write_test_csv(
     trial: usize,
 ) -> Result<()> {
     run.ensure_dir("tests")?;
-    let links = config.env.links;
-    let trajectory = Trajectory {
-        links,
-        dt: config.env.dt,
-        states: test
-            .episode
-            .states
-            .chunks_exact(2 * links)
-            .map(<[f64]>::to_vec)
-            .collect(),
-        controls: test
-            .episode
-            .controls
-            .chunks_exact(links)
-            .map(<[f64]>::to_vec)
-            .collect(),
-    };
+    let trajectory = test.trajectory(config.env.links, config.env.dt);
     run.write(
         format!("tests/trial-{trial}.csv"),
         trajectory.to_csv().as_bytes(),
