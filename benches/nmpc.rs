@@ -9,9 +9,16 @@
 //!
 //! The evaluation is timed for both input layouts: the paper's `[z_prev, z_now, u]` and the
 //! one with the previous torque, `[z_prev, z_now, u_prev, u]`.
+//!
+//! Random predictors are smooth in a way trained ones are not, so the last group times the
+//! decisions of a closed loop with a predictor *trained on real frames* (random-torque data of
+//! the preset, the learning loop's architecture and loss, a short training): the landscape
+//! `p2t learn` meets, at the default iteration cap and without one.
 
 #[path = "../tests/control_support/mod.rs"]
 mod control_support;
+
+use std::time::{Duration, Instant};
 
 use control_support::{orthogonal_predictor, predictor_sizes_for, random_vector};
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
@@ -19,6 +26,11 @@ use p2t::control::{
     minimize_bounded, MlpPredictor, NmpcConfig, NmpcController, NmpcProblem, Objective,
     SolverSettings,
 };
+use p2t::data::{collect_random, Dataset};
+use p2t::ddm::{train, Ddm, TrainConfig};
+use p2t::env::{make_env, Env, Preset};
+use p2t::learn::{controlled_episode, score_episode, LearnConfig, Quiet};
+use p2t::pca::Pca;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -187,5 +199,110 @@ fn solver_overhead(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, nmpc);
+/// A DDM of `preset`'s learning configuration trained for `steps` Adam steps on one random
+/// trial, and the system it was trained on.
+fn trained_model(preset: Preset, steps: usize) -> (Ddm, Box<dyn Env>) {
+    let config = LearnConfig::for_preset(preset);
+    let mut env = make_env(&config.env).expect("env");
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let mut data = Dataset::new(config.env.clone(), Some(preset), 1).expect("dataset");
+    let episodes = collect_random(
+        env.as_mut(),
+        config.episodes_per_trial,
+        config.episode_steps,
+        &mut rng,
+    )
+    .expect("random episodes");
+    data.extend(episodes).expect("dataset");
+    let pca = Pca::fit(data.frames(), data.frame_len(), config.ddm.pca_dim).expect("pca");
+    let mut ddm = Ddm::new(
+        &config.ddm,
+        pca,
+        config.env.image_side,
+        config.env.u_max.clone(),
+        Some(preset),
+        &mut rng,
+    )
+    .expect("ddm");
+    let train_config = TrainConfig {
+        max_steps: steps,
+        init_candidates: 1,
+        ..config.train.clone()
+    };
+    train(&mut ddm, &data, &train_config, &mut rng, |_| {}).expect("training");
+    (ddm, env)
+}
+
+/// Decisions of a greedy closed loop from rest on the trained model, at the default
+/// iteration cap and at 100 (scipy's `maxiter` is 15 000: in effect none). Prints the medians
+/// over one 100-step episode and times the solve of each decision of a continuing loop.
+fn closed_loop(c: &mut Criterion) {
+    for (preset, steps) in [(Preset::Pendulum, 3000), (Preset::DoublePendulum, 1500)] {
+        let (ddm, mut env) = trained_model(preset, steps);
+        let target = env.target_frame();
+        let z_ref = ddm.encode(&target);
+        for max_iter in [NmpcConfig::default().max_iter, 100] {
+            let config = NmpcConfig {
+                epsilon: 0.0,
+                max_iter,
+                ..NmpcConfig::default()
+            };
+            let mut controller = NmpcController::from_predictor(
+                ddm.predictor(),
+                ddm.u_max(),
+                z_ref.clone(),
+                &config,
+            )
+            .expect("controller");
+            let mut rng = ChaCha8Rng::seed_from_u64(0);
+            let episode = controlled_episode(
+                env.as_mut(),
+                &ddm,
+                &mut controller,
+                100,
+                &mut rng,
+                "",
+                &mut Quiet,
+            )
+            .expect("episode");
+            let (iterations, evaluations) = episode.solver_effort_median();
+            let links = env.n_controls();
+            let score = score_episode(&episode.episode, links, 10);
+            eprintln!(
+                "{preset}, trained predictor, max_iter {max_iter}: median decision {:.3} ms, \
+                 {iterations} iterations, {evaluations} evaluations; final error {:.2}°",
+                episode.control_ms_median(),
+                score.error_deg
+            );
+            let name =
+                format!("closed-loop decision, {preset}, trained predictor, max_iter {max_iter}");
+            let rest = vec![0.0; env.state_dim()];
+            let mut step = 0usize;
+            let mut z_prev: Option<Vec<f32>> = None;
+            c.bench_function(&name, |b| {
+                b.iter_custom(|iters| {
+                    let mut solving = Duration::ZERO;
+                    for _ in 0..iters {
+                        if step % 100 == 0 {
+                            env.reset(&rest).expect("reset");
+                            controller.reset();
+                            z_prev = None;
+                        }
+                        let z_now = ddm.encode(&env.render());
+                        let previous = z_prev.take().unwrap_or_else(|| z_now.clone());
+                        let started = Instant::now();
+                        let action = controller.act(&previous, &z_now, &mut rng).expect("act");
+                        solving += started.elapsed();
+                        env.step(&action.torques).expect("step");
+                        z_prev = Some(z_now);
+                        step += 1;
+                    }
+                    solving
+                })
+            });
+        }
+    }
+}
+
+criterion_group!(benches, nmpc, closed_loop);
 criterion_main!(benches);

@@ -41,6 +41,23 @@ fn learn(out: &Path, extra: &[&str]) -> std::process::Output {
         .unwrap()
 }
 
+/// `p2t learn` with the tiny budget, `trials` controlled trials and `seed`.
+fn tiny_run(out: &Path, trials: usize, seed: u64) -> std::process::Output {
+    p2t()
+        .args([
+            "learn",
+            "--trials",
+            &trials.to_string(),
+            "--seed",
+            &seed.to_string(),
+        ])
+        .args(TINY)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
 /// Asserts a command succeeded, showing its error output if not.
 fn assert_success(output: &std::process::Output) {
     assert!(
@@ -280,14 +297,7 @@ fn a_killed_run_resumes_to_the_same_numbers() {
 fn resuming_a_finished_run_extends_it() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
-    let first = p2t()
-        .args(["learn", "--trials", "1", "--seed", "2"])
-        .args(TINY)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert_success(&first);
+    assert_success(&tiny_run(&out, 1, 2));
     let more = p2t()
         .args(["learn", "--trials", "2", "--resume"])
         .arg(&out)
@@ -467,14 +477,7 @@ fn a_tiny_two_link_run_scores_both_links() {
 fn a_learned_model_controls_again_from_its_run_or_checkpoint_folder() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
-    let first = p2t()
-        .args(["learn", "--trials", "1", "--seed", "2"])
-        .args(TINY)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert_success(&first);
+    assert_success(&tiny_run(&out, 1, 2));
     let control = |model: &Path, extra: &[&str], csv: &Path| {
         p2t()
             .args(["control", "--steps", "12", "--model"])
