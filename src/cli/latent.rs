@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Result};
 
-use crate::ddm::{latent_sweep, winding_number, Ddm};
+use crate::ddm::{latent_sweep, principal_plane, winding_number, Ddm};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -36,11 +36,16 @@ pub fn run(args: Args) -> Result<()> {
         .map(|link| latent_sweep(&ddm, &config, link, args.points))
         .collect::<crate::Result<Vec<_>>>()?;
     crate::report::write_latent_figure(&args.out, &sweeps, config.links)?;
+    let plane = if ddm.z_dim() > 2 {
+        " in its principal plane"
+    } else {
+        ""
+    };
     for s in &sweeps {
         eprintln!(
-            "link {}: the feature curve winds {:.2} times around its centre",
+            "link {}: the feature curve winds {:.2} times around its centre{plane}",
             s.link + 1,
-            winding_number(&s.z)
+            winding_number(&principal_plane(&s.z))
         );
     }
     eprintln!("latent figure -> {}", args.out.display());

@@ -21,7 +21,7 @@ mod train;
 
 pub use checkpoint::MODEL_FORMAT_VERSION;
 pub use config::{field_names, set_field, DdmConfig, TrainConfig};
-pub use latent::{latent_sweep, winding_number, LatentSweep};
+pub use latent::{latent_sweep, principal_plane, winding_number, LatentSweep};
 pub use loss::{JointLoss, LossOptions, LossTerms, TripleBatch};
 pub use model::{Ddm, DdmNets};
 pub use train::{train, train_fresh, EpochReport, StopReason, TrainReport};

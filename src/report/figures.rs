@@ -6,7 +6,7 @@ use std::path::Path;
 use plotters::prelude::*;
 
 use super::plot::{angle_colour, drawing_error, ensure_font, Canvas, FONT_FAMILY};
-use crate::ddm::LatentSweep;
+use crate::ddm::{principal_plane, LatentSweep};
 use crate::{Error, Result};
 
 /// Frames of one open-loop prediction: the two input frames and the true and predicted frames
@@ -87,7 +87,7 @@ pub fn write_prediction_strip(path: &Path, strip: &PredictionStrip<'_>) -> Resul
     canvas.write_png(path)
 }
 
-/// Writes paper Fig. 4: for each sweep a panel of the features `z` (first two coordinates) of
+/// Writes paper Fig. 4: for each sweep a panel of the features `z` (in their principal plane, see [`principal_plane`]) of
 /// frames at angles 0…360°, each point coloured by its angle and joined in angle order, and a
 /// colour key of the angles beneath.
 pub fn write_latent_figure(path: &Path, sweeps: &[LatentSweep], links: usize) -> Result<()> {
@@ -117,8 +117,20 @@ type DrawResult<'a> =
     std::result::Result<(), DrawingAreaErrorKind<<BitMapBackend<'a> as DrawingBackend>::ErrorType>>;
 
 fn draw_latent_panel<'a>(area: &Area<'a>, sweep: &LatentSweep, links: usize) -> DrawResult<'a> {
-    let xs = sweep.z.iter().map(|z| z[0] as f64);
-    let ys = sweep.z.iter().map(|z| z[1] as f64);
+    let (x_name, y_name) = if sweep.z.first().map_or(0, Vec::len) > 2 {
+        (
+            "first principal direction of z",
+            "second principal direction of z",
+        )
+    } else {
+        ("z₁", "z₂")
+    };
+    let points: Vec<(f64, f64)> = principal_plane(&sweep.z)
+        .iter()
+        .map(|p| (p[0] as f64, p[1] as f64))
+        .collect();
+    let xs = points.iter().map(|p| p.0);
+    let ys = points.iter().map(|p| p.1);
     let range = |v: &mut dyn Iterator<Item = f64>| {
         let (lo, hi) = v.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
             (lo.min(x), hi.max(x))
@@ -141,13 +153,12 @@ fn draw_latent_panel<'a>(area: &Area<'a>, sweep: &LatentSweep, links: usize) -> 
         .build_cartesian_2d(x_range, y_range)?;
     chart
         .configure_mesh()
-        .x_desc("z₁")
-        .y_desc("z₂")
+        .x_desc(x_name)
+        .y_desc(y_name)
         .axis_desc_style((FONT_FAMILY, 17))
         .label_style((FONT_FAMILY, 13))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()?;
-    let points: Vec<(f64, f64)> = sweep.z.iter().map(|z| (z[0] as f64, z[1] as f64)).collect();
     let closed = points.iter().chain(points.first()).copied();
     chart.draw_series(LineSeries::new(closed, RGBColor(170, 170, 170)))?;
     chart.draw_series(
