@@ -17,7 +17,7 @@ pub struct NmpcConfig {
     pub horizon: usize,
     /// Weight λ of the torque penalty λ Σ‖u_k‖², torques in N·m (paper: 0.01).
     pub lambda: f64,
-    /// Most L-BFGS-B iterations per solve.
+    /// Most L-BFGS-B iterations per solve (default [`REAL_TIME_MAX_ITER`]).
     pub max_iter: usize,
     /// Stop a solve when the largest bound-clipped gradient component is at most this
     /// (scipy's `pgtol`).
@@ -35,13 +35,24 @@ pub struct NmpcConfig {
     pub epsilon: f64,
 }
 
+/// The default iteration cap of one NMPC solve.
+///
+/// Each solve starts from the previous plan, so the optimisation continues across control
+/// periods (a "real-time iteration" scheme): a solve need not converge to scipy's tolerances
+/// within one period. With trained predictors an uncapped solve took a median of 70–100
+/// iterations and 140–220 evaluations, creeping along flat valleys; capped at 20 it takes
+/// about 25 evaluations, under 1 ms for one link. Test errors of the same models stayed within
+/// 0.1° of the uncapped ones, and in `p2t learn` (seeds 1–5) the first successes were the same
+/// on `pendulum` and earlier on `pendulum-gravity` (README, "Speed").
+pub const REAL_TIME_MAX_ITER: usize = 20;
+
 impl Default for NmpcConfig {
     fn default() -> Self {
         let solver = SolverSettings::default();
         NmpcConfig {
             horizon: 15,
             lambda: 0.01,
-            max_iter: solver.max_iter,
+            max_iter: REAL_TIME_MAX_ITER,
             gradient_tolerance: solver.gradient_tolerance,
             cost_tolerance: solver.cost_tolerance,
             memory: solver.memory,
