@@ -148,7 +148,9 @@ fn bench(c: &mut Criterion) {
     }
 }
 
-/// The PCA fit of §4 at the size of a few pendulum trials: 2 000 frames of 40×40 to 100.
+/// The PCA fits of §4 at the sizes of a few trials: 2 000 pendulum frames of 40×40 to 100
+/// components, and 2 020 two-link frames of 48×48 to 512 (two trials; with more frames than
+/// pixels the fit works on the 2 304 × 2 304 covariance instead and costs about the same).
 fn pca_fit_bench(c: &mut Criterion) {
     let config = Preset::Pendulum.env_config();
     let renderer = p2t::env::Renderer::new(&config);
@@ -157,6 +159,14 @@ fn pca_fit_bench(c: &mut Criterion) {
         .collect();
     c.bench_function("pca fit 2000x1600 to 100", |b| {
         b.iter(|| Pca::fit(&frames, 1600, 100).unwrap())
+    });
+    let config = Preset::DoublePendulum.env_config();
+    let renderer = p2t::env::Renderer::new(&config);
+    let frames: Vec<f32> = (0..2020)
+        .flat_map(|i| renderer.render(&[i as f64 * 0.7, i as f64 * 1.3]))
+        .collect();
+    c.bench_function("pca fit 2020x2304 to 512", |b| {
+        b.iter(|| Pca::fit(&frames, 2304, 512).unwrap())
     });
 }
 
