@@ -12,8 +12,8 @@
 //!
 //! Random predictors are smooth in a way trained ones are not, so the last group times the
 //! decisions of a closed loop with a predictor *trained on real frames* (random-torque data of
-//! the preset, the learning loop's architecture and loss, a short training): the landscape
-//! `p2t learn` meets, at the default iteration cap and without one.
+//! the preset, the learning loop's architecture, loss and training): the landscape `p2t learn`
+//! meets, at the default iteration cap and at 100.
 
 #[path = "../tests/control_support/mod.rs"]
 mod control_support;
@@ -27,7 +27,7 @@ use p2t::control::{
     SolverSettings,
 };
 use p2t::data::{collect_random, Dataset};
-use p2t::ddm::{train, Ddm, TrainConfig};
+use p2t::ddm::{train_fresh, Ddm, TrainConfig};
 use p2t::env::{make_env, Env, Preset};
 use p2t::learn::{controlled_episode, score_episode, LearnConfig, Quiet};
 use p2t::pca::Pca;
@@ -199,20 +199,16 @@ fn solver_overhead(c: &mut Criterion) {
     });
 }
 
-/// A DDM of `preset`'s learning configuration trained for `steps` Adam steps on one random
-/// trial, and the system it was trained on.
-fn trained_model(preset: Preset, steps: usize) -> (Ddm, Box<dyn Env>) {
+/// A DDM of `preset`'s learning configuration trained on `episodes` random episodes: as a
+/// learning run trains it (best of the initialisation candidates, up to `max_steps` Adam
+/// steps, early stopping), and the system it was trained on.
+fn trained_model(preset: Preset, episodes: usize, max_steps: usize) -> (Ddm, Box<dyn Env>) {
     let config = LearnConfig::for_preset(preset);
     let mut env = make_env(&config.env).expect("env");
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let mut data = Dataset::new(config.env.clone(), Some(preset), 1).expect("dataset");
-    let episodes = collect_random(
-        env.as_mut(),
-        config.episodes_per_trial,
-        config.episode_steps,
-        &mut rng,
-    )
-    .expect("random episodes");
+    let episodes = collect_random(env.as_mut(), episodes, config.episode_steps, &mut rng)
+        .expect("random episodes");
     data.extend(episodes).expect("dataset");
     let pca = Pca::fit(data.frames(), data.frame_len(), config.ddm.pca_dim).expect("pca");
     let mut ddm = Ddm::new(
@@ -225,11 +221,10 @@ fn trained_model(preset: Preset, steps: usize) -> (Ddm, Box<dyn Env>) {
     )
     .expect("ddm");
     let train_config = TrainConfig {
-        max_steps: steps,
-        init_candidates: 1,
+        max_steps,
         ..config.train.clone()
     };
-    train(&mut ddm, &data, &train_config, &mut rng, |_| {}).expect("training");
+    train_fresh(&mut ddm, &data, &train_config, &mut rng, |_| {}).expect("training");
     (ddm, env)
 }
 
@@ -237,8 +232,11 @@ fn trained_model(preset: Preset, steps: usize) -> (Ddm, Box<dyn Env>) {
 /// iteration cap and at 100 (scipy's `maxiter` is 15 000: in effect none). Prints the medians
 /// over one 100-step episode and times the solve of each decision of a continuing loop.
 fn closed_loop(c: &mut Criterion) {
-    for (preset, steps) in [(Preset::Pendulum, 3000), (Preset::DoublePendulum, 1500)] {
-        let (ddm, mut env) = trained_model(preset, steps);
+    // One link: 1 010 random frames and the learning loop's full training (about 15 s), a
+    // model that swings the rod up. Two links: the same frames and a 3 000-step cap (about
+    // 30 s), a model of a first trial, which does not yet succeed.
+    for (preset, max_steps) in [(Preset::Pendulum, 10_000), (Preset::DoublePendulum, 3_000)] {
+        let (ddm, mut env) = trained_model(preset, 10, max_steps);
         let target = env.target_frame();
         let z_ref = ddm.encode(&target);
         for max_iter in [NmpcConfig::default().max_iter, 100] {

@@ -41,9 +41,10 @@ pub struct NmpcConfig {
 /// periods (a "real-time iteration" scheme): a solve need not converge to scipy's tolerances
 /// within one period. With trained predictors an uncapped solve took a median of 70–100
 /// iterations and 140–220 evaluations, creeping along flat valleys; capped at 20 it takes
-/// about 25 evaluations, under 1 ms for one link. Test errors of the same models stayed within
-/// 0.1° of the uncapped ones, and in `p2t learn` (seeds 1–5) the first successes were the same
-/// on `pendulum` and earlier on `pendulum-gravity` (README, "Speed").
+/// about 25 evaluations, under 1 ms for one link. Replayed on models that succeed, the test
+/// errors stayed within 0.25° (one link) and 0.7° (two links) of the uncapped ones, and in
+/// `p2t learn` (seeds 1–5) the first successes were the same on `pendulum`, earlier on
+/// `pendulum-gravity`, and all by trial 4 on `double-pendulum` (README, `nmpc.max_iter`).
 pub const REAL_TIME_MAX_ITER: usize = 20;
 
 impl Default for NmpcConfig {
