@@ -6,6 +6,7 @@ mod control_support;
 use control_support::{orthogonal_predictor, predictor_sizes_for, random_vector};
 use p2t::control::{
     minimize_bounded, MlpPredictor, NmpcConfig, NmpcController, NmpcProblem, SimulatorModel,
+    StopReason, REAL_TIME_MAX_ITER,
 };
 use p2t::env::Preset;
 use p2t::nn::Mlp;
@@ -39,13 +40,18 @@ fn greedy() -> NmpcConfig {
 fn warm_start_needs_fewer_iterations_than_a_cold_start() {
     // After a solve, the next problem is the one one period later along the predicted path:
     // features (z_0, ẑ_1). The shifted plan is then nearly optimal; a cold start is not.
+    // Iterations to convergence are compared, so the default cap is lifted.
+    let uncapped = NmpcConfig {
+        max_iter: 200,
+        ..greedy()
+    };
     let (mut warm_total, mut cold_total) = (0, 0);
     for seed in 0..4 {
         let (mlp, n_z) = predictor(1, seed);
         let mut rng = ChaCha8Rng::seed_from_u64(100 + seed);
         let z_ref = random_vector(n_z, &mut rng);
         let model = MlpPredictor::new(&mlp, &[U_MAX]).unwrap();
-        let mut controller = NmpcController::new(model, &[U_MAX], &z_ref, &greedy()).unwrap();
+        let mut controller = NmpcController::new(model, &[U_MAX], &z_ref, &uncapped).unwrap();
         let (z_prev, z_now) = (random_vector(n_z, &mut rng), random_vector(n_z, &mut rng));
         controller.plan(&z_prev, &z_now, &mut rng).unwrap();
         let z_next = controller.problem().predictions()[..n_z].to_vec();
@@ -57,8 +63,13 @@ fn warm_start_needs_fewer_iterations_than_a_cold_start() {
         // `plan` does not apply its torques, so the controller's last torques stayed zero.
         cold.set_features(&z_now, &z_next, &[0.0]).unwrap();
         let (lower, upper) = cold.bounds();
-        let settings = greedy().solver_settings();
+        let settings = uncapped.solver_settings();
         let cold = minimize_bounded(&mut cold, &[0.0; 15], &lower, &upper, &settings).unwrap();
+        assert!(
+            cold.report.stop.converged(),
+            "seed {seed}: {:?}",
+            cold.report
+        );
         assert!(
             warm_iterations < cold.report.iterations,
             "seed {seed}: warm {warm_iterations}, cold {}",
@@ -334,4 +345,41 @@ fn config_defaults_validation_and_serde() {
     let partial: NmpcConfig = toml::from_str("horizon = 20\nmulti_start = true").unwrap();
     assert_eq!((partial.horizon, partial.multi_start), (20, true));
     assert!(toml::from_str::<NmpcConfig>("horizn = 20").is_err());
+}
+
+#[test]
+fn the_default_cap_bounds_every_solve_and_reports_it() {
+    let mut longest_uncapped = 0;
+    for seed in 0..4 {
+        let (mlp, n_z) = predictor(1, seed);
+        let mut rng = ChaCha8Rng::seed_from_u64(200 + seed);
+        let z_ref = random_vector(n_z, &mut rng);
+        let (z_prev, z_now) = (random_vector(n_z, &mut rng), random_vector(n_z, &mut rng));
+        let solve = |config: &NmpcConfig| {
+            let model = MlpPredictor::new(&mlp, &[U_MAX]).unwrap();
+            let mut controller = NmpcController::new(model, &[U_MAX], &z_ref, config).unwrap();
+            let plan = controller
+                .plan(&z_prev, &z_now, &mut ChaCha8Rng::seed_from_u64(seed))
+                .unwrap();
+            plan.solves[plan.best]
+        };
+        let capped = solve(&greedy());
+        assert!(capped.iterations <= REAL_TIME_MAX_ITER, "{capped:?}");
+        let uncapped = solve(&NmpcConfig {
+            max_iter: 500,
+            ..greedy()
+        });
+        if uncapped.iterations > REAL_TIME_MAX_ITER {
+            assert_eq!(capped.stop, StopReason::IterationCap, "{capped:?}");
+            assert!(
+                capped.cost >= uncapped.cost - 1e-9,
+                "{capped:?} {uncapped:?}"
+            );
+        }
+        longest_uncapped = longest_uncapped.max(uncapped.iterations);
+    }
+    assert!(
+        longest_uncapped > REAL_TIME_MAX_ITER,
+        "no cold solve needed more than the cap ({longest_uncapped}): the test shows nothing"
+    );
 }
