@@ -7,11 +7,11 @@ use anyhow::{bail, Context, Result};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::control::{oracle_episode, NmpcConfig, NmpcController};
+use crate::control::{oracle_episode, NmpcConfig, NmpcController, SolveReport};
 use crate::data::Trajectory;
 use crate::ddm::Ddm;
 use crate::env::{make_env, EnvConfig, Preset, Renderer};
-use crate::learn::{controlled_episode, score_episode, LearnConfig, Quiet};
+use crate::learn::{controlled_episode, median, score_episode, LearnConfig, Quiet};
 use crate::report::{write_gif, GifFrame};
 
 #[derive(Debug, clap::Args)]
@@ -50,10 +50,10 @@ pub struct Args {
 struct Outcome {
     trajectory: Trajectory,
     final_error_deg: f64,
-    /// Per planned decision: solver iterations, evaluations and wall time (ms).
-    iterations: Vec<f64>,
-    evaluations: Vec<f64>,
-    control_ms: Vec<f64>,
+    /// Medians over the planned decisions: solver iterations, evaluations, wall time (ms).
+    iterations: f64,
+    evaluations: f64,
+    control_ms: f64,
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -68,13 +68,15 @@ pub fn run(args: Args) -> Result<()> {
     outcome.trajectory.write_csv(&args.out)?;
     let gif_path = args.out.with_extension("gif");
     write_animation(&gif_path, &env, &outcome.trajectory, args.scale as usize)?;
-    let iterations = median(&outcome.iterations);
-    let evaluations = median(&outcome.evaluations);
-    let ms = median(&outcome.control_ms);
     eprintln!(
-        "{label} (K = {}, λ = {}), {} steps from rest; median solve {iterations:.0} \
-         iteration(s), {evaluations:.0} evaluation(s), {ms:.2} ms",
-        nmpc.horizon, nmpc.lambda, args.steps,
+        "{label} (K = {}, λ = {}), {} steps from rest; median solve {:.0} iteration(s), {:.0} \
+         evaluation(s), {:.2} ms",
+        nmpc.horizon,
+        nmpc.lambda,
+        args.steps,
+        outcome.iterations,
+        outcome.evaluations,
+        outcome.control_ms,
     );
     println!(
         "final error {:.2}° (mean of the last {} steps) -> {}, {}",
@@ -93,19 +95,13 @@ fn oracle(args: &Args) -> Result<(String, EnvConfig, NmpcConfig, Outcome)> {
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
     let episode = oracle_episode(&env, &nmpc, args.steps as usize, &mut rng)
         .with_context(|| format!("oracle NMPC on {preset}"))?;
+    let median_of =
+        |f: fn(&SolveReport) -> f64| median(&episode.solves.iter().map(f).collect::<Vec<_>>());
     let outcome = Outcome {
         final_error_deg: episode.final_error_deg(),
-        iterations: episode.solves.iter().map(|s| s.iterations as f64).collect(),
-        evaluations: episode
-            .solves
-            .iter()
-            .map(|s| s.evaluations as f64)
-            .collect(),
-        control_ms: episode
-            .solves
-            .iter()
-            .map(|s| s.elapsed.as_secs_f64() * 1e3)
-            .collect(),
+        iterations: median_of(|s| s.iterations as f64),
+        evaluations: median_of(|s| s.evaluations as f64),
+        control_ms: median_of(|s| s.elapsed.as_secs_f64() * 1e3),
         trajectory: episode.trajectory,
     };
     Ok((format!("{preset}: oracle NMPC"), env, nmpc, outcome))
@@ -147,12 +143,13 @@ fn learned(args: &Args, model: &Path) -> Result<(String, EnvConfig, NmpcConfig, 
     )?;
     let links = env_config.links;
     let score = score_episode(&episode.episode, links, steps.min(10));
+    let (iterations, evaluations) = episode.solver_effort_median();
     let outcome = Outcome {
         trajectory: episode.trajectory(links, env_config.dt),
         final_error_deg: score.error_deg,
-        iterations: episode.iterations.clone(),
-        evaluations: episode.evaluations.clone(),
-        control_ms: episode.control_ms.clone(),
+        iterations,
+        evaluations,
+        control_ms: episode.control_ms_median(),
     };
     let name = preset_name(ddm.preset());
     Ok((
@@ -267,11 +264,4 @@ fn write_animation(
         .collect();
     write_gif(path, &gif_frames, env.dt, scale)?;
     Ok(())
-}
-
-/// The median of `values` (the upper one of an even count; 0 if empty).
-fn median(values: &[f64]) -> f64 {
-    let mut v = values.to_vec();
-    v.sort_by(f64::total_cmp);
-    v.get(v.len() / 2).copied().unwrap_or(0.0)
 }

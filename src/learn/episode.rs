@@ -178,7 +178,8 @@ pub(crate) fn data_max_angles_deg(states: &[f64], links: usize) -> Vec<f64> {
     max_angles_deg(&absolute_angles(&episode, links), links)
 }
 
-fn median(values: &[f64]) -> f64 {
+/// The median of `values` (the mean of the middle two of an even count; 0 if empty).
+pub(crate) fn median(values: &[f64]) -> f64 {
     if values.is_empty() {
         return 0.0;
     }

@@ -23,6 +23,7 @@ mod warm_start;
 
 pub use aggregate::{parse_seeds, Aggregate, TrialStats};
 pub use config::LearnConfig;
+pub(crate) use episode::median;
 pub use episode::{controlled_episode, score_episode, ControlledEpisode, EpisodeScore};
 pub use figures::{write_learning_curve, write_learning_curves, write_run_figures};
 pub use progress::{Display, Event, Observer, Quiet, RunProgress};
