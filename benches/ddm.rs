@@ -19,23 +19,16 @@ fn setup(preset: Preset) -> (Dataset, Ddm) {
     let config = preset.env_config();
     let mut env = make_env(&config).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(0);
-    let mut data = Dataset::new(config.clone(), Some(preset), 0).unwrap();
-    data.extend(collect_random(env.as_mut(), 50, 100, &mut rng).unwrap())
+    let mut data = Dataset::for_env(env.as_ref(), 0).unwrap();
+    let mut start = ChaCha8Rng::seed_from_u64(1);
+    data.extend(collect_random(env.as_mut(), 50, 100, &mut rng, &mut start).unwrap())
         .unwrap();
     let ddm_config = DdmConfig::for_preset(preset);
     // The timing does not depend on the quality of the basis: fit it on the first frames.
     let d = data.frame_len();
     let subset = &data.frames()[..(ddm_config.pca_dim + 100) * d];
     let pca = Pca::fit(subset, d, ddm_config.pca_dim).unwrap();
-    let ddm = Ddm::new(
-        &ddm_config,
-        pca,
-        config.image_side,
-        config.u_max.clone(),
-        Some(preset),
-        &mut rng,
-    )
-    .unwrap();
+    let ddm = Ddm::new(&ddm_config, pca, env.spec(), &mut rng).unwrap();
     (data, ddm)
 }
 

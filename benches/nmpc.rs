@@ -28,8 +28,8 @@ use p2t::control::{
 };
 use p2t::data::{collect_random, Dataset};
 use p2t::ddm::{train_fresh, Ddm, TrainConfig};
-use p2t::env::{make_env, Env, Preset};
-use p2t::learn::{controlled_episode, score_episode, LearnConfig, Quiet};
+use p2t::env::{Env, Preset};
+use p2t::learn::{controlled_episode, score_episodes, LearnConfig};
 use p2t::pca::Pca;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -204,22 +204,21 @@ fn solver_overhead(c: &mut Criterion) {
 /// steps, early stopping), and the system it was trained on.
 fn trained_model(preset: Preset, episodes: usize, max_steps: usize) -> (Ddm, Box<dyn Env>) {
     let config = LearnConfig::for_preset(preset);
-    let mut env = make_env(&config.env).expect("env");
+    let mut env = p2t::env::make(&config.system).expect("env");
     let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let mut data = Dataset::new(config.env.clone(), Some(preset), 1).expect("dataset");
-    let episodes = collect_random(env.as_mut(), episodes, config.episode_steps, &mut rng)
-        .expect("random episodes");
+    let mut start = ChaCha8Rng::seed_from_u64(2);
+    let mut data = Dataset::for_env(env.as_ref(), 1).expect("dataset");
+    let episodes = collect_random(
+        env.as_mut(),
+        episodes,
+        config.episode_steps,
+        &mut rng,
+        &mut start,
+    )
+    .expect("random episodes");
     data.extend(episodes).expect("dataset");
     let pca = Pca::fit(data.frames(), data.frame_len(), config.ddm.pca_dim).expect("pca");
-    let mut ddm = Ddm::new(
-        &config.ddm,
-        pca,
-        config.env.image_side,
-        config.env.u_max.clone(),
-        Some(preset),
-        &mut rng,
-    )
-    .expect("ddm");
+    let mut ddm = Ddm::new(&config.ddm, pca, &config.system, &mut rng).expect("ddm");
     let train_config = TrainConfig {
         max_steps,
         ..config.train.clone()
@@ -259,18 +258,19 @@ fn closed_loop(c: &mut Criterion) {
                 &mut controller,
                 100,
                 &mut rng,
-                "",
-                &mut Quiet,
+                &mut ChaCha8Rng::seed_from_u64(0),
+                |_| {},
             )
             .expect("episode");
             let (iterations, evaluations) = episode.solver_effort_median();
-            let links = env.n_controls();
-            let score = score_episode(&episode.episode, links, 10);
+            let measure = &env.spec().measure;
+            let score =
+                score_episodes(&[&episode.episode], measure, env.n_links(), 10).expect("score");
             eprintln!(
                 "{preset}, trained predictor, max_iter {max_iter}: median decision {:.3} ms, \
                  {iterations} iterations, {evaluations} evaluations; final error {:.2}°",
                 episode.control_ms_median(),
-                score.error_deg
+                score.score
             );
             let name =
                 format!("closed-loop decision, {preset}, trained predictor, max_iter {max_iter}");
@@ -282,7 +282,7 @@ fn closed_loop(c: &mut Criterion) {
                     let mut solving = Duration::ZERO;
                     for _ in 0..iters {
                         if step % 100 == 0 {
-                            env.reset(&rest).expect("reset");
+                            env.set_state(&rest).expect("reset");
                             controller.reset();
                             z_prev = None;
                         }

@@ -28,6 +28,17 @@ pub enum Error {
     /// A stored file (checkpoint, dataset) is inconsistent with what it claims to hold.
     #[error("{path}: {message}")]
     Corrupt { path: PathBuf, message: String },
+    /// A system asked for a capability it does not have (a settable state, angles, a pose
+    /// renderer): those are optional parts of [`crate::env::Env`].
+    #[error("{0}")]
+    Unsupported(String),
+    /// A run, dataset or model names a system this process cannot make again: one defined
+    /// outside p2t, whose maker must hand the loop its `Env` itself.
+    #[error(
+        "system '{name}' was made by {maker}, not by p2t: it cannot be recreated here; \
+         continue it from the program that defines it (pass its Env to p2t::learn::learn)"
+    )]
+    CannotRecreate { name: String, maker: String },
 }
 
 /// The library's result type.

@@ -9,10 +9,15 @@ fn random_dataset(preset: Preset, episodes: usize, steps: usize, seed: u64) -> D
     let config = preset.env_config();
     let mut env = make_env(&config).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut data = Dataset::new(config, Some(preset), seed).unwrap();
-    data.extend(collect_random(env.as_mut(), episodes, steps, &mut rng).unwrap())
+    let mut data = Dataset::for_env(env.as_ref(), seed).unwrap();
+    let mut start = ChaCha8Rng::seed_from_u64(seed + 1000);
+    data.extend(collect_random(env.as_mut(), episodes, steps, &mut rng, &mut start).unwrap())
         .unwrap();
     data
+}
+
+fn seeded(seed: u64) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(seed)
 }
 
 #[test]
@@ -20,7 +25,8 @@ fn an_episode_has_one_more_frame_than_steps_and_ends_with_zero_torque() {
     let config = Preset::DoublePendulum.env_config();
     let mut env = make_env(&config).unwrap();
     let mut seen = Vec::new();
-    let episode = record_episode(env.as_mut(), 5, |t, frames| {
+    let mut start = ChaCha8Rng::seed_from_u64(0);
+    let episode = record_episode(env.as_mut(), 5, &mut start, |t, frames| {
         seen.push(frames.len() / (48 * 48));
         Ok(vec![100.0, -(t as f64)])
     })
@@ -80,7 +86,10 @@ fn npy_round_trip_keeps_everything() {
     let starts = npy::read_i64(&dir.path().join("episodes.npy")).unwrap();
     assert_eq!(starts.data, vec![0, 4]);
     let meta = std::fs::read_to_string(dir.path().join("meta.json")).unwrap();
-    assert!(meta.contains("\"preset\": \"double-pendulum\""), "{meta}");
+    assert!(
+        meta.contains("\"name\": \"double-pendulum\"") && meta.contains("\"maker\": \"preset\""),
+        "{meta}"
+    );
 }
 
 #[test]
@@ -126,6 +135,8 @@ fn push_episode_rejects_an_episode_of_another_shape() {
         frames: other.frames().to_vec(),
         states: other.states().to_vec(),
         controls: other.controls().to_vec(),
+        rewards: other.rewards().to_vec(),
+        angles: other.angles().to_vec(),
     };
     assert!(data.push_episode(episode).is_err());
     assert!(data.append(&other).is_err());
@@ -136,7 +147,7 @@ fn held_random_torques_change_every_hold_periods() {
     let config = Preset::PendulumGravity.env_config();
     let mut env = make_env(&config).unwrap();
     let held =
-        p2t::data::collect_random_held(env.as_mut(), 2, 10, 3, &mut ChaCha8Rng::seed_from_u64(4))
+        p2t::data::collect_random_held(env.as_mut(), 2, 10, 3, &mut seeded(4), &mut seeded(0))
             .unwrap();
     for episode in &held {
         let u = &episode.controls;
@@ -151,16 +162,12 @@ fn held_random_torques_change_every_hold_periods() {
     }
     // Holding for one period is exactly the fresh-draw collection.
     let once =
-        p2t::data::collect_random_held(env.as_mut(), 2, 10, 1, &mut ChaCha8Rng::seed_from_u64(4))
+        p2t::data::collect_random_held(env.as_mut(), 2, 10, 1, &mut seeded(4), &mut seeded(0))
             .unwrap();
-    let fresh = collect_random(env.as_mut(), 2, 10, &mut ChaCha8Rng::seed_from_u64(4)).unwrap();
+    let fresh = collect_random(env.as_mut(), 2, 10, &mut seeded(4), &mut seeded(0)).unwrap();
     assert_eq!(once, fresh);
-    assert!(p2t::data::collect_random_held(
-        env.as_mut(),
-        1,
-        5,
-        0,
-        &mut ChaCha8Rng::seed_from_u64(4)
-    )
-    .is_err());
+    assert!(
+        p2t::data::collect_random_held(env.as_mut(), 1, 5, 0, &mut seeded(4), &mut seeded(0))
+            .is_err()
+    );
 }

@@ -19,25 +19,17 @@ fn random_dataset(preset: Preset, episodes: usize, steps: usize, seed: u64) -> D
     let config = preset.env_config();
     let mut env = make_env(&config).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut data = Dataset::new(config, Some(preset), seed).unwrap();
-    data.extend(collect_random(env.as_mut(), episodes, steps, &mut rng).unwrap())
+    let mut data = Dataset::for_env(env.as_ref(), seed).unwrap();
+    let mut start = ChaCha8Rng::seed_from_u64(seed + 1000);
+    data.extend(collect_random(env.as_mut(), episodes, steps, &mut rng, &mut start).unwrap())
         .unwrap();
     data
 }
 
 fn model_for(data: &Dataset, config: &DdmConfig, seed: u64) -> Ddm {
     let pca = Pca::fit(data.frames(), data.frame_len(), config.pca_dim).unwrap();
-    let env = &data.meta().env;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    Ddm::new(
-        config,
-        pca,
-        env.image_side,
-        env.u_max.clone(),
-        data.meta().preset,
-        &mut rng,
-    )
-    .unwrap()
+    Ddm::new(config, pca, data.system(), &mut rng).unwrap()
 }
 
 #[test]
@@ -365,7 +357,8 @@ fn learn_random_pendulum(
     let mut ddm = model_for(&data, config, seed);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     train_fresh(&mut ddm, &data, train_config, &mut rng, |_| {}).unwrap();
-    let sweep = latent_sweep(&ddm, &data.meta().env, 0, 360).unwrap();
+    let env = p2t::env::make(data.system()).unwrap();
+    let sweep = latent_sweep(&ddm, env.as_ref(), 0, 360).unwrap();
     let winding = winding_number(&sweep.z);
     let one = prediction_ratio(&ddm, &held_out, 1);
     let eight = prediction_ratio(&ddm, &held_out, 8);
@@ -459,7 +452,7 @@ fn a_checkpoint_round_trip_gives_identical_predictions() {
     );
     let json = std::fs::read_to_string(dir.path().join("model.json")).unwrap();
     assert!(
-        json.contains("\"format_version\": 1") && json.contains("\"preset\": \"double-pendulum\"")
+        json.contains("\"format_version\": 2") && json.contains("\"name\": \"double-pendulum\"")
     );
 }
 
@@ -485,7 +478,7 @@ fn a_corrupted_or_mismatched_checkpoint_is_an_error_naming_the_file() {
 
     std::fs::write(
         &meta,
-        good_meta.replace("\"format_version\": 1", "\"format_version\": 9"),
+        good_meta.replace("\"format_version\": 2", "\"format_version\": 9"),
     )
     .unwrap();
     let err = Ddm::load(dir.path()).unwrap_err().to_string();

@@ -13,7 +13,7 @@ fn frictionless(preset: Preset, gravity: f64) -> EnvConfig {
 /// Relative energy drift over `seconds` without friction or torque.
 fn pendulum_drift(gravity: f64, init: [f64; 2], seconds: f64) -> f64 {
     let mut env = Pendulum::new(frictionless(Preset::Pendulum, gravity)).unwrap();
-    env.reset(&init).unwrap();
+    env.set_state(&init).unwrap();
     let e0 = env.energy();
     let steps = (seconds / env.dt()).round() as usize;
     for _ in 0..steps {
@@ -24,7 +24,7 @@ fn pendulum_drift(gravity: f64, init: [f64; 2], seconds: f64) -> f64 {
 
 fn double_drift(gravity: f64, init: [f64; 4], seconds: f64) -> f64 {
     let mut env = DoublePendulum::new(frictionless(Preset::DoublePendulum, gravity)).unwrap();
-    env.reset(&init).unwrap();
+    env.set_state(&init).unwrap();
     let e0 = env.energy();
     let steps = (seconds / env.dt()).round() as usize;
     for _ in 0..steps {
@@ -66,13 +66,13 @@ fn small_angle_period_matches_the_rod_formula() {
     let mut config = frictionless(Preset::PendulumGravity, 9.81);
     config.dt = 0.005;
     let mut env = Pendulum::new(config).unwrap();
-    env.reset(&[0.01, 0.0]).unwrap();
+    env.set_state(&[0.01, 0.0]).unwrap();
     // Upward zero crossings of θ, linearly interpolated.
     let mut crossings = Vec::new();
-    let mut prev = env.state()[0];
+    let mut prev = env.state().unwrap()[0];
     for k in 1..=4000 {
         env.step(&[0.0]).unwrap();
-        let now = env.state()[0];
+        let now = env.state().unwrap()[0];
         if prev < 0.0 && now >= 0.0 {
             let frac = -prev / (now - prev);
             crossings.push((k as f64 - 1.0 + frac) * 0.005);
@@ -92,11 +92,11 @@ fn final_angle(substeps: usize) -> f64 {
     let mut config = Preset::PendulumGravity.env_config();
     config.substeps = substeps;
     let mut env = Pendulum::new(config).unwrap();
-    env.reset(&[2.0, 3.0]).unwrap();
+    env.set_state(&[2.0, 3.0]).unwrap();
     for k in 0..10 {
         env.step(&[if k % 2 == 0 { 5.0 } else { -4.0 }]).unwrap();
     }
-    env.state()[0]
+    env.state().unwrap()[0]
 }
 
 #[test]
@@ -114,11 +114,11 @@ fn rk4_error_shrinks_sixteenfold_when_the_step_halves() {
 #[test]
 fn torques_saturate_at_the_limit() {
     let mut env = Pendulum::new(Preset::Pendulum.env_config()).unwrap();
-    assert_eq!(env.step(&[100.0]).unwrap(), vec![6.0]);
-    assert_eq!(env.step(&[-7.5]).unwrap(), vec![-6.0]);
-    assert_eq!(env.step(&[2.5]).unwrap(), vec![2.5]);
+    assert_eq!(env.step(&[100.0]).unwrap().applied, vec![6.0]);
+    assert_eq!(env.step(&[-7.5]).unwrap().applied, vec![-6.0]);
+    assert_eq!(env.step(&[2.5]).unwrap().applied, vec![2.5]);
     let mut arm = DoublePendulum::new(Preset::DoublePendulum.env_config()).unwrap();
-    assert_eq!(arm.step(&[9.0, -9.0]).unwrap(), vec![6.0, -6.0]);
+    assert_eq!(arm.step(&[9.0, -9.0]).unwrap().applied, vec![6.0, -6.0]);
 }
 
 #[test]
@@ -128,7 +128,7 @@ fn constant_torque_reaches_the_terminal_rate() {
         for _ in 0..50 {
             env.step(&[u]).unwrap();
         }
-        let rate = env.state()[1];
+        let rate = env.state().unwrap()[1];
         assert!(
             (rate - expected).abs() < 1e-6,
             "u = {u}: rate {rate}, expected {expected}"
@@ -141,8 +141,8 @@ fn non_finite_inputs_are_errors() {
     let mut env = Pendulum::new(Preset::Pendulum.env_config()).unwrap();
     assert!(env.step(&[f64::NAN]).is_err());
     assert!(env.step(&[f64::INFINITY]).is_err());
-    assert!(env.reset(&[f64::NAN, 0.0]).is_err());
-    assert!(env.reset(&[0.0]).is_err());
+    assert!(env.set_state(&[f64::NAN, 0.0]).is_err());
+    assert!(env.set_state(&[0.0]).is_err());
     assert!(env.step(&[1.0, 2.0]).is_err());
 }
 
@@ -166,15 +166,16 @@ fn invalid_configurations_are_rejected_with_the_field_named() {
 #[test]
 fn errors_are_measured_to_the_upright_target() {
     let mut env = Pendulum::new(Preset::Pendulum.env_config()).unwrap();
-    env.reset(&[std::f64::consts::PI + 0.1, 0.0]).unwrap();
-    assert!((env.angle_errors_deg()[0] - 0.1f64.to_degrees()).abs() < 1e-9);
-    env.reset(&[-std::f64::consts::PI, 0.0]).unwrap();
-    assert!(env.angle_errors_deg()[0] < 1e-9);
+    env.set_state(&[std::f64::consts::PI + 0.1, 0.0]).unwrap();
+    assert!((p2t::env::angle_errors_deg(&env)[0] - 0.1f64.to_degrees()).abs() < 1e-9);
+    env.set_state(&[-std::f64::consts::PI, 0.0]).unwrap();
+    assert!(p2t::env::angle_errors_deg(&env)[0] < 1e-9);
     let mut arm = DoublePendulum::new(Preset::DoublePendulum.env_config()).unwrap();
-    arm.reset(&[std::f64::consts::PI, 0.0, 0.0, 0.0]).unwrap();
-    let e = arm.angle_errors_deg();
-    assert!(e[0] < 1e-9 && e[1] < 1e-9, "{e:?}");
-    arm.reset(&[std::f64::consts::PI, std::f64::consts::PI, 0.0, 0.0])
+    arm.set_state(&[std::f64::consts::PI, 0.0, 0.0, 0.0])
         .unwrap();
-    assert!((arm.angle_errors_deg()[1] - 180.0).abs() < 1e-9);
+    let e = p2t::env::angle_errors_deg(&arm);
+    assert!(e[0] < 1e-9 && e[1] < 1e-9, "{e:?}");
+    arm.set_state(&[std::f64::consts::PI, std::f64::consts::PI, 0.0, 0.0])
+        .unwrap();
+    assert!((p2t::env::angle_errors_deg(&arm)[1] - 180.0).abs() < 1e-9);
 }

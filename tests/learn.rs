@@ -120,6 +120,8 @@ fn a_tiny_run_writes_every_file_of_the_run_folder() {
         "dataset/frames.npy",
         "dataset/states.npy",
         "dataset/controls.npy",
+        "dataset/rewards.npy",
+        "dataset/angles.npy",
         "dataset/episodes.npy",
         "dataset/meta.json",
         "trials.csv",
@@ -176,7 +178,8 @@ fn a_tiny_run_writes_every_file_of_the_run_folder() {
 
     let summary = json(&out.join("summary.json"));
     for key in [
-        "env",
+        "system",
+        "measure",
         "seed",
         "parameters",
         "frames_per_trial",
@@ -187,7 +190,8 @@ fn a_tiny_run_writes_every_file_of_the_run_folder() {
     ] {
         assert!(summary.get(key).is_some(), "summary lacks {key}: {summary}");
     }
-    assert_eq!(summary["env"], "pendulum");
+    assert_eq!(summary["system"], "pendulum");
+    assert_eq!(summary["measure"]["kind"], "angle_error");
     assert_eq!(summary["seed"], 5);
     assert_eq!(summary["trials"].as_array().unwrap().len(), 3);
 
@@ -207,7 +211,7 @@ fn a_tiny_run_writes_every_file_of_the_run_folder() {
         })
         .sum::<f64>()
         / 10.0;
-    let reported = summary["trials"][2]["test_error_deg"].as_f64().unwrap();
+    let reported = summary["trials"][2]["score"].as_f64().unwrap();
     assert!(
         (rescored - reported).abs() < 1e-6,
         "{rescored} vs {reported}"
@@ -449,9 +453,9 @@ fn a_tiny_two_link_run_scores_both_links() {
     let test = read(&out.join("tests/trial-2.csv"));
     assert!(test.starts_with("t,q1,q2,w1,w2,u1,u2\n"), "{test}");
     let summary = json(&out.join("summary.json"));
-    assert_eq!(summary["env"], "double-pendulum");
+    assert_eq!(summary["system"], "double-pendulum");
     let trial = &summary["trials"][1];
-    let links: Vec<f64> = trial["test_error_link_deg"]
+    let links: Vec<f64> = trial["score_per_link"]
         .as_array()
         .unwrap()
         .iter()
@@ -459,7 +463,7 @@ fn a_tiny_two_link_run_scores_both_links() {
         .collect();
     assert_eq!(links.len(), 2);
     assert_eq!(
-        trial["test_error_deg"].as_f64().unwrap(),
+        trial["score"].as_f64().unwrap(),
         links[0].max(links[1]),
         "the larger link error counts"
     );

@@ -48,7 +48,7 @@ fn frames_have_the_camera_shape_and_range() {
 fn the_centroid_points_along_the_link() {
     let mut env = Pendulum::new(Preset::Pendulum.env_config()).unwrap();
     for degrees in [0.0f64, 45.0, 90.0, 135.0, 180.0, 250.0, 300.0] {
-        env.reset(&[degrees.to_radians(), 0.0]).unwrap();
+        env.set_state(&[degrees.to_radians(), 0.0]).unwrap();
         let seen = centroid_direction(&env.render(), 40);
         assert!(
             angle_gap(seen, degrees) < 3.0,
@@ -80,16 +80,17 @@ fn the_down_pose_is_below_the_pivot_and_the_target_above() {
 fn two_link_frames_change_with_either_angle() {
     let mut arm = DoublePendulum::new(Preset::DoublePendulum.env_config()).unwrap();
     let base = arm.render();
-    arm.reset(&[0.3, 0.0, 0.0, 0.0]).unwrap();
+    arm.set_state(&[0.3, 0.0, 0.0, 0.0]).unwrap();
     let first_moved = arm.render();
-    arm.reset(&[0.0, 0.3, 0.0, 0.0]).unwrap();
+    arm.set_state(&[0.0, 0.3, 0.0, 0.0]).unwrap();
     let second_moved = arm.render();
     let diff = |a: &[f32], b: &[f32]| a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum::<f32>();
     assert!(diff(&base, &first_moved) > 5.0);
     assert!(diff(&base, &second_moved) > 5.0);
     assert!(diff(&first_moved, &second_moved) > 1.0);
     // Straight up: the centroid points up.
-    arm.reset(&[std::f64::consts::PI, 0.0, 0.0, 0.0]).unwrap();
+    arm.set_state(&[std::f64::consts::PI, 0.0, 0.0, 0.0])
+        .unwrap();
     assert!(angle_gap(centroid_direction(&arm.render(), 48), 180.0) < 3.0);
 }
 
@@ -98,7 +99,8 @@ fn rendering_is_smooth_in_the_angle() {
     let mut env = Pendulum::new(Preset::Pendulum.env_config()).unwrap();
     let mut prev = env.render();
     for k in 1..=36 {
-        env.reset(&[(k as f64 * 10.0).to_radians(), 0.0]).unwrap();
+        env.set_state(&[(k as f64 * 10.0).to_radians(), 0.0])
+            .unwrap();
         let frame = env.render();
         let change: f32 = frame.iter().zip(&prev).map(|(a, b)| (a - b).abs()).sum();
         assert!(change > 1.0 && change < 60.0, "step {k}: change {change}");

@@ -26,7 +26,8 @@ pub struct Args {
     /// Hold each random torque for this many periods (1: a fresh draw every period).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
     pub hold: u64,
-    /// Output folder (frames.npy, states.npy, controls.npy, episodes.npy, meta.json).
+    /// Output folder (frames.npy, controls.npy, rewards.npy, states.npy, angles.npy,
+    /// episodes.npy, meta.json).
     #[arg(long)]
     pub out: PathBuf,
 }
@@ -38,13 +39,15 @@ pub fn run(args: Args) -> Result<()> {
     }
     let mut env = make_env(&config)?;
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
-    let mut dataset = Dataset::new(config, Some(preset), args.seed)?;
+    let mut start = crate::learn::Stream::Start.rng(args.seed, 0, 0);
+    let mut dataset = Dataset::for_env(env.as_ref(), args.seed)?;
     dataset.extend(collect_random_held(
         env.as_mut(),
         args.episodes,
         args.steps,
         args.hold as usize,
         &mut rng,
+        &mut start,
     )?)?;
     dataset.save(&args.out)?;
     eprintln!(

@@ -8,10 +8,10 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::control::{oracle_episode, NmpcConfig, NmpcController, SolveReport};
-use crate::data::Trajectory;
+use crate::data::episode_csv;
 use crate::ddm::Ddm;
-use crate::env::{make_env, EnvConfig, Preset, Renderer};
-use crate::learn::{controlled_episode, median, score_episode, LearnConfig, Quiet};
+use crate::env::{make_env, Env, Measure, Renderer};
+use crate::learn::{controlled_episode, median, score_episodes, LearnConfig, Stream};
 use crate::report::{write_gif, GifFrame};
 
 #[derive(Debug, clap::Args)]
@@ -48,8 +48,14 @@ pub struct Args {
 
 /// What one controlled episode produced, whichever model drove it.
 struct Outcome {
-    trajectory: Trajectory,
-    final_error_deg: f64,
+    /// The episode as CSV (the `simulate` format for p2t's arms).
+    csv: String,
+    /// What the camera saw, `side²` values per frame.
+    frames: Vec<f32>,
+    side: usize,
+    dt: f64,
+    measure: Measure,
+    score: f64,
     /// Medians over the planned decisions: solver iterations, evaluations, wall time (ms).
     iterations: f64,
     evaluations: f64,
@@ -57,7 +63,7 @@ struct Outcome {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let (label, env, nmpc, outcome) = match &args.model {
+    let (label, nmpc, outcome) = match &args.model {
         Some(model) => learned(&args, model)?,
         None if args.oracle => oracle(&args)?,
         None => bail!(
@@ -65,9 +71,10 @@ pub fn run(args: Args) -> Result<()> {
              or --oracle to control with the true dynamics"
         ),
     };
-    outcome.trajectory.write_csv(&args.out)?;
+    std::fs::write(&args.out, &outcome.csv)
+        .with_context(|| format!("writing {}", args.out.display()))?;
     let gif_path = args.out.with_extension("gif");
-    write_animation(&gif_path, &env, &outcome.trajectory, args.scale as usize)?;
+    write_animation(&gif_path, &outcome, args.scale as usize)?;
     eprintln!(
         "{label} (K = {}, λ = {}), {} steps from rest; median solve {:.0} iteration(s), {:.0} \
          evaluation(s), {:.2} ms",
@@ -78,18 +85,25 @@ pub fn run(args: Args) -> Result<()> {
         outcome.evaluations,
         outcome.control_ms,
     );
-    println!(
-        "final error {:.2}° (mean of the last {} steps) -> {}, {}",
-        outcome.final_error_deg,
-        (args.steps as usize).min(10),
-        args.out.display(),
-        gif_path.display()
-    );
+    let score = match &outcome.measure {
+        Measure::AngleError => format!(
+            "final error {:.2}° (mean of the last {} steps)",
+            outcome.score,
+            (args.steps as usize).min(10)
+        ),
+        Measure::FinalCost { name, .. } => format!(
+            "final {name} {:.4} (mean of the last {} steps)",
+            outcome.score,
+            (args.steps as usize).min(10)
+        ),
+        Measure::Return { .. } => format!("return {:.3}", outcome.score),
+    };
+    println!("{score} -> {}, {}", args.out.display(), gif_path.display());
     Ok(())
 }
 
 /// The oracle check: the same NMPC driven by the simulator's own dynamics.
-fn oracle(args: &Args) -> Result<(String, EnvConfig, NmpcConfig, Outcome)> {
+fn oracle(args: &Args) -> Result<(String, NmpcConfig, Outcome)> {
     let (preset, env) = super::env_config(args.env.as_deref().unwrap_or("pendulum"))?;
     let nmpc = nmpc_config(&NmpcConfig::default(), &args.set)?;
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
@@ -97,40 +111,46 @@ fn oracle(args: &Args) -> Result<(String, EnvConfig, NmpcConfig, Outcome)> {
         .with_context(|| format!("oracle NMPC on {preset}"))?;
     let median_of =
         |f: fn(&SolveReport) -> f64| median(&episode.solves.iter().map(f).collect::<Vec<_>>());
+    let renderer = Renderer::new(&env);
+    let trajectory = &episode.trajectory;
+    let frames = (0..trajectory.states.len())
+        .flat_map(|i| renderer.render(&trajectory.absolute_angles(i)))
+        .collect();
     let outcome = Outcome {
-        final_error_deg: episode.final_error_deg(),
+        csv: trajectory.to_csv(),
+        frames,
+        side: env.image_side,
+        dt: env.dt,
+        measure: Measure::AngleError,
+        score: episode.final_error_deg(),
         iterations: median_of(|s| s.iterations as f64),
         evaluations: median_of(|s| s.evaluations as f64),
         control_ms: median_of(|s| s.elapsed.as_secs_f64() * 1e3),
-        trajectory: episode.trajectory,
     };
-    Ok((format!("{preset}: oracle NMPC"), env, nmpc, outcome))
+    Ok((format!("{preset}: oracle NMPC"), nmpc, outcome))
 }
 
 /// A greedy episode under the latent NMPC of a learned model, from pixels only.
-fn learned(args: &Args, model: &Path) -> Result<(String, EnvConfig, NmpcConfig, Outcome)> {
+fn learned(args: &Args, model: &Path) -> Result<(String, NmpcConfig, Outcome)> {
     let source = ModelSource::find(model)?;
     let ddm = Ddm::load(&source.checkpoint)
         .with_context(|| format!("loading the model in {}", source.checkpoint.display()))?;
-    let (env_config, base_nmpc) = match (&args.env, &source.run_config) {
-        (Some(name), _) => (super::env_config(name)?.1, NmpcConfig::default()),
-        (None, Some(run)) => (run.env.clone(), run.nmpc.clone()),
-        (None, None) => match ddm.preset() {
-            Some(preset) => (preset.env_config(), NmpcConfig::default()),
-            None => bail!(
-                "{} does not name the system it was trained on; pass --env",
-                source.checkpoint.display()
-            ),
-        },
+    let (mut env, base_nmpc) = match (&args.env, &source.run_config) {
+        (Some(name), _) => (
+            make_env(&super::env_config(name)?.1)?,
+            NmpcConfig::default(),
+        ),
+        (None, Some(run)) => (crate::env::make(&run.system)?, run.nmpc.clone()),
+        (None, None) => (crate::env::make(ddm.system())?, NmpcConfig::default()),
     };
-    check_model_fits(&ddm, &env_config)?;
+    check_model_fits(&ddm, env.as_ref())?;
     let nmpc = nmpc_config(&base_nmpc, &args.set)?;
-    let mut env = make_env(&env_config)?;
     let z_ref = ddm.encode(&env.target_frame());
     let mut controller =
         NmpcController::from_predictor(ddm.predictor(), ddm.u_max(), z_ref, &nmpc)?;
     controller.set_epsilon(0.0)?;
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
+    let mut start = Stream::TestStart.rng(args.seed, 0, 0);
     let steps = args.steps as usize;
     let episode = controlled_episode(
         env.as_mut(),
@@ -138,30 +158,38 @@ fn learned(args: &Args, model: &Path) -> Result<(String, EnvConfig, NmpcConfig, 
         &mut controller,
         steps,
         &mut rng,
-        "control",
-        &mut Quiet,
+        &mut start,
+        |_| {},
     )?;
-    let links = env_config.links;
-    let score = score_episode(&episode.episode, links, steps.min(10));
+    let spec = env.spec().clone();
+    let score = score_episodes(
+        &[&episode.episode],
+        &spec.measure,
+        env.n_links(),
+        steps.min(10),
+    )?;
     let (iterations, evaluations) = episode.solver_effort_median();
+    let csv = if spec.is_preset() {
+        episode.trajectory(spec.n_controls, spec.dt).to_csv()
+    } else {
+        episode_csv(&episode.episode, spec.n_controls, spec.dt)
+    };
     let outcome = Outcome {
-        trajectory: episode.trajectory(links, env_config.dt),
-        final_error_deg: score.error_deg,
+        csv,
+        side: spec.image_side,
+        dt: spec.dt,
+        measure: spec.measure.clone(),
+        score: score.score,
         iterations,
         evaluations,
         control_ms: episode.control_ms_median(),
+        frames: episode.episode.frames,
     };
-    let name = preset_name(ddm.preset());
     Ok((
-        format!("{name}: learned NMPC from {}", model.display()),
-        env_config,
+        format!("{}: learned NMPC from {}", spec, model.display()),
         nmpc,
         outcome,
     ))
-}
-
-fn preset_name(preset: Option<Preset>) -> String {
-    preset.map_or_else(|| "custom system".to_string(), |p| p.to_string())
 }
 
 /// Where a model and (for a run folder) its run's settings are.
@@ -219,19 +247,19 @@ fn latest_checkpoint(dir: &Path) -> Result<PathBuf> {
 }
 
 /// Refuses a model whose images or torques do not match the system it would control.
-fn check_model_fits(ddm: &Ddm, env: &EnvConfig) -> Result<()> {
-    if ddm.image_side() != env.image_side {
+fn check_model_fits(ddm: &Ddm, env: &dyn Env) -> Result<()> {
+    if ddm.image_side() != env.image_side() {
         bail!(
             "the model sees {0}×{0} images, the system renders {1}×{1}",
             ddm.image_side(),
-            env.image_side
+            env.image_side()
         );
     }
-    if ddm.n_controls() != env.links {
+    if ddm.n_controls() != env.n_controls() {
         bail!(
             "the model has {} torque input(s), the system {} joint(s)",
             ddm.n_controls(),
-            env.links
+            env.n_controls()
         );
     }
     Ok(())
@@ -243,25 +271,18 @@ fn nmpc_config(base: &NmpcConfig, overrides: &[String]) -> Result<NmpcConfig> {
     Ok(config)
 }
 
-fn write_animation(
-    path: &Path,
-    env: &EnvConfig,
-    trajectory: &Trajectory,
-    scale: usize,
-) -> Result<()> {
-    let renderer = Renderer::new(env);
-    let frames: Vec<Vec<f32>> = (0..trajectory.states.len())
-        .map(|i| renderer.render(&trajectory.absolute_angles(i)))
-        .collect();
-    let side = env.image_side;
-    let gif_frames: Vec<GifFrame> = frames
-        .iter()
+/// The camera's view of the episode as a GIF.
+fn write_animation(path: &Path, outcome: &Outcome, scale: usize) -> Result<()> {
+    let side = outcome.side;
+    let gif_frames: Vec<GifFrame> = outcome
+        .frames
+        .chunks_exact(side * side)
         .map(|pixels| GifFrame {
             pixels,
             width: side,
             height: side,
         })
         .collect();
-    write_gif(path, &gif_frames, env.dt, scale)?;
+    write_gif(path, &gif_frames, outcome.dt, scale)?;
     Ok(())
 }

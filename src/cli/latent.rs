@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 
 use crate::ddm::{latent_sweep, principal_plane, winding_number, Ddm};
 
@@ -24,18 +24,22 @@ pub struct Args {
 
 pub fn run(args: Args) -> Result<()> {
     let ddm = Ddm::load(&args.model)?;
-    let config = match (&args.env, ddm.preset()) {
-        (Some(name), _) => super::env_config(name)?.1,
-        (None, Some(preset)) => preset.env_config(),
-        (None, None) => bail!("the model records no preset; pass --env"),
-    };
     if args.points < 3 {
         bail!("--points must be at least 3");
     }
-    let sweeps = (0..config.links)
-        .map(|link| latent_sweep(&ddm, &config, link, args.points))
+    let env = match &args.env {
+        Some(name) => crate::env::make_env(&super::env_config(name)?.1)?,
+        None => crate::env::make(ddm.system())
+            .context("pass --env for a preset whose camera renders the turn")?,
+    };
+    let links = env.n_links();
+    if links == 0 {
+        bail!("system '{}' has no link angles to turn", env.spec().name);
+    }
+    let sweeps = (0..links)
+        .map(|link| latent_sweep(&ddm, env.as_ref(), link, args.points))
         .collect::<crate::Result<Vec<_>>>()?;
-    crate::report::write_latent_figure(&args.out, &sweeps, config.links)?;
+    crate::report::write_latent_figure(&args.out, &sweeps, links)?;
     let plane = if ddm.z_dim() > 2 {
         " in its principal plane"
     } else {

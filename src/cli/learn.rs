@@ -11,7 +11,16 @@ use crate::learn::{
     RunState, Summary,
 };
 
+/// Learn a controller from pixels: a random trial, then controlled trials, each retraining
+/// the model on everything seen and scoring it in a greedy test episode.
+///
+/// The command runs p2t's own systems. A system of your own (another crate's simulator, a rig
+/// with a camera) plugs into the same loop from Rust: implement `p2t::env::Env` (a spec,
+/// `reset`, `step`, `render`, `target_frame`) and call `p2t::learn::learn` with it — see
+/// `examples/custom_system.rs` and the README's "Bring your own system". Its run folders are
+/// the same, and `--resume` tells you when a run's system was made outside p2t.
 #[derive(Debug, clap::Args)]
+#[command(verbatim_doc_comment)]
 pub struct Args {
     /// Environment preset: pendulum, double-pendulum or pendulum-gravity.
     #[arg(long)]
@@ -31,7 +40,8 @@ pub struct Args {
     /// A TOML file with any part of the run configuration (see a run's config.toml).
     #[arg(long, conflicts_with = "resume")]
     pub config: Option<PathBuf>,
-    /// Override one configuration value, e.g. `--set train.max_steps=5000` (repeatable).
+    /// Override one configuration value, e.g. `--set train.max_steps=5000` or, for the
+    /// system's physics, `--set system.params.friction=[0.1]` (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE", conflicts_with = "resume")]
     pub overrides: Vec<String>,
     /// Continue the run in this folder after its last completed trial (with --trials, up to
@@ -48,20 +58,21 @@ pub fn run(args: Args) -> Result<()> {
     match &args.seeds {
         Some(text) => run_seeds(config, &parse_seeds(text)?, args.out.as_deref()),
         None => {
-            let out = args
-                .out
-                .clone()
-                .unwrap_or_else(|| default_dir(&format!("{}-seed{}", config.preset, config.seed)));
+            let out = args.out.clone().unwrap_or_else(|| {
+                default_dir(&format!("{}-seed{}", config.system.name, config.seed))
+            });
+            let mut env = crate::env::make(&config.system)?;
             let run = RunDir::create(&out)?;
             eprintln!(
                 "p2t learn: {} seed {} -> {}",
-                config.preset,
+                config.system,
                 config.seed,
                 out.display()
             );
             let summary = learn(
                 &config,
                 &run,
+                env.as_mut(),
                 &mut RunProgress::new(format!("seed {}", config.seed), Display::auto()),
             )
             .with_context(|| format!("run {}", out.display()))?;
@@ -78,14 +89,21 @@ fn resolve_config(args: &Args) -> Result<LearnConfig> {
         (None, Some(path)) => preset_of_file(path)?.unwrap_or(Preset::Pendulum),
         (None, None) => Preset::Pendulum,
     };
-    let mut config = LearnConfig::for_preset(preset);
+    let defaults = LearnConfig::for_preset(preset);
+    let mut config = defaults.clone();
     if let Some(path) = &args.config {
-        let table: toml::Table = crate::config::read_toml(path)?;
+        let mut table: toml::Table = crate::config::read_toml(path)?;
+        table.remove("preset");
         let sets = flatten("", &toml::Value::Table(table));
         config = crate::config::apply_overrides(&config, &sets)
             .with_context(|| format!("{}", path.display()))?;
     }
     config = crate::config::apply_overrides(&config, &args.overrides)?;
+    // A preset's summary fields follow its (possibly overridden) physics.
+    config.system = config
+        .system
+        .rederived(&defaults.system)
+        .context("system")?;
     if let Some(seed) = args.seed {
         config.seed = seed;
     }
@@ -96,12 +114,28 @@ fn resolve_config(args: &Args) -> Result<LearnConfig> {
     Ok(config)
 }
 
-/// The `preset` a config file names, so its defaults apply beneath the file's values.
+/// The preset a config file names (`preset = "…"`, or the name of its `[system]`), so its
+/// defaults apply beneath the file's values.
 fn preset_of_file(path: &Path) -> Result<Option<Preset>> {
     let table: toml::Table = crate::config::read_toml(path)?;
-    match table.get("preset") {
+    let system = table.get("system").and_then(toml::Value::as_table);
+    if let Some(system) = system {
+        let maker = system.get("maker").and_then(toml::Value::as_str);
+        if maker.is_some_and(|m| m != crate::env::PRESET_MAKER) {
+            bail!(
+                "{}: its system was made by {}, not by p2t; run it from the program that \
+                 defines it",
+                path.display(),
+                maker.unwrap_or_default()
+            );
+        }
+    }
+    let name = table
+        .get("preset")
+        .or_else(|| system.and_then(|s| s.get("name")));
+    match name {
         Some(toml::Value::String(name)) => Ok(Some(name.parse()?)),
-        Some(_) => bail!("{}: preset must be a string", path.display()),
+        Some(_) => bail!("{}: the preset's name must be a string", path.display()),
         None => Ok(None),
     }
 }
@@ -131,10 +165,13 @@ fn resume(dir: &Path, trials: Option<usize>) -> Result<()> {
         config.trials = trials;
         config.validate()?;
     }
+    let mut env =
+        crate::env::make(&config.system).with_context(|| format!("resuming {}", dir.display()))?;
     eprintln!("p2t learn: resuming {}", dir.display());
     let summary = learn(
         &config,
         &run,
+        env.as_mut(),
         &mut RunProgress::new(format!("seed {}", config.seed), Display::auto()),
     )
     .with_context(|| format!("run {}", dir.display()))?;
@@ -148,7 +185,7 @@ fn run_seeds(config: LearnConfig, seeds: &[u64], out: Option<&Path>) -> Result<(
     let out = out.map(Path::to_path_buf).unwrap_or_else(|| {
         default_dir(&format!(
             "{}-seeds{}-{}",
-            config.preset,
+            config.system.name,
             seeds[0],
             seeds[seeds.len() - 1]
         ))
@@ -157,9 +194,10 @@ fn run_seeds(config: LearnConfig, seeds: &[u64], out: Option<&Path>) -> Result<(
     let workers = std::thread::available_parallelism()
         .map_or(1, |n| n.get())
         .min(seeds.len());
+    crate::env::make(&config.system)?;
     eprintln!(
         "p2t learn: {} seeds {:?} on {workers} core(s) -> {}",
-        config.preset,
+        config.system,
         seeds,
         out.display()
     );
@@ -180,9 +218,11 @@ fn run_seeds(config: LearnConfig, seeds: &[u64], out: Option<&Path>) -> Result<(
                         seed_config.train.parallel = workers == 1 && config.train.parallel;
                         let result = RunDir::create(&parent.join(format!("seed-{seed}")))
                             .and_then(|run| {
+                                let mut env = crate::env::make(&seed_config.system)?;
                                 learn(
                                     &seed_config,
                                     &run,
+                                    env.as_mut(),
                                     &mut RunProgress::new(format!("seed {seed}"), display.clone()),
                                 )
                             })
@@ -235,42 +275,21 @@ fn default_dir(name: &str) -> PathBuf {
 }
 
 fn print_summary(summary: &Summary, out: &Path) {
-    println!("trial  frames  test error (deg)");
-    for t in &summary.trials {
-        let mark = if t.test_error_deg < crate::learn::SUCCESS_DEG {
-            "  < 10°"
-        } else {
-            ""
-        };
-        println!(
-            "{:>5}  {:>6}  {:>8.2}{mark}",
-            t.trial, t.frames, t.test_error_deg
-        );
-    }
-    match summary.first_success_trial {
-        Some(k) => println!(
-            "first success at trial {k} ({} frames); {:.0} s in all; results in {}",
-            summary.frames_to_success.unwrap_or(0),
-            summary.wall_seconds,
-            out.display()
-        ),
-        None => println!(
-            "no trial reached 10°; {:.0} s in all; results in {}",
-            summary.wall_seconds,
-            out.display()
-        ),
-    }
+    println!(
+        "{}; results in {}",
+        crate::learn::summary_table(summary),
+        out.display()
+    );
 }
 
 fn print_seed_table(summaries: &[Summary], out: &Path) {
-    println!("seed  first success  final error (deg)  wall (s)");
+    let measure = summaries.first().map_or("score", |s| s.measure.name());
+    println!("seed  first success  final {measure:>11}  wall (s)");
     for s in summaries {
         let first = s
             .first_success_trial
             .map_or("-".to_string(), |k| k.to_string());
-        let last = s
-            .final_error_deg
-            .map_or("-".to_string(), |e| format!("{e:.2}"));
+        let last = s.final_score.map_or("-".to_string(), |e| format!("{e:.2}"));
         println!(
             "{:>4}  {:>13}  {:>17}  {:>8.0}",
             s.seed, first, last, s.wall_seconds

@@ -31,11 +31,14 @@ pub struct Args {
 
 pub fn run(args: Args) -> Result<()> {
     let data = Dataset::load(&args.data)?;
-    let preset = data.meta().preset.unwrap_or(if data.n_controls() == 2 {
-        Preset::DoublePendulum
-    } else {
-        Preset::Pendulum
-    });
+    // Architecture defaults: a preset's own; for another system, those of the p2t arm with
+    // its number of controls.
+    let system = data.system();
+    let preset = match system.preset_parts() {
+        Ok((preset, _)) => preset,
+        Err(_) if system.n_controls == 2 => Preset::DoublePendulum,
+        Err(_) => Preset::Pendulum,
+    };
     let mut ddm_config = DdmConfig::for_preset(preset);
     let mut train_config = TrainConfig::for_preset(preset);
     for item in &args.set {
@@ -47,17 +50,9 @@ pub fn run(args: Args) -> Result<()> {
     let pca = Pca::fit(data.frames(), data.frame_len(), ddm_config.pca_dim)
         .with_context(|| format!("fitting the PCA on {}", args.data.display()))?;
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
-    let env = &data.meta().env;
-    let mut ddm = Ddm::new(
-        &ddm_config,
-        pca,
-        env.image_side,
-        env.u_max.clone(),
-        data.meta().preset,
-        &mut rng,
-    )?;
+    let mut ddm = Ddm::new(&ddm_config, pca, system, &mut rng)?;
     eprintln!(
-        "training a DDM of {} parameters on {} frames of {preset}",
+        "training a DDM of {} parameters on {} frames of {system}",
         ddm.n_params(),
         data.len()
     );

@@ -6,7 +6,7 @@ use rand::Rng;
 
 use super::{LatentModel, NmpcConfig, NmpcController, SolveReport};
 use crate::data::Trajectory;
-use crate::env::{make_env, Env, EnvConfig};
+use crate::env::{angle_errors_deg, make_env, Env, EnvConfig};
 use crate::{Error, Result};
 
 /// The simulator as a [`LatentModel`] on hand-made features of the true state.
@@ -15,7 +15,7 @@ use crate::{Error, Result};
 /// `(cos θ_1, sin θ_1, …, cos θ_n, sin θ_n, w·ω_1, …, w·ω_n)` with the rate weight `w`.
 /// On (cos, sin) the squared distance to the target is `2 − 2 cos(θ − π)`, wrap-free like an
 /// image, and like the learned latent it is symmetric about "down", so the oracle also
-/// exercises the non-zero first start of DESIGN §8. The prediction ignores `z_prev` and
+/// exercises the non-zero first start of design §8. The prediction ignores `z_prev` and
 /// `u_prev`: the features hold the whole state.
 ///
 /// **Gradients by finite differences through the simulator.** The step map
@@ -28,7 +28,7 @@ use crate::{Error, Result};
 /// is a check, not the hot path).
 ///
 /// ## Reference
-/// DESIGN §8 (with true dynamics, K = 15, λ = 0.01 and L-BFGS-B lift `pendulum-gravity`).
+/// design §8 (with true dynamics, K = 15, λ = 0.01 and L-BFGS-B lift `pendulum-gravity`).
 pub struct SimulatorModel {
     env: Box<dyn Env>,
     links: usize,
@@ -119,9 +119,9 @@ impl SimulatorModel {
     fn transition(&mut self, z: &[f64], u: &[f64], z_next: &mut [f64]) -> Result<()> {
         let mut state = std::mem::take(&mut self.state);
         self.write_state(z, &mut state);
-        self.env.reset(&state)?;
+        self.env.set_state(&state)?;
         self.env.step(u)?;
-        state.copy_from_slice(self.env.state());
+        state.copy_from_slice(true_state(self.env.as_ref())?);
         self.write_features(&state, z_next);
         self.state = state;
         Ok(())
@@ -228,7 +228,7 @@ pub struct OracleEpisode {
 }
 
 impl OracleEpisode {
-    /// The paper's metric: mean of the error over the last 10 steps (DESIGN §7).
+    /// The paper's metric: mean of the error over the last 10 steps (design §7).
     pub fn final_error_deg(&self) -> f64 {
         let tail = &self.errors_deg[self.errors_deg.len().saturating_sub(10)..];
         if tail.is_empty() {
@@ -241,7 +241,7 @@ impl OracleEpisode {
 
 /// Rate weight of the oracle features: near the target a rate of 1 rad/s costs as much as
 /// an angle error of 0.3 rad. With 0.1 the rod arrives sooner but overshoots; with 1 the
-/// swing-up takes three times as long; 0.3 lifts `pendulum-gravity` in 8 steps, as in DESIGN §8.
+/// swing-up takes three times as long; 0.3 lifts `pendulum-gravity` in 8 steps, as in design §8.
 pub const ORACLE_RATE_WEIGHT: f64 = 0.3;
 
 /// Runs `steps` greedy NMPC steps (ε = 0) on the true dynamics of `env_config` from rest,
@@ -259,20 +259,24 @@ pub fn oracle_episode<R: Rng + ?Sized>(
         ..nmpc.clone()
     };
     let mut env = make_env(env_config)?;
-    env.reset(&env_config.rest_state())?;
+    env.set_state(&env_config.rest_state())?;
     let mut controller = NmpcController::new(model, env.torque_limits(), &z_ref, &greedy)?;
     let mut trajectory = Trajectory::starting_at(env.as_ref());
     let features = |env: &dyn Env, c: &NmpcController<SimulatorModel>| {
-        c.problem().model().features(env.state())
+        true_state(env).map(|state| c.problem().model().features(state))
     };
-    let mut z_prev = features(env.as_ref(), &controller);
+    let mut z_prev = features(env.as_ref(), &controller)?;
     let mut errors_deg = Vec::with_capacity(steps);
     let mut solves = Vec::with_capacity(steps);
     for _ in 0..steps {
-        let z_now = features(env.as_ref(), &controller);
+        let z_now = features(env.as_ref(), &controller)?;
         let action = controller.act_f64(&z_prev, &z_now, rng)?;
         trajectory.record_step(env.as_mut(), &action.torques)?;
-        errors_deg.push(env.angle_errors_deg().into_iter().fold(0.0, f64::max));
+        errors_deg.push(
+            angle_errors_deg(env.as_ref())
+                .into_iter()
+                .fold(0.0, f64::max),
+        );
         solves.extend(action.solve);
         z_prev = z_now;
     }
@@ -280,5 +284,12 @@ pub fn oracle_episode<R: Rng + ?Sized>(
         trajectory,
         errors_deg,
         solves,
+    })
+}
+
+/// The arm's true state (the oracle's privilege: p2t's arms always report it).
+fn true_state(env: &dyn Env) -> Result<&[f64]> {
+    env.state().ok_or_else(|| {
+        Error::Unsupported("the oracle needs a system that reports its state".into())
     })
 }

@@ -20,9 +20,10 @@ pub struct Trajectory {
 }
 
 impl Trajectory {
-    /// Runs `env` from `init` under `controls` (one row per period).
+    /// Runs `env` from `init` under `controls` (one row per period). Needs a system with a
+    /// settable state.
     pub fn simulate(env: &mut dyn Env, init: &[f64], controls: &[Vec<f64>]) -> Result<Self> {
-        env.reset(init)?;
+        env.set_state(init)?;
         let mut trajectory = Trajectory::starting_at(env);
         for u in controls {
             trajectory.record_step(env, u)?;
@@ -35,18 +36,18 @@ impl Trajectory {
         Trajectory {
             links: env.n_controls(),
             dt: env.dt(),
-            states: vec![env.state().to_vec()],
+            states: vec![env.state().unwrap_or_default().to_vec()],
             controls: vec![vec![0.0; env.n_controls()]],
         }
     }
 
     /// Applies `u` to `env` and records the applied torque and the resulting state.
     pub fn record_step(&mut self, env: &mut dyn Env, u: &[f64]) -> Result<()> {
-        let applied = env.step(u)?;
+        let applied = env.step(u)?.applied;
         if let Some(last) = self.controls.last_mut() {
             *last = applied;
         }
-        self.states.push(env.state().to_vec());
+        self.states.push(env.state().unwrap_or_default().to_vec());
         self.controls.push(vec![0.0; self.links]);
         Ok(())
     }
@@ -140,4 +141,29 @@ impl Trajectory {
 /// Period boundaries are multiples of `dt`; rounding to nanoseconds hides `0.6000000000000001`.
 fn round_time(t: f64) -> f64 {
     (t * 1e9).round() / 1e9
+}
+
+/// An episode of any system as CSV: `t`, the true state's values `s1…` (where the system
+/// reports one), the applied inputs `u1…` and the reward of the period that led to the row.
+pub fn episode_csv(episode: &super::Episode, n_controls: usize, dt: f64) -> String {
+    let rows = episode.len();
+    let state_dim = episode.states.len() / rows.max(1);
+    let mut out = String::from("t");
+    for k in 1..=state_dim {
+        let _ = write!(out, ",s{k}");
+    }
+    for k in 1..=n_controls {
+        let _ = write!(out, ",u{k}");
+    }
+    out.push_str(",reward\n");
+    for i in 0..rows {
+        let _ = write!(out, "{}", round_time(i as f64 * dt));
+        let state = &episode.states[i * state_dim..(i + 1) * state_dim];
+        let controls = &episode.controls[i * n_controls..(i + 1) * n_controls];
+        for v in state.iter().chain(controls) {
+            let _ = write!(out, ",{v}");
+        }
+        let _ = writeln!(out, ",{}", episode.rewards[i]);
+    }
+    out
 }

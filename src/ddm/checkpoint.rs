@@ -1,6 +1,6 @@
 //! A trained model on disk: one folder with `weights.safetensors` (every network tensor and the
 //! PCA mean and components) and `model.json` (format version, configurations, sizes, parameter
-//! count, torque limits, preset).
+//! count, and the spec of the system it was trained on: its torque limits, image side, name).
 //!
 //! Tensor names follow PyTorch's `state_dict` (`encoder.0.weight` is `n_out × n_in`), so the
 //! file loads into an equivalent `nn.Sequential` by name.
@@ -11,13 +11,14 @@ use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
 
 use super::{Ddm, DdmConfig, DdmNets, TrainConfig};
-use crate::env::Preset;
+use crate::env::SystemSpec;
 use crate::nn::Mlp;
 use crate::pca::Pca;
 use crate::{Error, Result};
 
-/// Version of the checkpoint layout; bumped on any incompatible change.
-pub const MODEL_FORMAT_VERSION: u32 = 1;
+/// Version of the checkpoint layout; bumped on any incompatible change (2: the system's spec
+/// instead of a preset, image side and torque limits).
+pub const MODEL_FORMAT_VERSION: u32 = 2;
 
 const WEIGHTS: &str = "weights.safetensors";
 const META: &str = "model.json";
@@ -36,11 +37,9 @@ struct NetSizes {
 #[serde(deny_unknown_fields)]
 struct ModelMeta {
     format_version: u32,
-    preset: Option<Preset>,
+    system: SystemSpec,
     ddm: DdmConfig,
     train: Option<TrainConfig>,
-    image_side: usize,
-    u_max: Vec<f64>,
     sizes: NetSizes,
     n_params: usize,
 }
@@ -118,11 +117,9 @@ impl Ddm {
         std::fs::write(&weights_path, bytes).map_err(|e| Error::io(&weights_path, e))?;
         let meta = ModelMeta {
             format_version: MODEL_FORMAT_VERSION,
-            preset: self.preset,
+            system: self.system.clone(),
             ddm: self.config.clone(),
             train: self.trained_with.clone(),
-            image_side: self.image_side,
-            u_max: self.u_max.clone(),
             sizes: NetSizes {
                 encoder: self.nets.encoder.sizes(),
                 decoder: self.nets.decoder.sizes(),
@@ -197,7 +194,7 @@ impl Ddm {
             decoder: read_net("decoder", &meta.sizes.decoder)?,
             predictor: read_net("predictor", &meta.sizes.predictor)?,
         };
-        let (d, k) = (meta.image_side * meta.image_side, meta.ddm.pca_dim);
+        let (d, k) = (meta.system.frame_len(), meta.ddm.pca_dim);
         let mean = as_f32(read("pca.mean", &[d], Dtype::F32)?);
         let components = as_f32(read("pca.components", &[k, d], Dtype::F32)?);
         let variance = read("pca.explained_variance", &[k], Dtype::F64)?
@@ -214,11 +211,9 @@ impl Ddm {
         }
         Ok(Ddm {
             config: meta.ddm,
-            preset: meta.preset,
-            image_side: meta.image_side,
+            system: meta.system,
             pca: Pca::from_parts(d, mean, components, variance),
             nets,
-            u_max: meta.u_max,
             trained_with: meta.train,
         })
     }
@@ -236,13 +231,8 @@ fn check_meta(meta: &ModelMeta) -> std::result::Result<(), String> {
     if let Some(train) = &meta.train {
         train.validate().map_err(|e| e.to_string())?;
     }
-    if meta.u_max.is_empty() || meta.u_max.iter().any(|&u| !(u.is_finite() && u > 0.0)) {
-        return Err(format!(
-            "u_max {:?} is not a list of limits > 0",
-            meta.u_max
-        ));
-    }
-    let n_u = meta.u_max.len();
+    meta.system.validate().map_err(|e| format!("system.{e}"))?;
+    let n_u = meta.system.n_controls;
     let expected = NetSizes {
         encoder: meta.ddm.encoder_sizes().to_vec(),
         decoder: meta.ddm.decoder_sizes().to_vec(),
@@ -261,10 +251,10 @@ fn check_meta(meta: &ModelMeta) -> std::result::Result<(), String> {
             meta.ddm.n_params(n_u)
         ));
     }
-    if meta.image_side == 0 || meta.image_side * meta.image_side < meta.ddm.pca_dim {
+    if meta.system.frame_len() < meta.ddm.pca_dim {
         return Err(format!(
             "image_side {} cannot hold {} principal components",
-            meta.image_side, meta.ddm.pca_dim
+            meta.system.image_side, meta.ddm.pca_dim
         ));
     }
     Ok(())

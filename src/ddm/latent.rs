@@ -2,7 +2,7 @@
 //! rendered at angles 0…360°, and how often their curve winds around its centre.
 
 use super::Ddm;
-use crate::env::{EnvConfig, Renderer};
+use crate::env::Env;
 use crate::{Error, Result};
 
 /// Features of frames rendered at evenly spaced angles of one link.
@@ -17,31 +17,34 @@ pub struct LatentSweep {
 }
 
 /// Encodes `n` frames of `env` with link `link` at absolute angles `360°·i/n` and every other
-/// link at 0 ("down").
-pub fn latent_sweep(ddm: &Ddm, env: &EnvConfig, link: usize, n: usize) -> Result<LatentSweep> {
-    if link >= env.links {
+/// link at 0 ("down"). Needs a system that can draw a given pose ([`Env::render_pose`]).
+pub fn latent_sweep(ddm: &Ddm, env: &dyn Env, link: usize, n: usize) -> Result<LatentSweep> {
+    let links = env.n_links();
+    if link >= links {
         return Err(Error::invalid(format!(
-            "link {link} does not exist: the system has {} link(s)",
-            env.links
+            "link {link} does not exist: the system has {links} link(s)"
         )));
     }
-    if env.image_side != ddm.image_side() {
+    if env.image_side() != ddm.image_side() {
         return Err(Error::invalid(format!(
             "the model reads {0}×{0} frames, the environment renders {1}×{1}",
             ddm.image_side(),
-            env.image_side
+            env.image_side()
         )));
     }
-    let renderer = Renderer::new(env);
     let angles_deg: Vec<f64> = (0..n).map(|i| 360.0 * i as f64 / n as f64).collect();
-    let frames: Vec<f32> = angles_deg
-        .iter()
-        .flat_map(|&a| {
-            let mut absolute = vec![0.0; env.links];
-            absolute[link] = a.to_radians();
-            renderer.render(&absolute)
-        })
-        .collect();
+    let mut frames: Vec<f32> = Vec::with_capacity(n * env.image_side().pow(2));
+    for &a in &angles_deg {
+        let mut absolute = vec![0.0; links];
+        absolute[link] = a.to_radians();
+        let frame = env.render_pose(&absolute).ok_or_else(|| {
+            Error::Unsupported(format!(
+                "system '{}' cannot draw a given pose",
+                env.spec().name
+            ))
+        })?;
+        frames.extend(frame);
+    }
     let z = ddm
         .encode_batch(&frames)
         .chunks_exact(ddm.z_dim())

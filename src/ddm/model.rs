@@ -3,7 +3,7 @@
 use rand::Rng;
 
 use super::DdmConfig;
-use crate::env::Preset;
+use crate::env::SystemSpec;
 use crate::nn::{Mlp, MlpWorkspace};
 use crate::pca::Pca;
 use crate::{Error, Result};
@@ -99,26 +99,24 @@ impl DdmNets {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Ddm {
     pub(crate) config: DdmConfig,
-    pub(crate) preset: Option<Preset>,
-    pub(crate) image_side: usize,
+    pub(crate) system: SystemSpec,
     pub(crate) pca: Pca,
     pub(crate) nets: DdmNets,
-    pub(crate) u_max: Vec<f64>,
     pub(crate) trained_with: Option<super::TrainConfig>,
 }
 
 impl Ddm {
-    /// A fresh model over a fitted `pca` of `image_side²`-pixel frames, for torques limited to
-    /// `±u_max` (one entry per control), orthogonally initialised from `rng`.
+    /// A fresh model of `system` (its frames' side and its torque limits) over a fitted `pca`,
+    /// orthogonally initialised from `rng`.
     pub fn new<R: Rng + ?Sized>(
         config: &DdmConfig,
         pca: Pca,
-        image_side: usize,
-        u_max: Vec<f64>,
-        preset: Option<Preset>,
+        system: &SystemSpec,
         rng: &mut R,
     ) -> Result<Self> {
         config.validate()?;
+        system.validate()?;
+        let image_side = system.image_side;
         if pca.n_components() != config.pca_dim {
             return Err(Error::invalid(format!(
                 "pca_dim is {} but the PCA has {} components",
@@ -132,19 +130,12 @@ impl Ddm {
                 pca.input_dim()
             )));
         }
-        if u_max.is_empty() || u_max.iter().any(|&u| !(u.is_finite() && u > 0.0)) {
-            return Err(Error::invalid(format!(
-                "u_max must hold at least one finite limit > 0, got {u_max:?}"
-            )));
-        }
-        let nets = DdmNets::orthogonal(config, u_max.len(), rng);
+        let nets = DdmNets::orthogonal(config, system.n_controls, rng);
         Ok(Ddm {
             config: config.clone(),
-            preset,
-            image_side,
+            system: system.clone(),
             pca,
             nets,
-            u_max,
             trained_with: None,
         })
     }
@@ -154,14 +145,14 @@ impl Ddm {
         &self.config
     }
 
-    /// The preset the model was built for, if any.
-    pub fn preset(&self) -> Option<Preset> {
-        self.preset
+    /// The system the model was built for.
+    pub fn system(&self) -> &SystemSpec {
+        &self.system
     }
 
     /// Side of the square frames the model reads and writes.
     pub fn image_side(&self) -> usize {
-        self.image_side
+        self.system.image_side
     }
 
     /// The PCA front end.
@@ -204,12 +195,12 @@ impl Ddm {
 
     /// The torque limits the predictor's control input is divided by.
     pub fn u_max(&self) -> &[f64] {
-        &self.u_max
+        &self.system.u_max
     }
 
     /// Number of controls.
     pub fn n_controls(&self) -> usize {
-        self.u_max.len()
+        self.system.n_controls
     }
 
     /// Dimension of z.
@@ -259,7 +250,7 @@ impl Ddm {
     /// The predictor's control input: each torque divided by its limit.
     pub fn normalize_control(&self, u: &[f64]) -> Vec<f32> {
         u.iter()
-            .zip(&self.u_max)
+            .zip(&self.system.u_max)
             .map(|(u, m)| (u / m) as f32)
             .collect()
     }

@@ -26,6 +26,21 @@ impl Preset {
         Preset::PendulumGravity,
     ];
 
+    /// The preset `config` is, or for changed physics the preset of its kind (the same number
+    /// of links, with or without gravity): the name a run of it carries.
+    pub fn of(config: &EnvConfig) -> Preset {
+        let kind = |p: &Preset| {
+            let c = p.env_config();
+            c.links == config.links && (c.gravity > 0.0) == (config.gravity > 0.0)
+        };
+        Preset::ALL
+            .iter()
+            .find(|p| p.env_config() == *config)
+            .or_else(|| Preset::ALL.iter().find(|p| kind(p)))
+            .copied()
+            .unwrap_or(Preset::Pendulum)
+    }
+
     /// The name used on the command line and in config files.
     pub fn name(self) -> &'static str {
         match self {

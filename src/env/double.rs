@@ -1,7 +1,10 @@
 //! The two-link arm: two uniform rods, a torque at each joint (§2).
 
+use rand::RngCore;
+
 use super::{
-    check_finite_state, integrate_period, saturate, wrapped_error_deg, Env, EnvConfig, Renderer,
+    check_finite_state, integrate_period, saturate, Env, EnvConfig, Preset, Renderer, Step,
+    SystemSpec,
 };
 use crate::{Error, Result};
 use std::f64::consts::PI;
@@ -15,6 +18,7 @@ use std::f64::consts::PI;
 #[derive(Debug, Clone)]
 pub struct DoublePendulum {
     config: EnvConfig,
+    spec: SystemSpec,
     renderer: Renderer,
     state: [f64; 4],
 }
@@ -29,6 +33,12 @@ struct Dynamics {
 impl DoublePendulum {
     /// An arm at rest, hanging down. Fails unless `config` describes two links.
     pub fn new(config: EnvConfig) -> Result<Self> {
+        let spec = SystemSpec::preset(Preset::of(&config), &config)?;
+        Self::with_spec(config, spec)
+    }
+
+    /// The arm of `config`, recorded as `spec` (a preset's name over possibly changed physics).
+    pub(crate) fn with_spec(config: EnvConfig, spec: SystemSpec) -> Result<Self> {
         config.validate()?;
         if config.links != 2 {
             return Err(Error::invalid(format!(
@@ -39,6 +49,7 @@ impl DoublePendulum {
         let renderer = Renderer::new(&config);
         Ok(DoublePendulum {
             config,
+            spec,
             renderer,
             state: [0.0; 4],
         })
@@ -101,46 +112,23 @@ impl DoublePendulum {
 }
 
 impl Env for DoublePendulum {
-    fn n_controls(&self) -> usize {
-        2
+    fn spec(&self) -> &SystemSpec {
+        &self.spec
     }
 
-    fn state_dim(&self) -> usize {
-        4
-    }
-
-    fn torque_limits(&self) -> &[f64] {
-        &self.config.u_max
-    }
-
-    fn dt(&self) -> f64 {
-        self.config.dt
-    }
-
-    fn image_side(&self) -> usize {
-        self.config.image_side
-    }
-
-    fn reset(&mut self, state: &[f64]) -> Result<()> {
-        if state.len() != 4 {
-            return Err(Error::invalid(format!(
-                "a double pendulum's state is (q1, q2, w1, w2), got {} value(s)",
-                state.len()
-            )));
-        }
-        check_finite_state(state, "initial state")?;
-        self.state = [state[0], state[1], state[2], state[3]];
+    /// Every episode starts at rest, hanging down (design §3); the stream is not drawn from.
+    fn reset(&mut self, _rng: &mut dyn RngCore) -> Result<()> {
+        self.state = [0.0; 4];
         Ok(())
     }
 
-    fn step(&mut self, torques: &[f64]) -> Result<Vec<f64>> {
+    fn step(&mut self, torques: &[f64]) -> Result<Step> {
         let applied = saturate(torques, &self.config.u_max)?;
         self.state = integrate_period(&self.config, self.state, |s| self.derivative(s, &applied))?;
-        Ok(applied)
-    }
-
-    fn state(&self) -> &[f64] {
-        &self.state
+        Ok(Step {
+            applied,
+            reward: 0.0,
+        })
     }
 
     fn render(&self) -> Vec<f32> {
@@ -152,11 +140,28 @@ impl Env for DoublePendulum {
         self.renderer.render(&[PI, PI])
     }
 
-    /// Errors of the *absolute* angles of both links to "up" (§7).
-    fn angle_errors_deg(&self) -> Vec<f64> {
-        vec![
-            wrapped_error_deg(self.state[0], PI),
-            wrapped_error_deg(self.state[0] + self.state[1], PI),
-        ]
+    fn state(&self) -> Option<&[f64]> {
+        Some(&self.state)
+    }
+
+    /// The absolute angles of the links (for two links `q1` and `q1 + q2`, design §7).
+    fn link_angles(&self) -> Option<Vec<f64>> {
+        Some(vec![self.state[0], self.state[0] + self.state[1]])
+    }
+
+    fn render_pose(&self, angles: &[f64]) -> Option<Vec<f32>> {
+        (angles.len() == 2).then(|| self.renderer.render(angles))
+    }
+
+    fn set_state(&mut self, state: &[f64]) -> Result<()> {
+        if state.len() != 4 {
+            return Err(Error::invalid(format!(
+                "a double pendulum's state is (q1, q2, w1, w2), got {} value(s)",
+                state.len()
+            )));
+        }
+        check_finite_state(state, "initial state")?;
+        self.state.copy_from_slice(state);
+        Ok(())
     }
 }

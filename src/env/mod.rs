@@ -12,64 +12,151 @@ mod double;
 mod render;
 mod rk4;
 mod single;
+mod spec;
 
 pub use config::{EnvConfig, Preset};
 pub use double::DoublePendulum;
 pub use render::{render_links, Renderer};
 pub use rk4::rk4_step;
 pub use single::Pendulum;
+pub use spec::{Measure, SystemSpec, PRESET_MAKER, SUCCESS_DEG};
 
-use crate::Result;
+use rand::RngCore;
 
-/// A controllable system seen through a camera.
+use crate::{Error, Result};
+
+/// What one control period did: the inputs actually applied (after saturation) and the
+/// reward the system reports for it (0 for systems scored by angles alone).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Step {
+    /// The applied inputs, clamped to the limits.
+    pub applied: Vec<f64>,
+    /// The system's reward for this period (design §2: read by the task measure only, never
+    /// by the learner).
+    pub reward: f64,
+}
+
+/// A controllable system seen through a camera: the boundary between the learner and the
+/// world (design §2).
 ///
-/// Implement this for your own system to let the learner work on it: it needs only to be reset
-/// to a state, stepped with a torque vector, and photographed. The state is used to score the
-/// learner, never to inform it.
+/// The required core is small, as Gymnasium's: a [`SystemSpec`] that describes the system,
+/// `reset` to start an episode, `step` to apply an input for one control period, `render` for
+/// the camera frame and `target_frame` for the image of the goal — the only description of the
+/// task the learner gets. Everything else is optional and has a default: a system need not
+/// report its true state, have link angles, or be put into a given state. The learner never
+/// reads any of the optional parts; they serve scoring, records and figures.
 pub trait Env: Send {
-    /// Number of torque inputs (one per actuated joint).
-    fn n_controls(&self) -> usize;
+    /// What this system is; recorded with every run, dataset and model.
+    fn spec(&self) -> &SystemSpec;
 
-    /// Dimension of the true state (angles then rates).
-    fn state_dim(&self) -> usize;
+    /// Starts an episode. `rng` is the episode's own seeded stream: a system that starts where
+    /// it likes (random starts) draws from it, so runs stay reproducible by seed. p2t's arms
+    /// start at rest, hanging down, and draw nothing.
+    fn reset(&mut self, rng: &mut dyn RngCore) -> Result<()>;
 
-    /// Symmetric torque limits `|u_i| ≤ limit_i`; torques beyond them are clamped (saturation).
-    fn torque_limits(&self) -> &[f64];
-
-    /// Control period in seconds.
-    fn dt(&self) -> f64;
-
-    /// Side of the square camera image in pixels.
-    fn image_side(&self) -> usize;
-
-    /// Puts the system into `state` (angles then rates, radians and rad/s).
-    fn reset(&mut self, state: &[f64]) -> Result<()>;
-
-    /// Applies `torques` (clamped to the limits) for one control period and returns the torques
-    /// actually applied. A non-finite torque or state is an error, never propagated.
-    fn step(&mut self, torques: &[f64]) -> Result<Vec<f64>>;
-
-    /// The true state: angles then rates.
-    fn state(&self) -> &[f64];
+    /// Applies `inputs` (clamped to the limits) for one control period. A non-finite input or
+    /// state is an error, never propagated.
+    fn step(&mut self, inputs: &[f64]) -> Result<Step>;
 
     /// The camera image of the current state: `side²` values in `[0, 1]`, row-major, row 0 at
     /// the top.
     fn render(&self) -> Vec<f32>;
 
-    /// The camera image of the target pose, the only description of the task the learner gets.
+    /// The camera image of the target, the only description of the task the learner gets.
     fn target_frame(&self) -> Vec<f32>;
 
-    /// Absolute angle error of each link to its target, in degrees, wrapped to `[0, 180]`.
-    fn angle_errors_deg(&self) -> Vec<f64>;
+    /// Optional: the true state, recorded for evaluation and plots only. `None` (the default)
+    /// for a system that does not report one.
+    fn state(&self) -> Option<&[f64]> {
+        None
+    }
+
+    /// Optional: the absolute angle of each link (radians, 0 = down, counter-clockwise), for
+    /// the angle-error measure and the figures drawn over angles. `None` (the default) for a
+    /// system that is not a chain of links.
+    fn link_angles(&self) -> Option<Vec<f64>> {
+        None
+    }
+
+    /// Optional: the camera image of the pose with absolute link angles `angles`, for the
+    /// latent-space figure (paper Fig. 4). `None` (the default) where poses cannot be drawn.
+    fn render_pose(&self, angles: &[f64]) -> Option<Vec<f32>> {
+        let _ = angles;
+        None
+    }
+
+    /// Optional: puts the system into `state` (as [`Env::state`] reports it), for simulation
+    /// and the oracle. Systems without a settable state keep the default, an error.
+    fn set_state(&mut self, state: &[f64]) -> Result<()> {
+        let _ = state;
+        Err(Error::Unsupported(format!(
+            "system '{}' cannot be put into a given state",
+            self.spec().name
+        )))
+    }
+
+    /// Number of inputs, from the spec.
+    fn n_controls(&self) -> usize {
+        self.spec().n_controls
+    }
+
+    /// Input limits, from the spec.
+    fn torque_limits(&self) -> &[f64] {
+        &self.spec().u_max
+    }
+
+    /// Control period in seconds, from the spec.
+    fn dt(&self) -> f64 {
+        self.spec().dt
+    }
+
+    /// Side of the camera image, from the spec.
+    fn image_side(&self) -> usize {
+        self.spec().image_side
+    }
+
+    /// Values of the true state (0 for a system without one).
+    fn state_dim(&self) -> usize {
+        self.state().map_or(0, <[f64]>::len)
+    }
+
+    /// Number of link angles (0 for a system without them).
+    fn n_links(&self) -> usize {
+        self.link_angles().map_or(0, |a| a.len())
+    }
 }
 
-/// Builds the environment a configuration describes.
-pub fn make_env(config: &EnvConfig) -> Result<Box<dyn Env>> {
+/// Builds p2t's arm (one or two links) that `config` describes, named after `preset`.
+pub fn make_arm(preset: Preset, config: &EnvConfig) -> Result<Box<dyn Env>> {
     config.validate()?;
+    let spec = SystemSpec::preset(preset, config)?;
     Ok(match config.links {
-        1 => Box::new(Pendulum::new(config.clone())?),
-        _ => Box::new(DoublePendulum::new(config.clone())?),
+        1 => Box::new(Pendulum::with_spec(config.clone(), spec)?),
+        _ => Box::new(DoublePendulum::with_spec(config.clone(), spec)?),
     })
+}
+
+/// Builds the arm a configuration describes, named after the preset it is ([`Preset::of`]).
+pub fn make_env(config: &EnvConfig) -> Result<Box<dyn Env>> {
+    make_arm(Preset::of(config), config)
+}
+
+/// Builds the system `spec` describes again: p2t's presets from their parameters. A system
+/// made outside p2t cannot be recreated here ([`Error::CannotRecreate`]): its maker must hand
+/// its `Env` to the loop itself.
+pub fn make(spec: &SystemSpec) -> Result<Box<dyn Env>> {
+    let (preset, config) = spec.preset_parts()?;
+    make_arm(preset, &config)
+}
+
+/// Absolute angle error of each link of `env` to "up", degrees in `[0, 180]` (empty for a
+/// system without link angles).
+pub fn angle_errors_deg(env: &dyn Env) -> Vec<f64> {
+    env.link_angles()
+        .unwrap_or_default()
+        .iter()
+        .map(|&a| wrapped_error_deg(a, std::f64::consts::PI))
+        .collect()
 }
 
 /// Distance of `angle` (radians) to `target` (radians) on the circle, in degrees in `[0, 180]`.
@@ -81,7 +168,7 @@ pub fn wrapped_error_deg(angle: f64, target: f64) -> f64 {
 /// Clamps each torque to its limit, rejecting non-finite values.
 pub(crate) fn saturate(torques: &[f64], limits: &[f64]) -> Result<Vec<f64>> {
     if torques.len() != limits.len() {
-        return Err(crate::Error::invalid(format!(
+        return Err(Error::invalid(format!(
             "expected {} torque(s), got {}",
             limits.len(),
             torques.len()
@@ -94,7 +181,7 @@ pub(crate) fn saturate(torques: &[f64], limits: &[f64]) -> Result<Vec<f64>> {
             if u.is_finite() {
                 Ok(u.clamp(-lim, lim))
             } else {
-                Err(crate::Error::NonFinite(format!("torque {u}")))
+                Err(Error::NonFinite(format!("torque {u}")))
             }
         })
         .collect()
@@ -121,6 +208,6 @@ pub(crate) fn check_finite_state(state: &[f64], what: &str) -> Result<()> {
     if state.iter().all(|v| v.is_finite()) {
         Ok(())
     } else {
-        Err(crate::Error::NonFinite(format!("{what} {state:?}")))
+        Err(Error::NonFinite(format!("{what} {state:?}")))
     }
 }

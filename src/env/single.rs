@@ -1,7 +1,10 @@
 //! The single link: a uniform rod on a motorised joint (§2).
 
+use rand::RngCore;
+
 use super::{
-    check_finite_state, integrate_period, saturate, wrapped_error_deg, Env, EnvConfig, Renderer,
+    check_finite_state, integrate_period, saturate, Env, EnvConfig, Preset, Renderer, Step,
+    SystemSpec,
 };
 use crate::{Error, Result};
 
@@ -14,6 +17,7 @@ use crate::{Error, Result};
 #[derive(Debug, Clone)]
 pub struct Pendulum {
     config: EnvConfig,
+    spec: SystemSpec,
     renderer: Renderer,
     state: [f64; 2],
 }
@@ -21,6 +25,12 @@ pub struct Pendulum {
 impl Pendulum {
     /// A pendulum at rest, hanging down. Fails unless `config` describes one link.
     pub fn new(config: EnvConfig) -> Result<Self> {
+        let spec = SystemSpec::preset(Preset::of(&config), &config)?;
+        Self::with_spec(config, spec)
+    }
+
+    /// The arm of `config`, recorded as `spec` (a preset's name over possibly changed physics).
+    pub(crate) fn with_spec(config: EnvConfig, spec: SystemSpec) -> Result<Self> {
         config.validate()?;
         if config.links != 1 {
             return Err(Error::invalid(format!(
@@ -31,6 +41,7 @@ impl Pendulum {
         let renderer = Renderer::new(&config);
         Ok(Pendulum {
             config,
+            spec,
             renderer,
             state: [0.0; 2],
         })
@@ -66,47 +77,24 @@ impl Pendulum {
 }
 
 impl Env for Pendulum {
-    fn n_controls(&self) -> usize {
-        1
+    fn spec(&self) -> &SystemSpec {
+        &self.spec
     }
 
-    fn state_dim(&self) -> usize {
-        2
-    }
-
-    fn torque_limits(&self) -> &[f64] {
-        &self.config.u_max
-    }
-
-    fn dt(&self) -> f64 {
-        self.config.dt
-    }
-
-    fn image_side(&self) -> usize {
-        self.config.image_side
-    }
-
-    fn reset(&mut self, state: &[f64]) -> Result<()> {
-        if state.len() != 2 {
-            return Err(Error::invalid(format!(
-                "a pendulum's state is (q1, w1), got {} value(s)",
-                state.len()
-            )));
-        }
-        check_finite_state(state, "initial state")?;
-        self.state = [state[0], state[1]];
+    /// Every episode starts at rest, hanging down (design §3); the stream is not drawn from.
+    fn reset(&mut self, _rng: &mut dyn RngCore) -> Result<()> {
+        self.state = [0.0; 2];
         Ok(())
     }
 
-    fn step(&mut self, torques: &[f64]) -> Result<Vec<f64>> {
+    fn step(&mut self, torques: &[f64]) -> Result<Step> {
         let applied = saturate(torques, &self.config.u_max)?;
         self.state =
             integrate_period(&self.config, self.state, |s| self.derivative(s, applied[0]))?;
-        Ok(applied)
-    }
-
-    fn state(&self) -> &[f64] {
-        &self.state
+        Ok(Step {
+            applied,
+            reward: 0.0,
+        })
     }
 
     fn render(&self) -> Vec<f32> {
@@ -117,7 +105,28 @@ impl Env for Pendulum {
         self.renderer.render(&[std::f64::consts::PI])
     }
 
-    fn angle_errors_deg(&self) -> Vec<f64> {
-        vec![wrapped_error_deg(self.state[0], std::f64::consts::PI)]
+    fn state(&self) -> Option<&[f64]> {
+        Some(&self.state)
+    }
+
+    /// The absolute angles of the links (for two links `q1` and `q1 + q2`, design §7).
+    fn link_angles(&self) -> Option<Vec<f64>> {
+        Some(vec![self.state[0]])
+    }
+
+    fn render_pose(&self, angles: &[f64]) -> Option<Vec<f32>> {
+        (angles.len() == 1).then(|| self.renderer.render(angles))
+    }
+
+    fn set_state(&mut self, state: &[f64]) -> Result<()> {
+        if state.len() != 2 {
+            return Err(Error::invalid(format!(
+                "a pendulum's state is (q1, w1), got {} value(s)",
+                state.len()
+            )));
+        }
+        check_finite_state(state, "initial state")?;
+        self.state.copy_from_slice(state);
+        Ok(())
     }
 }

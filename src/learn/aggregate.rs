@@ -2,7 +2,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::records::{Summary, SUCCESS_DEG};
+use super::records::Summary;
+use crate::env::Measure;
 use crate::{Error, Result};
 
 /// Parses a seed list: `1..10` (inclusive, as a person reads it), `1..=10`, or `1,4,7`.
@@ -38,7 +39,7 @@ pub fn parse_seeds(text: &str) -> Result<Vec<u64>> {
     Ok(seeds)
 }
 
-/// Error statistics of one trial index across seeds.
+/// Score statistics of one trial index across seeds.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrialStats {
     pub trial: usize,
@@ -46,26 +47,27 @@ pub struct TrialStats {
     pub frames: usize,
     /// Seeds that reached this trial.
     pub runs: usize,
-    pub median_error_deg: f64,
-    /// First and third quartile of the test error.
-    pub q1_error_deg: f64,
-    pub q3_error_deg: f64,
-    pub min_error_deg: f64,
-    pub max_error_deg: f64,
-    /// Fraction of seeds whose test error at this trial is below 10°.
+    pub median_score: f64,
+    /// First and third quartile of the score.
+    pub q1_score: f64,
+    pub q3_score: f64,
+    pub min_score: f64,
+    pub max_score: f64,
+    /// Fraction of seeds whose score at this trial is a success.
     pub success_rate: f64,
 }
 
 /// `aggregate.json`: every seed's outcome and the per-trial statistics.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Aggregate {
-    pub env: String,
+    pub system: String,
+    pub measure: Measure,
     pub seeds: Vec<u64>,
     pub per_trial: Vec<TrialStats>,
     /// Per seed: first successful trial (null if never).
     pub first_success_trial: Vec<Option<usize>>,
-    /// Per seed: error of its last trial.
-    pub final_error_deg: Vec<Option<f64>>,
+    /// Per seed: score of its last trial.
+    pub final_score: Vec<Option<f64>>,
     pub wall_seconds: Vec<f64>,
 }
 
@@ -76,28 +78,34 @@ impl Aggregate {
         let per_trial = (0..trials)
             .map(|i| {
                 let runs: Vec<_> = summaries.iter().filter_map(|s| s.trials.get(i)).collect();
-                let mut errors: Vec<f64> = runs.iter().map(|t| t.test_error_deg).collect();
-                errors.sort_by(f64::total_cmp);
+                let mut scores: Vec<f64> = runs.iter().map(|t| t.score).collect();
+                scores.sort_by(f64::total_cmp);
                 TrialStats {
                     trial: runs[0].trial,
                     frames: runs[0].frames,
                     runs: runs.len(),
-                    median_error_deg: quantile(&errors, 0.5),
-                    q1_error_deg: quantile(&errors, 0.25),
-                    q3_error_deg: quantile(&errors, 0.75),
-                    min_error_deg: errors[0],
-                    max_error_deg: errors[errors.len() - 1],
-                    success_rate: errors.iter().filter(|&&e| e < SUCCESS_DEG).count() as f64
-                        / errors.len() as f64,
+                    median_score: quantile(&scores, 0.5),
+                    q1_score: quantile(&scores, 0.25),
+                    q3_score: quantile(&scores, 0.75),
+                    min_score: scores[0],
+                    max_score: scores[scores.len() - 1],
+                    success_rate: runs.iter().filter(|t| t.success).count() as f64
+                        / runs.len() as f64,
                 }
             })
             .collect();
         Aggregate {
-            env: summaries.first().map(|s| s.env.clone()).unwrap_or_default(),
+            system: summaries
+                .first()
+                .map(|s| s.system.clone())
+                .unwrap_or_default(),
+            measure: summaries
+                .first()
+                .map_or(Measure::AngleError, |s| s.measure.clone()),
             seeds: summaries.iter().map(|s| s.seed).collect(),
             per_trial,
             first_success_trial: summaries.iter().map(|s| s.first_success_trial).collect(),
-            final_error_deg: summaries.iter().map(|s| s.final_error_deg).collect(),
+            final_score: summaries.iter().map(|s| s.final_score).collect(),
             wall_seconds: summaries.iter().map(|s| s.wall_seconds).collect(),
         }
     }

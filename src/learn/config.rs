@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::control::NmpcConfig;
 use crate::ddm::{DdmConfig, TrainConfig};
-use crate::env::{EnvConfig, Preset};
+use crate::env::{Preset, SystemSpec};
 use crate::{Error, Result};
 
 fn one() -> usize {
@@ -14,16 +14,15 @@ fn one() -> usize {
 /// Adam-step cap of each trial's training.
 const LEARN_MAX_STEPS: usize = 10_000;
 
-/// Everything that decides a learning run: with the same configuration (seed included) the
-/// same machine produces the same numbers. Defaults come from the preset (§2's table, §7).
+/// Everything that decides a learning run: with the same configuration (seed included) and the
+/// same system the same machine produces the same numbers. Defaults come from the preset
+/// (design §2's table, §7), or for a system of one's own from the `pendulum` preset's learner.
 ///
 /// ## Reference
-/// Algorithm 1 and §5 of the paper; DESIGN §7.
+/// Algorithm 1 and §5 of the paper; design §7.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LearnConfig {
-    /// The preset the defaults came from (informational; the sections below rule).
-    pub preset: Preset,
     /// Seed of every random stream of the run (exploration, initialisation, minibatches).
     pub seed: u64,
     /// Controlled trials after the random one (paper: 10 for the pendulum, 7 for two links).
@@ -34,11 +33,15 @@ pub struct LearnConfig {
     pub episode_steps: usize,
     /// Control periods of the greedy test episode that scores each trial (§7).
     pub test_steps: usize,
+    /// Greedy test episodes per trial; the trial's score is their mean (1 for p2t's arms,
+    /// which always start at rest; more for systems with random starts).
+    #[serde(default = "one")]
+    pub test_episodes: usize,
     /// Test-episode steps at the end whose mean error is the trial's score (§7: 10).
     pub score_steps: usize,
     /// Periods each random torque of the random trial is held for (1: a fresh draw every
     /// period, as the paper). Held torques swing a pendulum under gravity much higher
-    /// (DESIGN §8); for the planar presets 1 already covers the whole circle.
+    /// (design §8); for the planar presets 1 already covers the whole circle.
     #[serde(default = "one")]
     pub explore_hold: usize,
     /// Add the target frame to the frames PCA is fitted on, so that its projection is exact.
@@ -48,8 +51,9 @@ pub struct LearnConfig {
     pub warm_start: bool,
     /// Adam-step cap of warm-started trials (the first trial always uses `train.max_steps`).
     pub warm_max_steps: usize,
-    /// The physical system and its camera.
-    pub env: EnvConfig,
+    /// The system and its camera: what recreates it, and its task measure. For a preset,
+    /// `system.params` holds its physics (e.g. `--set system.params.friction=[0.1]`).
+    pub system: SystemSpec,
     /// Architecture of the deep dynamical model.
     pub ddm: DdmConfig,
     /// How the model is trained.
@@ -59,6 +63,15 @@ pub struct LearnConfig {
 }
 
 impl LearnConfig {
+    /// The learner's defaults for a system of one's own: those of the `pendulum` preset (five
+    /// episodes of 100 steps per trial, the paper's single-pendulum networks), over `system`.
+    pub fn for_system(system: SystemSpec) -> Self {
+        LearnConfig {
+            system,
+            ..LearnConfig::for_preset(Preset::Pendulum)
+        }
+    }
+
     /// The defaults of a preset.
     pub fn for_preset(preset: Preset) -> Self {
         let (trials, episodes_per_trial) = match preset {
@@ -66,13 +79,14 @@ impl LearnConfig {
             Preset::PendulumGravity => (10, 5),
             Preset::DoublePendulum => (7, 10),
         };
+        let env = preset.env_config();
         LearnConfig {
-            preset,
             seed: 1,
             trials,
             episodes_per_trial,
             episode_steps: 100,
             test_steps: 100,
+            test_episodes: 1,
             score_steps: 10,
             // Under gravity, white-noise torques never lift the rod past ~95° (the target's
             // feature is then an extrapolation); torques held for 5 periods reach 157–180°
@@ -85,7 +99,8 @@ impl LearnConfig {
             pca_include_target: preset == Preset::PendulumGravity,
             warm_start: false,
             warm_max_steps: LEARN_MAX_STEPS,
-            env: preset.env_config(),
+            system: SystemSpec::preset(preset, &env)
+                .expect("every preset's physics are valid (tests/env.rs)"),
             ddm: DdmConfig {
                 // Our addition, on by default for learning: the predictor also reads the
                 // previous torque, without which two frames leave the rate undetermined
@@ -111,6 +126,7 @@ impl LearnConfig {
             ("episodes_per_trial", self.episodes_per_trial),
             ("episode_steps", self.episode_steps),
             ("test_steps", self.test_steps),
+            ("test_episodes", self.test_episodes),
             ("score_steps", self.score_steps),
             ("warm_max_steps", self.warm_max_steps),
             ("explore_hold", self.explore_hold),
@@ -128,7 +144,7 @@ impl LearnConfig {
         }
         let section =
             |name: &str, r: Result<()>| r.map_err(|e| Error::invalid(format!("{name}.{e}")));
-        section("env", self.env.validate())?;
+        section("system", self.system.validate())?;
         section("ddm", self.ddm.validate())?;
         section("train", self.train.validate())?;
         section("nmpc", self.nmpc.validate())?;

@@ -1,12 +1,12 @@
-//! Episodes under the latent NMPC controller, and how a test episode is scored (§7).
+//! Episodes under the latent NMPC controller, with what the controller saw and thought.
+
+use rand::RngCore;
 
 use crate::control::NmpcController;
 use crate::data::{record_episode, Episode, Trajectory};
 use crate::ddm::Ddm;
-use crate::env::{wrapped_error_deg, Env};
+use crate::env::Env;
 use crate::Result;
-
-use super::progress::{Event, Observer};
 
 /// An episode driven by the controller, with what the controller saw and thought.
 #[derive(Debug, Clone)]
@@ -35,7 +35,7 @@ impl ControlledEpisode {
     }
 
     /// The episode's states and torques in the `simulate` CSV layout (`links` joints, period
-    /// `dt`).
+    /// `dt`), for p2t's arms.
     pub fn trajectory(&self, links: usize, dt: f64) -> Trajectory {
         let rows = |values: &[f64], width: usize| -> Vec<Vec<f64>> {
             values.chunks_exact(width).map(<[f64]>::to_vec).collect()
@@ -58,17 +58,20 @@ impl ControlledEpisode {
     }
 }
 
-/// Runs one episode from rest under `controller` acting on the encoder's features of the last
-/// two frames (the first step uses `x_{−1} = x_0`, as in training, §3). The learner sees frames
-/// only; the states recorded in the episode are for scoring.
+/// Runs one episode under `controller` acting on the encoder's features of the last two
+/// frames (the first step uses `x_{−1} = x_0`, as in training, design §3). The system starts
+/// as `start`, the episode's seeded stream, lets it; `rng` drives the controller (its first
+/// start and ε). The learner sees frames only; the states recorded are for scoring.
+/// `on_step(t)` is told after each of the `steps` decisions (progress).
+#[allow(clippy::too_many_arguments)]
 pub fn controlled_episode(
     env: &mut dyn Env,
     ddm: &Ddm,
     controller: &mut NmpcController,
     steps: usize,
     rng: &mut rand_chacha::ChaCha8Rng,
-    label: &str,
-    observer: &mut dyn Observer,
+    start: &mut dyn RngCore,
+    mut on_step: impl FnMut(usize),
 ) -> Result<ControlledEpisode> {
     controller.reset();
     let frame_len = env.image_side() * env.image_side();
@@ -77,7 +80,7 @@ pub fn controlled_episode(
     let mut costs = Vec::with_capacity(steps);
     let mut iterations = Vec::with_capacity(steps);
     let mut evaluations = Vec::with_capacity(steps);
-    let episode = record_episode(env, steps, |t, frames| {
+    let episode = record_episode(env, steps, start, |t, frames| {
         let z_now = ddm.encode(&frames[t * frame_len..(t + 1) * frame_len]);
         let previous = z_prev.take().unwrap_or_else(|| z_now.clone());
         let action = controller.act(&previous, &z_now, rng)?;
@@ -88,11 +91,7 @@ pub fn controlled_episode(
             evaluations.push(solve.evaluations as f64);
         }
         z_prev = Some(z_now);
-        observer.on(Event::Episode {
-            label,
-            step: t + 1,
-            steps,
-        });
+        on_step(t + 1);
         Ok(action.torques)
     })?;
     Ok(ControlledEpisode {
@@ -102,80 +101,6 @@ pub fn controlled_episode(
         iterations,
         evaluations,
     })
-}
-
-/// The score of a test episode (§7, paper Fig. 5).
-#[derive(Debug, Clone, PartialEq)]
-pub struct EpisodeScore {
-    /// Per link: mean absolute angle error to "up" over the last `score_steps` states, degrees.
-    pub link_error_deg: Vec<f64>,
-    /// The larger of the links' errors: the trial's test error.
-    pub error_deg: f64,
-    /// Per link: the largest angle from "down" reached, degrees.
-    pub max_angle_deg: Vec<f64>,
-}
-
-/// Scores an episode by the *absolute* link angles (for two links `q1` and `q1 + q2`).
-pub fn score_episode(episode: &Episode, links: usize, score_steps: usize) -> EpisodeScore {
-    let angles = absolute_angles(episode, links);
-    let rows = angles.len();
-    let tail = score_steps.min(rows).max(1);
-    let link_error_deg: Vec<f64> = (0..links)
-        .map(|k| {
-            angles[rows - tail..]
-                .iter()
-                .map(|a| wrapped_error_deg(a[k], std::f64::consts::PI))
-                .sum::<f64>()
-                / tail as f64
-        })
-        .collect();
-    let max_angle_deg = max_angles_deg(&angles, links);
-    EpisodeScore {
-        error_deg: link_error_deg.iter().copied().fold(0.0, f64::max),
-        link_error_deg,
-        max_angle_deg,
-    }
-}
-
-/// Per row, the absolute link angles of an episode.
-fn absolute_angles(episode: &Episode, links: usize) -> Vec<Vec<f64>> {
-    let dim = 2 * links;
-    episode
-        .states
-        .chunks_exact(dim)
-        .map(|s| {
-            let mut acc = 0.0;
-            s[..links]
-                .iter()
-                .map(|q| {
-                    acc += q;
-                    acc
-                })
-                .collect()
-        })
-        .collect()
-}
-
-/// Per link, the largest wrapped distance from "down" over rows of absolute angles, degrees.
-pub(crate) fn max_angles_deg(angles: &[Vec<f64>], links: usize) -> Vec<f64> {
-    (0..links)
-        .map(|k| {
-            angles
-                .iter()
-                .map(|a| wrapped_error_deg(a[k], 0.0))
-                .fold(0.0, f64::max)
-        })
-        .collect()
-}
-
-/// Largest angle from "down" per link over all states of a dataset's `[N, 2·links]` states.
-pub(crate) fn data_max_angles_deg(states: &[f64], links: usize) -> Vec<f64> {
-    let episode = Episode {
-        frames: Vec::new(),
-        states: states.to_vec(),
-        controls: Vec::new(),
-    };
-    max_angles_deg(&absolute_angles(&episode, links), links)
 }
 
 /// The median of `values` (the mean of the middle two of an even count; 0 if empty).

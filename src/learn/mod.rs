@@ -1,4 +1,4 @@
-//! The adaptive learning loop (Algorithm 1, DESIGN §7): an agent that has never seen the
+//! The adaptive learning loop (Algorithm 1, design §7): an agent that has never seen the
 //! system, and never sees its state, learns to move it to the target from pixels alone.
 //!
 //! ```text
@@ -18,17 +18,19 @@ mod figures;
 mod progress;
 mod records;
 mod run_dir;
+mod score;
 mod state;
 mod warm_start;
 
 pub use aggregate::{parse_seeds, Aggregate, TrialStats};
 pub use config::LearnConfig;
 pub(crate) use episode::median;
-pub use episode::{controlled_episode, score_episode, ControlledEpisode, EpisodeScore};
+pub use episode::{controlled_episode, ControlledEpisode};
 pub use figures::{write_learning_curve, write_learning_curves, write_run_figures};
 pub use progress::{Display, Event, Observer, Quiet, RunProgress};
-pub use records::{trials_csv, Summary, TrialRecord, TrialSummary, SUCCESS_DEG};
+pub use records::{summary_table, trials_csv, Summary, TrialRecord, TrialSummary};
 pub use run_dir::{timestamp_utc, write_atomic, RunDir};
+pub use score::{score_episodes, EpisodeScore};
 pub use state::{RunState, Stream};
 pub use warm_start::carry_across_pca;
 
@@ -38,25 +40,35 @@ use std::time::Instant;
 use crate::control::NmpcController;
 use crate::data::{collect_random_held, Dataset, Episode};
 use crate::ddm::{train, train_fresh, Ddm, TrainConfig};
-use crate::env::{make_env, Env};
+use crate::env::Env;
 use crate::pca::Pca;
-use crate::Result;
+use crate::{Error, Result};
 
-/// Runs (or continues) the learning loop of `config` in `run` until `config.trials` controlled
-/// trials are done, and returns the summary. A fresh folder starts with the random trial; a
-/// folder with completed trials continues after the last of them.
-pub fn learn(config: &LearnConfig, run: &RunDir, observer: &mut dyn Observer) -> Result<Summary> {
+/// Runs (or continues) the learning loop of `config` on `env` in `run` until `config.trials`
+/// controlled trials are done, and returns the summary. A fresh folder starts with the random
+/// trial; a folder with completed trials continues after the last of them.
+///
+/// The loop takes its system from the caller, as a training loop takes a Gymnasium `env`: any
+/// [`Env`] will do, p2t's presets ([`crate::env::make`]) or a system defined elsewhere. `env`
+/// must be the system `config.system` describes (its spec is compared); to continue a run of a
+/// system of one's own, pass [`RunState::saved_config`] and a new instance of that system.
+pub fn learn(
+    config: &LearnConfig,
+    run: &RunDir,
+    env: &mut dyn Env,
+    observer: &mut dyn Observer,
+) -> Result<Summary> {
     config.validate()?;
+    check_system(config, env)?;
     let started = Instant::now();
     let mut state = RunState::load_or_start(run, config)?;
-    let mut env = make_env(&config.env)?;
-    let target = env.target_frame();
+    let target = target_frame(env)?;
 
     // Trial 0: follow a random control strategy and record data.
     let mut data = match state.load_dataset(run)? {
         Some(data) => data,
         None => {
-            let data = random_trial(config, env.as_mut(), observer)?;
+            let data = random_trial(config, env, observer)?;
             state.commit_random_trial(run, &data, started)?;
             data
         }
@@ -75,42 +87,32 @@ pub fn learn(config: &LearnConfig, run: &RunDir, observer: &mut dyn Observer) ->
             fit_model(config, &data, &target, model.take(), trial, observer)?;
         let controlled = Instant::now();
 
-        // Greedy test episode (ε = 0, not added to the data): the trial's score.
+        // Greedy test episodes (ε = 0, not added to the data): the trial's score.
         let z_ref = ddm.encode(&target);
-        let mut controller = NmpcController::from_predictor(
-            ddm.predictor(),
-            ddm.u_max(),
-            z_ref.clone(),
-            &config.nmpc,
-        )?;
-        controller.set_epsilon(0.0)?;
-        let test = controlled_episode(
-            env.as_mut(),
-            &ddm,
-            &mut controller,
-            config.test_steps,
-            &mut state.rng(Stream::Test, trial, 0),
-            "test",
-            observer,
-        )?;
-        let score = score_episode(&test.episode, env.state_dim() / 2, config.score_steps);
+        let mut controller = greedy_controller(config, &ddm, &target)?;
+        let tests = test_episodes(config, &state, &ddm, &mut controller, env, trial, observer)?;
+        let score = score_tests(config, env, &tests)?;
 
         // ε-greedy NMPC trial, appended to the data.
         controller.set_epsilon(config.nmpc.epsilon)?;
         let mut fresh = Vec::with_capacity(config.episodes_per_trial);
         for e in 0..config.episodes_per_trial {
             let run_e = controlled_episode(
-                env.as_mut(),
+                env,
                 &ddm,
                 &mut controller,
                 config.episode_steps,
                 &mut state.rng(Stream::Explore, trial, e as u64),
-                "ε-greedy",
-                observer,
+                &mut state.rng(Stream::Start, trial, e as u64),
+                |step| episode_progress(observer, "ε-greedy", step, config.episode_steps),
             )?;
             fresh.push(run_e.episode);
         }
 
+        let test = tests
+            .into_iter()
+            .next()
+            .ok_or_else(|| Error::invalid("no test episode"))?;
         let record = records::trial_record(
             trial,
             &data,
@@ -124,10 +126,14 @@ pub fn learn(config: &LearnConfig, run: &RunDir, observer: &mut dyn Observer) ->
             },
             &test,
             &score,
+            &config.system.measure,
         );
         data.extend(fresh)?;
         state.commit_trial(run, config, &data, &ddm, &test, record.clone(), started)?;
-        observer.on(Event::TrialDone { record: &record });
+        observer.on(Event::TrialDone {
+            record: &record,
+            measure: &config.system.measure,
+        });
         model = Some(ddm);
         last_test = Some(test);
     }
@@ -135,39 +141,112 @@ pub fn learn(config: &LearnConfig, run: &RunDir, observer: &mut dyn Observer) ->
         let test = match last_test {
             Some(test) => test,
             // Resumed after the last trial: replay its test episode (same model, same stream).
-            None => replay_test(config, &state, ddm, env.as_mut(), observer)?,
+            None => {
+                let mut controller = greedy_controller(config, ddm, &target)?;
+                let trial = state.completed_trials;
+                let mut tests = test_episodes(
+                    &LearnConfig {
+                        test_episodes: 1,
+                        ..config.clone()
+                    },
+                    &state,
+                    ddm,
+                    &mut controller,
+                    env,
+                    trial,
+                    observer,
+                )?;
+                tests.remove(0)
+            }
         };
-        write_run_figures(run, config, &state.records, ddm, &data, &test)?;
+        write_run_figures(run, config, &state.records, ddm, &data, &test, env)?;
     }
     Ok(state.summary(config))
 }
 
-/// The greedy test episode of the last completed trial, run again with its model.
-fn replay_test(
-    config: &LearnConfig,
-    state: &RunState,
-    ddm: &Ddm,
-    env: &mut dyn Env,
-    observer: &mut dyn Observer,
-) -> Result<ControlledEpisode> {
+/// Refuses a system other than the one the configuration (and so the run) describes.
+fn check_system(config: &LearnConfig, env: &dyn Env) -> Result<()> {
+    let spec = env.spec();
+    spec.validate()
+        .map_err(|e| Error::invalid(format!("the system's spec: {e}")))?;
+    match config.system.first_difference(spec) {
+        None => Ok(()),
+        Some(field) => Err(Error::invalid(format!(
+            "the configuration describes system '{}', but the environment given is '{}' \
+             (they differ in {field})",
+            config.system, spec
+        ))),
+    }
+}
+
+/// The target frame, checked against the spec's image size.
+fn target_frame(env: &dyn Env) -> Result<Vec<f32>> {
     let target = env.target_frame();
+    let frame_len = env.spec().frame_len();
+    if target.len() != frame_len || target.iter().any(|v| !v.is_finite()) {
+        return Err(Error::invalid(format!(
+            "system '{}' gave a target frame of {} values, expected {frame_len} finite ones",
+            env.spec().name,
+            target.len()
+        )));
+    }
+    Ok(target)
+}
+
+/// The greedy (ε = 0) controller of a model: NMPC toward the target frame's feature.
+fn greedy_controller(config: &LearnConfig, ddm: &Ddm, target: &[f32]) -> Result<NmpcController> {
     let mut controller = NmpcController::from_predictor(
         ddm.predictor(),
         ddm.u_max(),
-        ddm.encode(&target),
+        ddm.encode(target),
         &config.nmpc,
     )?;
     controller.set_epsilon(0.0)?;
-    let trial = state.completed_trials;
-    controlled_episode(
-        env,
-        ddm,
-        &mut controller,
-        config.test_steps,
-        &mut state.rng(Stream::Test, trial, 0),
-        "test",
-        observer,
+    Ok(controller)
+}
+
+/// The `test_episodes` greedy test episodes of `trial`, each from its own seeded streams.
+fn test_episodes(
+    config: &LearnConfig,
+    state: &RunState,
+    ddm: &Ddm,
+    controller: &mut NmpcController,
+    env: &mut dyn Env,
+    trial: usize,
+    observer: &mut dyn Observer,
+) -> Result<Vec<ControlledEpisode>> {
+    (0..config.test_episodes as u64)
+        .map(|i| {
+            controlled_episode(
+                env,
+                ddm,
+                controller,
+                config.test_steps,
+                &mut state.rng(Stream::Test, trial, i),
+                &mut state.rng(Stream::TestStart, trial, i),
+                |step| episode_progress(observer, "test", step, config.test_steps),
+            )
+        })
+        .collect()
+}
+
+/// The trial's score: the system's measure over its test episodes.
+fn score_tests(
+    config: &LearnConfig,
+    env: &dyn Env,
+    tests: &[ControlledEpisode],
+) -> Result<EpisodeScore> {
+    let episodes: Vec<&Episode> = tests.iter().map(|t| &t.episode).collect();
+    score_episodes(
+        &episodes,
+        &config.system.measure,
+        env.n_links(),
+        config.score_steps,
     )
+}
+
+fn episode_progress(observer: &mut dyn Observer, label: &str, step: usize, steps: usize) {
+    observer.on(Event::Episode { label, step, steps });
 }
 
 /// Trial 0: `episodes_per_trial` episodes of uniform random torques.
@@ -176,14 +255,16 @@ fn random_trial(
     env: &mut dyn Env,
     observer: &mut dyn Observer,
 ) -> Result<Dataset> {
-    let mut data = Dataset::new(config.env.clone(), Some(config.preset), config.seed)?;
+    let mut data = Dataset::for_env(env, config.seed)?;
     let mut rng = state::stream_rng(config.seed, Stream::Explore, 0, 0);
+    let mut start = state::stream_rng(config.seed, Stream::Start, 0, 0);
     let episodes: Vec<Episode> = collect_random_held(
         env,
         config.episodes_per_trial,
         config.episode_steps,
         config.explore_hold,
         &mut rng,
+        &mut start,
     )?;
     data.extend(episodes)?;
     observer.on(Event::Note {
@@ -224,14 +305,7 @@ fn fit_model(
         }
         _ => {
             let mut rng = state::stream_rng(seed, Stream::Init, trial, 0);
-            let ddm = Ddm::new(
-                &config.ddm,
-                pca,
-                config.env.image_side,
-                config.env.u_max.clone(),
-                Some(config.preset),
-                &mut rng,
-            )?;
+            let ddm = Ddm::new(&config.ddm, pca, &config.system, &mut rng)?;
             (ddm, config.train.clone(), false)
         }
     };

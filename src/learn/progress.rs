@@ -6,6 +6,7 @@ use std::time::Instant;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use super::records::TrialRecord;
+use crate::env::Measure;
 
 /// What the learning loop tells its observer.
 #[derive(Debug, Clone, Copy)]
@@ -28,8 +29,11 @@ pub enum Event<'a> {
         step: usize,
         steps: usize,
     },
-    /// A controlled trial is done.
-    TrialDone { record: &'a TrialRecord },
+    /// A controlled trial is done; `measure` names what its score is.
+    TrialDone {
+        record: &'a TrialRecord,
+        measure: &'a Measure,
+    },
     /// A free-form note (data collected, resumed, files written).
     Note { message: &'a str },
 }
@@ -186,15 +190,18 @@ impl Observer for RunProgress {
                     bar.set_position(step as u64);
                 }
             }
-            Event::TrialDone { record } => {
+            Event::TrialDone { record, measure } => {
                 if let Some(bar) = &self.trial_bar {
                     bar.set_position(record.trial as u64);
                 }
-                let mark = if record.success() { "success" } else { "" };
+                let mark = if record.success { "success" } else { "" };
+                let score = match measure {
+                    Measure::AngleError => format!("test error {:.1}°", record.score),
+                    _ => format!("test {} {:.3}", measure.name(), record.score),
+                };
                 self.line(&format!(
-                    "trial {}: test error {:.1}° ({} frames; PCA {:.1} s, training {:.1} s over {} steps, control {:.1} s at {:.2} ms per decision) {mark}",
+                    "trial {}: {score} ({} frames; PCA {:.1} s, training {:.1} s over {} steps, control {:.1} s at {:.2} ms per decision) {mark}",
                     record.trial,
-                    record.test_error_deg,
                     record.frames,
                     record.pca_seconds,
                     record.train_seconds,

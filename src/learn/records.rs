@@ -3,12 +3,11 @@
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 
-use super::episode::{data_max_angles_deg, ControlledEpisode, EpisodeScore};
+use super::episode::ControlledEpisode;
+use super::score::{max_angles_deg, EpisodeScore};
 use crate::data::Dataset;
 use crate::ddm::{Ddm, LossTerms, TrainReport};
-
-/// The error threshold of a "good" solution (paper Fig. 5: the dashed 10° line).
-pub const SUCCESS_DEG: f64 = 10.0;
+use crate::env::Measure;
 
 /// One controlled trial: the model trained on everything before it, and its greedy test.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -41,11 +40,15 @@ pub struct TrialRecord {
     /// Wall time of the test and ε-greedy episodes (simulation, encoding, NMPC), seconds.
     #[serde(default)]
     pub control_seconds: f64,
-    /// Test error (§7): the larger link error, mean of the last 10 steps, degrees.
-    pub test_error_deg: f64,
-    /// The same per link (one entry per link).
-    pub test_error_link_deg: Vec<f64>,
-    /// Largest angle from "down" (degrees, per link) reached in the test episode.
+    /// The trial's score under the system's measure (design §7): for p2t's arms the test
+    /// error, the larger link's mean angle error over the last 10 steps, in degrees.
+    pub score: f64,
+    /// The angle error per link (empty for other measures).
+    pub score_per_link: Vec<f64>,
+    /// Whether the score is a success under the system's measure.
+    pub success: bool,
+    /// Largest angle from "down" (degrees, per link) reached in the test episode (empty for a
+    /// system without link angles).
     pub test_max_angle_deg: Vec<f64>,
     /// Largest angle from "down" (degrees, per link) in all data the model was trained on.
     pub data_max_angle_deg: Vec<f64>,
@@ -56,15 +59,8 @@ pub struct TrialRecord {
     pub control_cost_mean: f64,
 }
 
-impl TrialRecord {
-    /// Whether the test reached the target (< 10°).
-    pub fn success(&self) -> bool {
-        self.test_error_deg < SUCCESS_DEG
-    }
-}
-
-/// Header of `trials.csv` for `links` links.
-pub fn trials_csv_header(links: usize) -> String {
+/// Header of `trials.csv` for a system scored by `measure` with `links` link angles.
+pub fn trials_csv_header(measure: &Measure, links: usize) -> String {
     let mut cols: Vec<String> = [
         "trial",
         "frames",
@@ -83,12 +79,12 @@ pub fn trials_csv_header(links: usize) -> String {
         "control_iterations_median",
         "control_evaluations_median",
         "control_seconds",
-        "test_error_deg",
     ]
     .iter()
     .map(|s| s.to_string())
     .collect();
-    if links > 1 {
+    cols.push(format!("test_{}", measure.name()));
+    if links > 1 && *measure == Measure::AngleError {
         cols.extend((1..=links).map(|k| format!("test_error_link{k}_deg")));
     }
     cols.extend((1..=links).map(|k| format!("test_max_angle{k}_deg")));
@@ -98,9 +94,9 @@ pub fn trials_csv_header(links: usize) -> String {
     cols.join(",")
 }
 
-/// `trials.csv`: one row per controlled trial.
-pub fn trials_csv(records: &[TrialRecord], links: usize) -> String {
-    let mut out = trials_csv_header(links);
+/// `trials.csv`: one row per controlled trial, its score in the column the measure names.
+pub fn trials_csv(records: &[TrialRecord], measure: &Measure, links: usize) -> String {
+    let mut out = trials_csv_header(measure, links);
     out.push('\n');
     for r in records {
         let mut row = format!(
@@ -124,10 +120,10 @@ pub fn trials_csv(records: &[TrialRecord], links: usize) -> String {
             r.control_iterations_median,
             r.control_evaluations_median,
             r.control_seconds,
-            r.test_error_deg
+            r.score
         );
         if links > 1 {
-            for e in &r.test_error_link_deg {
+            for e in &r.score_per_link {
                 let _ = write!(row, ",{e:.3}");
             }
         }
@@ -150,8 +146,11 @@ pub fn trials_csv(records: &[TrialRecord], links: usize) -> String {
 pub struct TrialSummary {
     pub trial: usize,
     pub frames: usize,
-    pub test_error_deg: f64,
-    pub test_error_link_deg: Vec<f64>,
+    /// The score under the run's measure.
+    pub score: f64,
+    /// The angle error per link (empty for other measures).
+    pub score_per_link: Vec<f64>,
+    pub success: bool,
     pub train_seconds: f64,
     pub control_ms_median: f64,
 }
@@ -159,35 +158,40 @@ pub struct TrialSummary {
 /// `summary.json`: the run at a glance.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
-    pub env: String,
+    /// The system's name.
+    pub system: String,
+    /// The measure the scores hold, and its success rule.
+    pub measure: Measure,
     pub seed: u64,
     /// Trainable parameters of the DDM.
     pub parameters: usize,
     pub frames_per_trial: usize,
     pub trials: Vec<TrialSummary>,
-    /// First controlled trial with a test error below 10°, if any.
+    /// First controlled trial whose score is a success, if any.
     pub first_success_trial: Option<usize>,
     /// Frames the model of that trial was trained on.
     pub frames_to_success: Option<usize>,
-    /// Test error of the last trial, degrees.
-    pub final_error_deg: Option<f64>,
+    /// Score of the last trial.
+    pub final_score: Option<f64>,
     /// Wall time of the whole run (summed over resumed parts), seconds.
     pub wall_seconds: f64,
 }
 
 impl Summary {
-    /// The summary of `records`.
+    /// The summary of `records` of a run of `system` scored by `measure`.
     pub fn from_records(
-        env: &str,
+        system: &str,
+        measure: &Measure,
         seed: u64,
         parameters: usize,
         frames_per_trial: usize,
         records: &[TrialRecord],
         wall_seconds: f64,
     ) -> Self {
-        let first = records.iter().find(|r| r.success());
+        let first = records.iter().find(|r| r.success);
         Summary {
-            env: env.to_string(),
+            system: system.to_string(),
+            measure: measure.clone(),
             seed,
             parameters,
             frames_per_trial,
@@ -196,18 +200,61 @@ impl Summary {
                 .map(|r| TrialSummary {
                     trial: r.trial,
                     frames: r.frames,
-                    test_error_deg: r.test_error_deg,
-                    test_error_link_deg: r.test_error_link_deg.clone(),
+                    score: r.score,
+                    score_per_link: r.score_per_link.clone(),
+                    success: r.success,
                     train_seconds: r.train_seconds,
                     control_ms_median: r.control_ms_median,
                 })
                 .collect(),
             first_success_trial: first.map(|r| r.trial),
             frames_to_success: first.map(|r| r.frames),
-            final_error_deg: records.last().map(|r| r.test_error_deg),
+            final_score: records.last().map(|r| r.score),
             wall_seconds,
         }
     }
+}
+
+/// The table a finished run prints: one line per trial (frames, score, success) and the
+/// first success.
+pub fn summary_table(summary: &Summary) -> String {
+    let measure = &summary.measure;
+    let mut out = format!(
+        "trial  frames  {:>12}\n",
+        format!("test {}", measure.name())
+    );
+    for t in &summary.trials {
+        let mark = if t.success {
+            format!("  {}", measure.success_rule())
+        } else {
+            String::new()
+        };
+        let _ = writeln!(
+            out,
+            "{:>5}  {:>6}  {:>12.2}{mark}",
+            t.trial, t.frames, t.score
+        );
+    }
+    match summary.first_success_trial {
+        Some(k) => {
+            let _ = write!(
+                out,
+                "first success at trial {k} ({} frames); {:.0} s in all",
+                summary.frames_to_success.unwrap_or(0),
+                summary.wall_seconds
+            );
+        }
+        None => {
+            let _ = write!(
+                out,
+                "no trial succeeded ({} {}); {:.0} s in all",
+                measure.name(),
+                measure.success_rule(),
+                summary.wall_seconds
+            );
+        }
+    }
+    out
 }
 
 /// Where a trial's wall time went, seconds.
@@ -219,7 +266,7 @@ pub(crate) struct TrialTimes {
 }
 
 /// The record of a finished trial. `data` is what the model was trained on (before this
-/// trial's episodes are appended).
+/// trial's episodes are appended); `test` is its first test episode.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn trial_record(
     trial: usize,
@@ -231,8 +278,8 @@ pub(crate) fn trial_record(
     times: TrialTimes,
     test: &ControlledEpisode,
     score: &EpisodeScore,
+    measure: &Measure,
 ) -> TrialRecord {
-    let links = score.link_error_deg.len();
     let (iterations, evaluations) = test.solver_effort_median();
     TrialRecord {
         trial,
@@ -247,10 +294,11 @@ pub(crate) fn trial_record(
         control_iterations_median: iterations,
         control_evaluations_median: evaluations,
         control_seconds: times.control,
-        test_error_deg: score.error_deg,
-        test_error_link_deg: score.link_error_deg.clone(),
+        score: score.score,
+        score_per_link: score.per_link.clone(),
+        success: measure.is_success(score.score),
         test_max_angle_deg: score.max_angle_deg.clone(),
-        data_max_angle_deg: data_max_angles_deg(data.states(), links),
+        data_max_angle_deg: max_angles_deg(data.angles(), data.n_links()),
         target_feature_gap: target_feature_gap(&ddm.encode_batch(data.frames()), z_ref),
         control_cost_mean: test.mean_cost(),
     }
@@ -258,7 +306,7 @@ pub(crate) fn trial_record(
 
 /// Distance from `z_ref` to the nearest of the features `z` (row-major, `z_ref.len()` wide),
 /// in units of the features' RMS distance to their mean. Near 0: the target looks like frames
-/// the model has seen; ≫ 1: `z_ref` is an extrapolation (DESIGN §8).
+/// the model has seen; ≫ 1: `z_ref` is an extrapolation (design §8).
 pub(crate) fn target_feature_gap(z: &[f32], z_ref: &[f32]) -> f64 {
     let n_z = z_ref.len();
     let rows = z.len() / n_z.max(1);

@@ -13,12 +13,13 @@ use super::config::LearnConfig;
 use super::episode::ControlledEpisode;
 use super::records::{trials_csv, Summary, TrialRecord};
 use super::run_dir::RunDir;
-use crate::data::{Dataset, Episode};
+use crate::data::Dataset;
 use crate::ddm::Ddm;
 use crate::{Error, Result};
 
-/// Layout version of a run folder; a resume refuses any other.
-pub const RUN_FORMAT_VERSION: u32 = 1;
+/// Layout version of a run folder; a resume refuses any other (2: the system's spec in
+/// `config.toml`, scores under the system's measure).
+pub const RUN_FORMAT_VERSION: u32 = 2;
 
 const STATE_FILE: &str = "state.json";
 const CONFIG_FILE: &str = "config.toml";
@@ -36,6 +37,10 @@ pub enum Stream {
     Init = 3,
     /// Validation split and minibatch order.
     Train = 4,
+    /// Where the system starts each data episode (for systems with random starts).
+    Start = 5,
+    /// Where the system starts each greedy test episode.
+    TestStart = 6,
 }
 
 /// The generator for `stream` of `trial` (and its `index`-th episode), from the run's seed.
@@ -43,6 +48,13 @@ pub fn stream_rng(seed: u64, stream: Stream, trial: usize, index: u64) -> ChaCha
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(((trial as u64) << 32) | (index << 8) | stream as u64);
     rng
+}
+
+impl Stream {
+    /// This stream's generator for `trial` and episode `index`, from `seed`.
+    pub fn rng(self, seed: u64, trial: usize, index: u64) -> ChaCha8Rng {
+        stream_rng(seed, self, trial, index)
+    }
 }
 
 /// A run's committed progress.
@@ -95,7 +107,7 @@ impl RunState {
             completed_trials: 0,
             dataset_rows: 0,
             dataset_episodes: 0,
-            parameters: config.ddm.n_params(config.env.links),
+            parameters: config.ddm.n_params(config.system.n_controls),
             records: Vec::new(),
             wall_seconds: 0.0,
             session_base: 0.0,
@@ -104,7 +116,19 @@ impl RunState {
 
     /// The run's saved configuration (`config.toml`), for resuming.
     pub fn saved_config(run: &RunDir) -> Result<LearnConfig> {
-        let config: LearnConfig = crate::config::read_toml(&run.join(CONFIG_FILE))?;
+        let path = run.join(CONFIG_FILE);
+        let config: LearnConfig = crate::config::read_toml(&path).map_err(|e| {
+            if is_earlier_layout(&path) {
+                Error::Corrupt {
+                    path: path.clone(),
+                    message: "written by an earlier p2t (a preset and [env] instead of \
+                              [system]); this version cannot continue it"
+                        .into(),
+                }
+            } else {
+                e
+            }
+        })?;
         config.validate()?;
         Ok(config)
     }
@@ -197,26 +221,24 @@ impl RunState {
 
     /// `trials.csv` and `summary.json`, derived from the records.
     pub fn write_tables(&self, run: &RunDir) -> Result<()> {
+        let config = RunState::saved_config(run)?;
         let links = self
             .records
             .first()
-            .map_or(1, |r| r.test_error_link_deg.len());
-        run.write("trials.csv", trials_csv(&self.records, links).as_bytes())?;
-        let summary = self.summary_with(run)?;
+            .map_or(0, |r| r.test_max_angle_deg.len());
+        let csv = trials_csv(&self.records, &config.system.measure, links);
+        run.write("trials.csv", csv.as_bytes())?;
+        let summary = self.summary(&config);
         let json = serde_json::to_string_pretty(&summary)
             .map_err(|e| Error::invalid(format!("cannot write the summary: {e}")))?;
         run.write("summary.json", json.as_bytes())
     }
 
-    fn summary_with(&self, run: &RunDir) -> Result<Summary> {
-        let config = RunState::saved_config(run)?;
-        Ok(self.summary(&config))
-    }
-
     /// The run's summary.
     pub fn summary(&self, config: &LearnConfig) -> Summary {
         Summary::from_records(
-            config.preset.name(),
+            &config.system.name,
+            &config.system.measure,
             config.seed,
             self.parameters,
             config.frames_per_trial(),
@@ -231,15 +253,9 @@ fn first_episodes(data: &Dataset, n: usize) -> Result<Dataset> {
     if data.episode_starts().len() == n {
         return Ok(data.clone());
     }
-    let meta = data.meta();
-    let mut out = Dataset::new(meta.env.clone(), meta.preset, meta.seed)?;
-    let (frame_len, dim, n_u) = (data.frame_len(), data.state_dim(), data.n_controls());
+    let mut out = data.empty_like();
     for rows in data.episodes().take(n) {
-        out.push_episode(Episode {
-            frames: data.frames()[rows.start * frame_len..rows.end * frame_len].to_vec(),
-            states: data.states()[rows.start * dim..rows.end * dim].to_vec(),
-            controls: data.controls()[rows.start * n_u..rows.end * n_u].to_vec(),
-        })?;
+        out.push_episode(data.episode(rows))?;
     }
     Ok(out)
 }
@@ -290,7 +306,8 @@ fn save_dataset(run: &RunDir, data: &Dataset) -> Result<()> {
     remove_dir_if_present(&old)
 }
 
-/// `tests/trial-<k>.csv`: the greedy test episode in the `simulate` CSV format.
+/// `tests/trial-<k>.csv`: the first greedy test episode, for p2t's arms in the `simulate`
+/// CSV format, for other systems as `t, state…, u…, reward`.
 fn write_test_csv(
     run: &RunDir,
     config: &LearnConfig,
@@ -298,11 +315,21 @@ fn write_test_csv(
     trial: usize,
 ) -> Result<()> {
     run.ensure_dir("tests")?;
-    let trajectory = test.trajectory(config.env.links, config.env.dt);
-    run.write(
-        format!("tests/trial-{trial}.csv"),
-        trajectory.to_csv().as_bytes(),
-    )
+    let system = &config.system;
+    let csv = if system.is_preset() {
+        test.trajectory(system.n_controls, system.dt).to_csv()
+    } else {
+        crate::data::episode_csv(&test.episode, system.n_controls, system.dt)
+    };
+    run.write(format!("tests/trial-{trial}.csv"), csv.as_bytes())
+}
+
+/// Whether the configuration file at `path` has the layout of format 1 (`preset` and `[env]`).
+fn is_earlier_layout(path: &Path) -> bool {
+    fs::read_to_string(path)
+        .ok()
+        .and_then(|text| text.parse::<toml::Table>().ok())
+        .is_some_and(|t| t.contains_key("preset") && t.contains_key("env"))
 }
 
 fn rename(from: &Path, to: &Path) -> Result<()> {

@@ -128,7 +128,7 @@ mod tests {
     fn frames_at(env: &mut Pendulum, angles: impl Iterator<Item = f64>) -> Vec<f32> {
         angles
             .flat_map(|a| {
-                env.reset(&[a, 0.0]).unwrap();
+                env.set_state(&[a, 0.0]).unwrap();
                 env.render()
             })
             .collect()
@@ -144,7 +144,10 @@ mod tests {
         let config = DdmConfig::for_preset(Preset::Pendulum);
         let pca = Pca::fit(&first, 1600, config.pca_dim).unwrap();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        let mut ddm = Ddm::new(&config, pca, 40, vec![6.0], None, &mut rng).unwrap();
+        let system =
+            crate::env::SystemSpec::preset(Preset::Pendulum, &Preset::Pendulum.env_config())
+                .unwrap();
+        let mut ddm = Ddm::new(&config, pca, &system, &mut rng).unwrap();
         let probe = frames_at(&mut env, (0..20).map(|i| i as f64 * 0.31));
         let before = ddm.encode_batch(&probe);
         let decoded_before = ddm.decode_batch(&before);

@@ -1,0 +1,390 @@
+//! Learning curves (paper Fig. 5): a run's score per trial, and many seeds' curves with their
+//! median, inter-quartile band and success rate.
+//!
+//! Errors and costs are drawn on a log axis: a linear one squeezes everything between 0.01°
+//! and 1° — where a held target lives — into one pixel row. Returns, which may be negative,
+//! keep a linear axis.
+
+use std::ops::Range;
+use std::path::Path;
+
+use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
+use plotters::prelude::*;
+
+use super::plot::{drawing_error, ensure_font, Canvas, FONT_FAMILY};
+use crate::env::Measure;
+use crate::Result;
+
+const LINK_COLOURS: [RGBColor; 2] = [RGBColor(200, 90, 20), RGBColor(30, 130, 60)];
+
+/// One trial of one run, as the curves draw it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CurvePoint {
+    pub trial: usize,
+    /// Frames the trial's model was trained on.
+    pub frames: usize,
+    pub score: f64,
+    /// The angle error per link (drawn for two links or more; empty otherwise).
+    pub per_link: Vec<f64>,
+}
+
+/// One trial across seeds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CurveBand {
+    pub trial: usize,
+    pub frames: usize,
+    pub median: f64,
+    pub q1: f64,
+    pub q3: f64,
+    pub success_rate: f64,
+}
+
+/// The value axis of a measure: log from `floor` for errors and costs, linear for returns.
+#[derive(Debug, Clone, Copy)]
+enum Axis {
+    Log { floor: f64, top: f64 },
+    Linear { bottom: f64, top: f64 },
+}
+
+impl Axis {
+    fn for_values(measure: &Measure, values: impl Iterator<Item = f64> + Clone) -> Axis {
+        let finite = values.filter(|v| v.is_finite());
+        let threshold = measure.threshold();
+        match measure {
+            Measure::AngleError => Axis::Log {
+                floor: 0.005,
+                top: 200.0,
+            },
+            Measure::FinalCost { .. } => {
+                let positive = finite.clone().filter(|&v| v > 0.0);
+                let low = positive
+                    .clone()
+                    .fold(threshold.unwrap_or(1.0), f64::min)
+                    .max(f64::MIN_POSITIVE);
+                let high = positive.fold(threshold.unwrap_or(1.0), f64::max);
+                Axis::Log {
+                    floor: low / 2.0,
+                    top: high * 2.0,
+                }
+            }
+            Measure::Return { .. } => {
+                let all = finite.chain(threshold);
+                let (lo, hi) = all.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                    (a.min(v), b.max(v))
+                });
+                let (lo, hi) = if lo.is_finite() {
+                    (lo, hi)
+                } else {
+                    (-1.0, 0.0)
+                };
+                let pad = ((hi - lo) * 0.05).max(1e-6);
+                Axis::Linear {
+                    bottom: lo - pad,
+                    top: hi + pad,
+                }
+            }
+        }
+    }
+
+    /// A value as drawn: on a log axis, clamped into its range.
+    fn clamp(self, v: f64) -> f64 {
+        match self {
+            Axis::Log { floor, top } => v.clamp(floor, top),
+            Axis::Linear { .. } => v,
+        }
+    }
+}
+
+/// `learning_curve.png`: a run's score per trial with the frames trained on and the success
+/// line of its measure.
+pub fn write_learning_curve(
+    path: &Path,
+    points: &[CurvePoint],
+    measure: &Measure,
+    title: &str,
+) -> Result<()> {
+    ensure_font()?;
+    let axis = Axis::for_values(measure, points.iter().map(|p| p.score));
+    let mut canvas = Canvas::new(900, 560);
+    {
+        let root = canvas.backend().into_drawing_area();
+        match axis {
+            Axis::Log { floor, top } => draw_curve(
+                &root,
+                points,
+                measure,
+                title,
+                axis,
+                (floor..top).log_scale(),
+            ),
+            Axis::Linear { bottom, top } => {
+                draw_curve(&root, points, measure, title, axis, bottom..top)
+            }
+        }
+        .map_err(|e| drawing_error(path, e))?;
+        root.present().map_err(|e| drawing_error(path, e))?;
+    }
+    canvas.write_png(path)
+}
+
+/// A value axis label as a person writes it: `0.01`, `1`, `100`, `-250`.
+fn value_label(v: &f64) -> String {
+    let text = format!("{:.3}", v);
+    text.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
+/// The x axis labels: `trial (frames)` at each trial.
+fn trial_labels(frames: Vec<(usize, usize)>) -> impl Fn(&f64) -> String {
+    move |x: &f64| {
+        let k = x.round() as usize;
+        match frames.iter().find(|(t, _)| *t == k) {
+            Some((t, f)) if (x - k as f64).abs() < 1e-6 => format!("{t} ({f})"),
+            _ => String::new(),
+        }
+    }
+}
+
+fn draw_curve<DB: DrawingBackend, Y>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    points: &[CurvePoint],
+    measure: &Measure,
+    title: &str,
+    axis: Axis,
+    y: Y,
+) -> std::result::Result<(), DrawingAreaErrorKind<DB::ErrorType>>
+where
+    Y: AsRangedCoord<Value = f64>,
+    Y::CoordDescType: ValueFormatter<f64>,
+{
+    root.fill(&WHITE)?;
+    let trials = points.len().max(1) as f64;
+    let label = trial_labels(points.iter().map(|p| (p.trial, p.frames)).collect());
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, (FONT_FAMILY, 22))
+        .margin(18)
+        .x_label_area_size(60)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.5..trials + 0.5, y)?;
+    chart
+        .configure_mesh()
+        .x_labels(points.len().max(1) + 1)
+        .x_label_formatter(&label)
+        .x_desc("controlled trial (frames trained on)")
+        .y_desc(measure.label())
+        .y_label_formatter(&value_label)
+        .label_style((FONT_FAMILY, 15))
+        .axis_desc_style((FONT_FAMILY, 17))
+        .draw()?;
+    if let Some(threshold) = measure.threshold() {
+        chart
+            .draw_series(DashedLineSeries::new(
+                [(0.5, threshold), (trials + 0.5, threshold)],
+                8,
+                6,
+                BLACK.stroke_width(1),
+            ))?
+            .label(format!("{} (success)", measure.success_rule()))
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK));
+    }
+    let links = points.first().map_or(0, |p| p.per_link.len());
+    if links > 1 {
+        for (k, colour) in LINK_COLOURS.iter().enumerate().take(links) {
+            let series: Vec<(f64, f64)> = points
+                .iter()
+                .map(|p| (p.trial as f64, axis.clamp(p.per_link[k])))
+                .collect();
+            chart
+                .draw_series(LineSeries::new(series, colour.stroke_width(1)))?
+                .label(format!("link {}", k + 1))
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], *colour));
+        }
+    }
+    let series: Vec<(f64, f64)> = points
+        .iter()
+        .map(|p| (p.trial as f64, axis.clamp(p.score)))
+        .collect();
+    let name = if links > 1 {
+        "test error (larger link)".to_string()
+    } else {
+        measure.label()
+    };
+    chart
+        .draw_series(LineSeries::new(series.clone(), BLUE.stroke_width(2)))?
+        .label(name)
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLUE.stroke_width(2)));
+    chart.draw_series(points.iter().zip(&series).map(|(p, &xy)| {
+        let style = if measure.is_success(p.score) {
+            BLUE.filled()
+        } else {
+            BLUE.stroke_width(2)
+        };
+        Circle::new(xy, 5, style)
+    }))?;
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .label_font((FONT_FAMILY, 15))
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()?;
+    Ok(())
+}
+
+/// `learning_curves.png`: every seed's curve, the median with its inter-quartile band, and the
+/// success rate per trial.
+pub fn write_learning_curves(
+    path: &Path,
+    seeds: &[Vec<CurvePoint>],
+    band: &[CurveBand],
+    measure: &Measure,
+    title: &str,
+) -> Result<()> {
+    ensure_font()?;
+    let values = seeds.iter().flatten().map(|p| p.score);
+    let axis = Axis::for_values(measure, values);
+    let mut canvas = Canvas::new(900, 760);
+    {
+        let root = canvas.backend().into_drawing_area();
+        let curves = Curves {
+            seeds,
+            band,
+            measure,
+            title,
+            axis,
+        };
+        match axis {
+            Axis::Log { floor, top } => curves.draw(&root, (floor..top).log_scale()),
+            Axis::Linear { bottom, top } => curves.draw(&root, bottom..top),
+        }
+        .map_err(|e| drawing_error(path, e))?;
+        root.present().map_err(|e| drawing_error(path, e))?;
+    }
+    canvas.write_png(path)
+}
+
+/// What the multi-seed figure draws.
+struct Curves<'a> {
+    seeds: &'a [Vec<CurvePoint>],
+    band: &'a [CurveBand],
+    measure: &'a Measure,
+    title: &'a str,
+    axis: Axis,
+}
+
+impl Curves<'_> {
+    fn draw<DB: DrawingBackend, Y>(
+        &self,
+        root: &DrawingArea<DB, plotters::coord::Shift>,
+        y: Y,
+    ) -> std::result::Result<(), DrawingAreaErrorKind<DB::ErrorType>>
+    where
+        Y: AsRangedCoord<Value = f64>,
+        Y::CoordDescType: ValueFormatter<f64>,
+    {
+        root.fill(&WHITE)?;
+        let (upper, lower) = root.split_vertically(540);
+        let trials = self.band.len().max(1) as f64;
+        let x_range: Range<f64> = 0.5..trials + 0.5;
+        let axis = self.axis;
+        let mut chart = ChartBuilder::on(&upper)
+            .caption(self.title, (FONT_FAMILY, 22))
+            .margin(18)
+            .x_label_area_size(40)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x_range.clone(), y)?;
+        chart
+            .configure_mesh()
+            .x_labels(self.band.len().max(1) + 1)
+            .x_label_formatter(&|x| format!("{}", x.round()))
+            .y_desc(self.measure.label())
+            .y_label_formatter(&value_label)
+            .label_style((FONT_FAMILY, 15))
+            .axis_desc_style((FONT_FAMILY, 17))
+            .draw()?;
+        let outline: Vec<(f64, f64)> = self
+            .band
+            .iter()
+            .map(|t| (t.trial as f64, axis.clamp(t.q3)))
+            .chain(
+                self.band
+                    .iter()
+                    .rev()
+                    .map(|t| (t.trial as f64, axis.clamp(t.q1))),
+            )
+            .collect();
+        chart
+            .draw_series(std::iter::once(Polygon::new(
+                outline,
+                BLUE.mix(0.18).filled(),
+            )))?
+            .label("inter-quartile range")
+            .legend(|(x, y)| {
+                Rectangle::new([(x, y - 5), (x + 20, y + 5)], BLUE.mix(0.18).filled())
+            });
+        for (i, seed) in self.seeds.iter().enumerate() {
+            let points: Vec<(f64, f64)> = seed
+                .iter()
+                .map(|p| (p.trial as f64, axis.clamp(p.score)))
+                .collect();
+            let grey = RGBColor(150, 150, 150);
+            let series = chart.draw_series(LineSeries::new(points, grey.stroke_width(1)))?;
+            if i == 0 {
+                series
+                    .label("one seed")
+                    .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], grey));
+            }
+        }
+        if let Some(threshold) = self.measure.threshold() {
+            chart
+                .draw_series(DashedLineSeries::new(
+                    [(0.5, threshold), (trials + 0.5, threshold)],
+                    8,
+                    6,
+                    BLACK.stroke_width(1),
+                ))?
+                .label(format!("{} (success)", self.measure.success_rule()))
+                .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK));
+        }
+        let median: Vec<(f64, f64)> = self
+            .band
+            .iter()
+            .map(|t| (t.trial as f64, axis.clamp(t.median)))
+            .collect();
+        chart
+            .draw_series(LineSeries::new(median.clone(), BLUE.stroke_width(3)))?
+            .label("median")
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLUE.stroke_width(3)));
+        chart.draw_series(median.iter().map(|&p| Circle::new(p, 4, BLUE.filled())))?;
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.9))
+            .border_style(BLACK)
+            .label_font((FONT_FAMILY, 15))
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()?;
+
+        let label = trial_labels(self.band.iter().map(|t| (t.trial, t.frames)).collect());
+        let mut rate = ChartBuilder::on(&lower)
+            .margin(18)
+            .x_label_area_size(60)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x_range, 0.0..1.05)?;
+        rate.configure_mesh()
+            .x_labels(self.band.len().max(1) + 1)
+            .x_label_formatter(&label)
+            .y_labels(3)
+            .x_desc("controlled trial (frames trained on)")
+            .y_desc("success rate")
+            .label_style((FONT_FAMILY, 15))
+            .axis_desc_style((FONT_FAMILY, 17))
+            .draw()?;
+        rate.draw_series(self.band.iter().map(|t| {
+            let x = t.trial as f64;
+            Rectangle::new(
+                [(x - 0.3, 0.0), (x + 0.3, t.success_rate)],
+                GREEN.mix(0.6).filled(),
+            )
+        }))?;
+        Ok(())
+    }
+}
