@@ -1,4 +1,4 @@
-//! Training speed of the DDM (DESIGN §9): one epoch over 5 000 triples at batch 128 for both
+//! Training speed of the DDM (design §9): one epoch over 5 000 triples at batch 128 for both
 //! architectures, the bare Adam step (joint loss, gradient, update) on one thread, and the
 //! PCA fit.
 //!

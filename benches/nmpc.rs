@@ -1,4 +1,4 @@
-//! The NMPC hot path (DESIGN §6, §9): one cost+gradient evaluation and one warm-started solve
+//! The NMPC hot path (design §6, §9): one cost+gradient evaluation and one warm-started solve
 //! at a control step, K = 15, for predictors of the paper's sizes with orthogonal-ish random
 //! weights. Targets (single link): evaluation < 30 µs, solve < 1 ms median on one core.
 //!

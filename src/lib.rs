@@ -11,20 +11,23 @@
 //! predictor; joint training) ─▶ control (latent NMPC, ε-greedy) ─▶ learn (Algorithm 1) ─▶ report
 //! ```
 //!
-//! - [`env`]: the single and double pendulum (uniform rods, friction, torque limits, RK4) and
-//!   the renderer that turns a state into the grayscale image the learner sees.
+//! - [`env`]: the [`env::Env`] boundary any system plugs into (a self-describing spec, reset,
+//!   step, render, the target frame; true state, angles and poses optional), and p2t's own
+//!   single and double pendulum (uniform rods, friction, torque limits, RK4) with their camera.
 //! - [`data`]: trajectories and datasets, and the CSV formats of the command-line tool.
 //! - [`pca`]: the fixed linear front end that reduces frames to their principal components.
 //! - [`ddm`]: the deep dynamical model — encoder, decoder, predictor — and its joint training.
 //! - [`nn`]: the small perceptrons, their batched passes and Adam, by hand.
 //! - [`control`]: latent-space NMPC (eq. 7) with L-BFGS-B, warm starts and ε-greedy
 //!   exploration, and the oracle check that drives it with the true dynamics.
-//! - [`learn`]: the adaptive loop of Algorithm 1, its run folders, resume and statistics.
+//! - [`learn`]: the adaptive loop of Algorithm 1 over any `Env`, its run folders, resume,
+//!   scoring by the system's own measure, and statistics.
 //! - [`config`]: configuration files and `--set key=value` overrides.
-//! - [`report`]: images, animations and figures.
+//! - [`report`]: images, animations, learning curves and the model's figures.
 //!
 //! The `p2t` binary is a thin shell over these modules (`src/cli`). Section numbers in comments
-//! (`§3`) refer to the design notes; equation numbers (`eq. 6`) to the paper.
+//! (`design §3`, or `§3` inside a module) refer to the project's design document,
+//! `docs/design.md`; equation numbers (`eq. 6`) to the paper.
 
 pub mod cli;
 pub mod config;

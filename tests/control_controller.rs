@@ -87,7 +87,7 @@ fn warm_start_needs_fewer_iterations_than_a_cold_start() {
 #[test]
 fn the_first_solve_at_rest_leaves_the_stationary_zero_sequence() {
     // The oracle on the pendulum without gravity is symmetric about "down": at rest the
-    // gradient at u = 0 is zero (DESIGN §8), so only a non-zero start can move.
+    // gradient at u = 0 is zero (design §8), so only a non-zero start can move.
     let config = Preset::Pendulum.env_config();
     let model = SimulatorModel::new(&config, 0.3).unwrap();
     let rest = model.features(&[0.0, 0.0]);

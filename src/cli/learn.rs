@@ -11,16 +11,7 @@ use crate::learn::{
     RunState, Summary,
 };
 
-/// Learn a controller from pixels: a random trial, then controlled trials, each retraining
-/// the model on everything seen and scoring it in a greedy test episode.
-///
-/// The command runs p2t's own systems. A system of your own (another crate's simulator, a rig
-/// with a camera) plugs into the same loop from Rust: implement `p2t::env::Env` (a spec,
-/// `reset`, `step`, `render`, `target_frame`) and call `p2t::learn::learn` with it — see
-/// `examples/custom_system.rs` and the README's "Bring your own system". Its run folders are
-/// the same, and `--resume` tells you when a run's system was made outside p2t.
 #[derive(Debug, clap::Args)]
-#[command(verbatim_doc_comment)]
 pub struct Args {
     /// Environment preset: pendulum, double-pendulum or pendulum-gravity.
     #[arg(long)]
@@ -100,10 +91,7 @@ fn resolve_config(args: &Args) -> Result<LearnConfig> {
     }
     config = crate::config::apply_overrides(&config, &args.overrides)?;
     // A preset's summary fields follow its (possibly overridden) physics.
-    config.system = config
-        .system
-        .rederived(&defaults.system)
-        .context("system")?;
+    config.system = config.system.rederived(&defaults.system)?;
     if let Some(seed) = args.seed {
         config.seed = seed;
     }

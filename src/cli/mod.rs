@@ -28,6 +28,16 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Learn to bring the system to its target from pixels alone (Algorithm 1): the main job.
+    ///
+    /// A random trial, then controlled trials, each retraining the model on everything seen
+    /// and scoring it in a greedy test episode by the system's own measure.
+    ///
+    /// Your own system: this command runs p2t's presets. A system of your own (another
+    /// crate's simulator, a rig with a camera) plugs into the same loop from Rust: implement
+    /// `p2t::env::Env` (a spec, reset, step, render, target_frame) and call
+    /// `p2t::learn::learn` with it; see examples/custom_system.rs and the README's "Bring your
+    /// own system". Its run folders are the same; `--resume` on one says that p2t cannot
+    /// recreate a system made elsewhere.
     Learn(learn::Args),
     /// Simulate a system under a given torque sequence and write its trajectory as CSV.
     Simulate(simulate::Args),

@@ -9,7 +9,7 @@ use crate::{Error, Result};
 /// from the generator passed to [`NmpcController::act`](super::NmpcController::act)).
 ///
 /// ## Reference
-/// Paper §5 (K = 15, λ = 0.01, ε = 0.2); DESIGN §6, §8 (warm start, non-zero first start).
+/// Paper §5 (K = 15, λ = 0.01, ε = 0.2); design §6, §8 (warm start, non-zero first start).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct NmpcConfig {

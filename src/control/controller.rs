@@ -41,7 +41,7 @@ pub struct Plan {
 /// Warm start: each solve starts from the previous plan shifted by one period, its last step
 /// repeated, because the optimum moves little between frames. The first solve of an episode
 /// starts from a random sequence instead: at rest, with a model symmetric about "down", the
-/// gradient at the zero sequence is exactly zero and L-BFGS-B would stop there (DESIGN §8).
+/// gradient at the zero sequence is exactly zero and L-BFGS-B would stop there (design §8).
 /// With `multi_start`, the constant sequences `±u_max` are tried too and the best kept.
 ///
 /// The controller remembers the torques its last [`NmpcController::act`] returned, planned or
@@ -52,7 +52,7 @@ pub struct Plan {
 ///
 /// ## Reference
 /// Paper §4.1 (apply `u_0*`, re-plan at the next frame), §4.2 and Algorithm 1 (ε-greedy);
-/// DESIGN §6, §8.
+/// design §6, §8.
 pub struct NmpcController<M: LatentModel = MlpPredictor> {
     problem: NmpcProblem<M>,
     settings: SolverSettings,

@@ -197,7 +197,7 @@ unsafe fn backward_layers_avx2(
     backward_layers::<true>(layers, acts, g_out, g_in, nonzero)
 }
 
-/// The learned predictor `ẑ_{k+1} = f_pred(z_{k−1}, z_k, u_k/u_max)` (DESIGN §5), or
+/// The learned predictor `ẑ_{k+1} = f_pred(z_{k−1}, z_k, u_k/u_max)` (design §5), or
 /// `f_pred(z_{k−1}, z_k, u_{k−1}/u_max, u_k/u_max)` when trained with the previous torque
 /// (see [`LatentModel`] for why), evaluated in `f64` from its `f32` weights.
 ///
@@ -207,7 +207,7 @@ unsafe fn backward_layers_avx2(
 /// line-search failures near the optimum. The `f32` weights are represented exactly.
 ///
 /// ## Reference
-/// Paper eq. 3c and §3.3 (`5×100×100×2` single, `10×200×200×4` double); DESIGN §6, §8
+/// Paper eq. 3c and §3.3 (`5×100×100×2` single, `10×200×200×4` double); design §6, §8
 /// (inputs `u/u_max`).
 #[derive(Debug, Clone)]
 pub struct MlpPredictor {

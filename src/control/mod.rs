@@ -1,4 +1,4 @@
-//! Latent-space NMPC (DESIGN §6): choose the torques whose predicted features come closest to
+//! Latent-space NMPC (design §6): choose the torques whose predicted features come closest to
 //! the target's, apply the first, repeat at the next frame.
 //!
 //! Three parts, kept apart so each can be checked alone:
@@ -14,7 +14,7 @@
 //! true dynamics ([`SimulatorModel`], the oracle check of [`oracle_episode`]).
 //!
 //! ## Reference
-//! Paper §4 (eq. 7, Algorithm 1); DESIGN §6 and §8.
+//! Paper §4 (eq. 7, Algorithm 1); design §6 and §8.
 
 mod config;
 mod controller;

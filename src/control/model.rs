@@ -16,7 +16,7 @@ use crate::Result;
 /// The problem owns one [`LatentModel::Tape`] per step of the horizon, so a model keeps in it
 /// whatever its backward pass needs (activations, Jacobians) and the rollout allocates
 /// nothing. Torques are passed in physical units (N·m); a model that wants them scaled
-/// (the learned predictor takes `u/u_max`, DESIGN §8) scales them itself, so its gradient is
+/// (the learned predictor takes `u/u_max`, design §8) scales them itself, so its gradient is
 /// with respect to the physical torque.
 ///
 /// Implemented by [`MlpPredictor`](super::MlpPredictor) (the learned model) and

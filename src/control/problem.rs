@@ -18,11 +18,11 @@ use crate::{Error, Result};
 /// rollout and the adjoint touch is allocated here, once: an evaluation allocates nothing.
 ///
 /// The paper writes the state sum over `k = 0..K−1`; `ẑ_0 = z_0` does not depend on the
-/// torques, so we follow DESIGN §6 and sum the predictions `k = 1..K` instead, which also
+/// torques, so we follow design §6 and sum the predictions `k = 1..K` instead, which also
 /// rewards the last torque.
 ///
 /// ## Reference
-/// Paper eq. 7 and §4.1; DESIGN §6 (K = 15, λ = 0.01, exact reverse-mode gradient).
+/// Paper eq. 7 and §4.1; design §6 (K = 15, λ = 0.01, exact reverse-mode gradient).
 pub struct NmpcProblem<M: LatentModel> {
     model: M,
     horizon: usize,

@@ -118,7 +118,7 @@ pub struct Solution {
 ///
 /// ## Reference
 /// Byrd, Lu, Nocedal & Zhu (1995), *A limited memory algorithm for bound constrained
-/// optimization*; Zhu et al. (1997), ACM TOMS Algorithm 778; DESIGN §9 (why `basin`).
+/// optimization*; Zhu et al. (1997), ACM TOMS Algorithm 778; design §9 (why `basin`).
 pub fn minimize_bounded<O: Objective + ?Sized>(
     objective: &mut O,
     x0: &[f64],

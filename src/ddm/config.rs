@@ -170,7 +170,7 @@ impl Default for TrainConfig {
     ///
     /// Measured on `pendulum`, 1 000 random frames, seed 1 (validation R + P + L):
     /// lr 1e-3 gave 36.5 at 1k steps, 27.9 at 10k (the best), 30.1 at 20k, while the training
-    /// loss kept falling (DESIGN §8) — so the budget is set by early stopping, with 20k as the
+    /// loss kept falling (design §8) — so the budget is set by early stopping, with 20k as the
     /// cap (about 16 s here). lr 3e-4 reached 28.7 at 10k (lower P, higher R), lr 3e-3 no
     /// better at 4k, batch 32 28.8 at 10k, α = 50 or a stopped consistency gradient did not
     /// lower P on held-out data.

@@ -10,7 +10,7 @@
 //! - checkpoints ([`Ddm::save`], [`Ddm::load`]) and the latent sweeps of paper Fig. 4.
 //!
 //! ## Reference
-//! Paper §3 (eq. 3–7) and §5; DESIGN §5.
+//! Paper §3 (eq. 3–7) and §5; design §5.
 
 mod checkpoint;
 mod config;

@@ -94,7 +94,7 @@ impl DdmNets {
 ///
 /// ## Reference
 /// Paper §3.1, eq. 3: `z_t = f_enc(x_t)`, `x̃_t = f_dec(z_t)`,
-/// `ẑ_{t+1} = f_pred(z_{t−1}, z_t, u_t)`, `x̂_{t+1} = f_dec(ẑ_{t+1})`; DESIGN §5. The
+/// `ẑ_{t+1} = f_pred(z_{t−1}, z_t, u_t)`, `x̂_{t+1} = f_dec(ẑ_{t+1})`; design §5. The
 /// predictor sees the torque divided by its limit (§8), so that all its inputs are O(1).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Ddm {

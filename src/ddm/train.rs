@@ -254,7 +254,7 @@ pub fn train_fresh<R: Rng + Clone>(
 /// with `parallel` on or off. `progress` is called after every epoch.
 ///
 /// ## Reference
-/// Paper §3.2 (eq. 6, 7), §3.3 (Adam), DESIGN §5; the validation split and early stopping are
+/// Paper §3.2 (eq. 6, 7), §3.3 (Adam), design §5; the validation split and early stopping are
 /// our additions (§5).
 pub fn train<R: Rng + ?Sized>(
     ddm: &mut Ddm,

@@ -1,11 +1,15 @@
-//! Environments (§2): the physical systems the agent learns to control, and the camera that is
+//! Environments (design §2): the systems the agent learns to control, and the camera that is
 //! all it ever sees of them.
 //!
-//! Both systems are uniform rods with viscous joint friction and saturating actuators, driven by
-//! a torque held constant over each control period (zero-order hold) and integrated with
-//! fixed-step RK4. Angles are measured from the start pose "down", counter-clockwise; the target
-//! is "up" (180°). The true state is exposed for evaluation and plots only — the learner never
-//! sees it.
+//! [`Env`] is the boundary: any system that can describe itself ([`SystemSpec`]), start an
+//! episode, take an input for one control period and show a frame can be learned, whether it
+//! is one of p2t's presets, another crate's simulator or a rig with a camera.
+//!
+//! p2t's own systems are uniform rods with viscous joint friction and saturating actuators,
+//! driven by a torque held constant over each control period (zero-order hold) and integrated
+//! with fixed-step RK4. Angles are measured from the start pose "down", counter-clockwise; the
+//! target is "up" (180°). The true state is exposed for evaluation and plots only — the learner
+//! never sees it.
 
 mod config;
 mod double;

@@ -97,7 +97,7 @@ impl SystemSpec {
         let derived = SystemSpec::preset(preset, &config)?;
         let edited = |field: &str| {
             Error::invalid(format!(
-                "{field} of a preset follows from its physics: set params.{} instead",
+                "system.{field} of a preset follows from its physics: set system.params.{} instead",
                 if field == "n_controls" {
                     "links"
                 } else {

@@ -1,5 +1,5 @@
 //! Small fully connected networks, written by hand over `matrixmultiply` (§9: for nets this
-//! small, per-operation framework overhead dominates; see DESIGN §9's measurements).
+//! small, per-operation framework overhead dominates; see design §9's measurements).
 //!
 //! - [`Mlp`]: the paper's `Linear–ReLU–Linear–ReLU–Linear` perceptron, row-major weights.
 //! - batched passes ([`Mlp::forward_batch`], [`Mlp::backward_batch`]) over a reusable

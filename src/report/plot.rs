@@ -2,7 +2,7 @@
 //! into, PNG output, and a cyclic colour map for angles.
 //!
 //! `plotters` is built without its system-font and image features (no fontconfig, no image
-//! crate; DESIGN §9), so the font is the bundled DejaVu Sans registered with its `ab_glyph`
+//! crate; design §9), so the font is the bundled DejaVu Sans registered with its `ab_glyph`
 //! support, and the PNG is written here with the `png` crate.
 
 use std::fs::File;

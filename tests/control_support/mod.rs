@@ -1,5 +1,5 @@
 //! Shared by the control tests and the NMPC benchmark: predictors of the paper's sizes with
-//! orthogonal-ish random weights, like the ones training starts from (DESIGN §5).
+//! orthogonal-ish random weights, like the ones training starts from (design §5).
 
 #![allow(dead_code)]
 
