@@ -75,16 +75,16 @@ fn the_papers_architectures_have_the_papers_parameter_counts() {
 
 fn forward_f64(mlp: &Mlp, x: &[f64]) -> Vec<f64> {
     let mut h = x.to_vec();
-    for (i, layer) in mlp.layers.iter().enumerate() {
-        let mut out: Vec<f64> = (0..layer.n_out)
+    for (i, layer) in mlp.layers().iter().enumerate() {
+        let mut out: Vec<f64> = (0..layer.n_out())
             .map(|o| {
-                layer.bias[o] as f64
-                    + (0..layer.n_in)
-                        .map(|j| layer.weight[o * layer.n_in + j] as f64 * h[j])
+                layer.bias()[o] as f64
+                    + (0..layer.n_in())
+                        .map(|j| layer.weight()[o * layer.n_in() + j] as f64 * h[j])
                         .sum::<f64>()
             })
             .collect();
-        if i + 1 < mlp.layers.len() {
+        if i + 1 < mlp.layers().len() {
             out.iter_mut().for_each(|v| *v = v.max(0.0));
         }
         h = out;

@@ -12,16 +12,16 @@ use rand_distr::{Distribution, StandardNormal};
 /// An independent f64 forward pass over the network's (f32) weights.
 fn forward_f64(mlp: &Mlp, x: &[f64]) -> Vec<f64> {
     let mut h = x.to_vec();
-    for (i, layer) in mlp.layers.iter().enumerate() {
-        let mut out: Vec<f64> = (0..layer.n_out)
+    for (i, layer) in mlp.layers().iter().enumerate() {
+        let mut out: Vec<f64> = (0..layer.n_out())
             .map(|o| {
-                layer.bias[o] as f64
-                    + (0..layer.n_in)
-                        .map(|j| layer.weight[o * layer.n_in + j] as f64 * h[j])
+                layer.bias()[o] as f64
+                    + (0..layer.n_in())
+                        .map(|j| layer.weight()[o * layer.n_in() + j] as f64 * h[j])
                         .sum::<f64>()
             })
             .collect();
-        if i + 1 < mlp.layers.len() {
+        if i + 1 < mlp.layers().len() {
             out.iter_mut().for_each(|v| *v = v.max(0.0));
         }
         h = out;
@@ -218,10 +218,13 @@ fn orthogonal_init_has_zero_biases_and_is_seeded() {
     let c = Mlp::orthogonal(&[5, 100, 100, 2], &mut ChaCha8Rng::seed_from_u64(2));
     assert_eq!(a, b);
     assert_ne!(a, c);
-    assert!(a.layers.iter().all(|l| l.bias.iter().all(|&v| v == 0.0)));
+    assert!(a
+        .layers()
+        .iter()
+        .all(|l| l.bias().iter().all(|&v| v == 0.0)));
     assert_eq!(a.n_params(), 10_902);
     // 100×100 is square: WᵀW = I.
-    let w = &a.layers[1].weight;
+    let w = a.layers()[1].weight();
     for i in 0..100 {
         let norm: f32 = (0..100).map(|k| w[k * 100 + i] * w[k * 100 + i]).sum();
         assert!((norm - 1.0).abs() < 1e-4);

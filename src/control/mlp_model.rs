@@ -25,8 +25,8 @@ struct DenseLayer {
 
 impl DenseLayer {
     fn from_linear(layer: &crate::nn::Linear) -> Self {
-        let (n_in, n_out) = (layer.n_in, layer.n_out);
-        let by_output: Vec<f64> = layer.weight.iter().map(|&w| f64::from(w)).collect();
+        let (n_in, n_out) = (layer.n_in(), layer.n_out());
+        let by_output: Vec<f64> = layer.weight().iter().map(|&w| f64::from(w)).collect();
         let mut by_input = vec![0.0; n_in * n_out];
         for o in 0..n_out {
             for i in 0..n_in {
@@ -38,7 +38,7 @@ impl DenseLayer {
             n_out,
             by_input,
             by_output,
-            bias: layer.bias.iter().map(|&b| f64::from(b)).collect(),
+            bias: layer.bias().iter().map(|&b| f64::from(b)).collect(),
         }
     }
 
@@ -243,7 +243,7 @@ impl MlpPredictor {
     pub fn new(predictor: &Mlp, u_max: &[f64]) -> Result<Self> {
         let n_u = u_max.len();
         let n_z = predictor.n_out();
-        if predictor.layers.is_empty() {
+        if predictor.layers().is_empty() {
             return Err(Error::invalid("the predictor has no layers"));
         }
         if n_u == 0 {
@@ -262,33 +262,35 @@ impl MlpPredictor {
                 2 * n_z + 2 * n_u,
             )));
         };
-        for (i, pair) in predictor.layers.windows(2).enumerate() {
-            if pair[0].n_out != pair[1].n_in {
+        for (i, pair) in predictor.layers().windows(2).enumerate() {
+            if pair[0].n_out() != pair[1].n_in() {
                 return Err(Error::invalid(format!(
                     "predictor layer {} has {} outputs but layer {} takes {} inputs",
                     i,
-                    pair[0].n_out,
+                    pair[0].n_out(),
                     i + 1,
-                    pair[1].n_in
+                    pair[1].n_in()
                 )));
             }
         }
-        for layer in &predictor.layers {
-            if layer.weight.len() != layer.n_in * layer.n_out || layer.bias.len() != layer.n_out {
+        for layer in predictor.layers() {
+            if layer.weight().len() != layer.n_in() * layer.n_out()
+                || layer.bias().len() != layer.n_out()
+            {
                 return Err(Error::invalid(format!(
                     "a {}×{} layer needs {} weights and {} biases, got {} and {}",
-                    layer.n_out,
-                    layer.n_in,
-                    layer.n_in * layer.n_out,
-                    layer.n_out,
-                    layer.weight.len(),
-                    layer.bias.len()
+                    layer.n_out(),
+                    layer.n_in(),
+                    layer.n_in() * layer.n_out(),
+                    layer.n_out(),
+                    layer.weight().len(),
+                    layer.bias().len()
                 )));
             }
             if !layer
-                .weight
+                .weight()
                 .iter()
-                .chain(&layer.bias)
+                .chain(layer.bias())
                 .all(|v| v.is_finite())
             {
                 return Err(Error::NonFinite("a predictor weight".into()));
@@ -300,7 +302,7 @@ impl MlpPredictor {
             )));
         }
         let layers: Vec<DenseLayer> = predictor
-            .layers
+            .layers()
             .iter()
             .map(DenseLayer::from_linear)
             .collect();

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{Ddm, DdmConfig, DdmNets, TrainConfig};
 use crate::env::Preset;
-use crate::nn::Mlp;
+use crate::nn::{Linear, Mlp};
 use crate::pca::Pca;
 use crate::{Error, Result};
 
@@ -63,18 +63,18 @@ fn f32_tensor(name: String, shape: Vec<usize>, data: &[f32]) -> Owned {
 }
 
 fn net_tensors(prefix: &str, mlp: &Mlp, out: &mut Vec<Owned>) {
-    for (i, layer) in mlp.layers.iter().enumerate() {
+    for (i, layer) in mlp.layers().iter().enumerate() {
         // Linear layers sit at even indices of Sequential(Linear, ReLU, Linear, ReLU, Linear).
         let at = 2 * i;
         out.push(f32_tensor(
             format!("{prefix}.{at}.weight"),
-            vec![layer.n_out, layer.n_in],
-            &layer.weight,
+            vec![layer.n_out(), layer.n_in()],
+            layer.weight(),
         ));
         out.push(f32_tensor(
             format!("{prefix}.{at}.bias"),
-            vec![layer.n_out],
-            &layer.bias,
+            vec![layer.n_out()],
+            layer.bias(),
         ));
     }
 }
@@ -174,23 +174,23 @@ impl Ddm {
                 .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
                 .collect()
         };
+        // `read` checks each tensor's shape against `sizes`; the constructors hold the layers to
+        // it, so a failure of theirs here would mean a file this code cannot have written.
+        let in_weights = |e: Error| corrupt(&weights_path, e.to_string());
         let read_net = |prefix: &str, sizes: &[usize]| -> Result<Mlp> {
-            let mut mlp = Mlp::zeros(sizes);
-            for (i, layer) in mlp.layers.iter_mut().enumerate() {
-                let at = 2 * i;
-                let w = read(
-                    &format!("{prefix}.{at}.weight"),
-                    &[layer.n_out, layer.n_in],
-                    Dtype::F32,
-                )?;
-                layer.weight = as_f32(w);
-                layer.bias = as_f32(read(
-                    &format!("{prefix}.{at}.bias"),
-                    &[layer.n_out],
-                    Dtype::F32,
-                )?);
-            }
-            Ok(mlp)
+            let layers = sizes
+                .windows(2)
+                .enumerate()
+                .map(|(i, w)| {
+                    let (n_in, n_out, at) = (w[0], w[1], 2 * i);
+                    let weight =
+                        read(&format!("{prefix}.{at}.weight"), &[n_out, n_in], Dtype::F32)?;
+                    let bias = read(&format!("{prefix}.{at}.bias"), &[n_out], Dtype::F32)?;
+                    Linear::from_parts(n_in, n_out, as_f32(weight), as_f32(bias))
+                        .map_err(in_weights)
+                })
+                .collect::<Result<Vec<_>>>()?;
+            Mlp::from_layers(layers).map_err(in_weights)
         };
         let nets = DdmNets {
             encoder: read_net("encoder", &meta.sizes.encoder)?,

@@ -9,7 +9,6 @@
 //! could not represent.
 
 use crate::ddm::Ddm;
-use crate::nn::Linear;
 use crate::pca::Pca;
 use crate::Result;
 
@@ -32,11 +31,15 @@ pub fn carry_across_pca(ddm: &mut Ddm, new: Pca) -> Result<()> {
         .collect(); // C_new (μ_old − μ_new)
     ddm.set_pca(new)?;
     let nets = ddm.nets_mut();
-    if let Some(first) = nets.encoder.layers.first_mut() {
-        fold_into_input(first, &t, &s, k);
+    let (encoder, decoder) = (&mut nets.encoder, &mut nets.decoder);
+    if !encoder.layers().is_empty() {
+        let (weight, bias) = encoder.layer_params_mut(0);
+        fold_into_input(weight, bias, &t, &s, k);
     }
-    if let Some(last) = nets.decoder.layers.last_mut() {
-        fold_into_output(last, &t, &back, k);
+    if let Some(last) = decoder.layers().len().checked_sub(1) {
+        let n_in = decoder.layers()[last].n_in();
+        let (weight, bias) = decoder.layer_params_mut(last);
+        fold_into_output(weight, bias, n_in, &t, &back, k);
     }
     Ok(())
 }
@@ -84,38 +87,49 @@ fn project(components: &[f32], v: &[f64], k: usize, d: usize) -> Vec<f64> {
 }
 
 /// A layer reading `y_old = T y_new + s` becomes one reading `y_new`: `W' = W T`, `b' = b + W s`.
-fn fold_into_input(layer: &mut Linear, t: &[f64], s: &[f64], k: usize) {
-    let mut weight = vec![0.0f32; layer.weight.len()];
-    for o in 0..layer.n_out {
-        let row = &layer.weight[o * k..(o + 1) * k];
+///
+/// `weight` is the layer's row-major `n_out × k` matrix and `bias` its `n_out` biases; both are
+/// rewritten in place, so the layer keeps its shape.
+fn fold_into_input(weight: &mut [f32], bias: &mut [f32], t: &[f64], s: &[f64], k: usize) {
+    debug_assert_eq!(weight.len(), bias.len() * k);
+    let mut folded = vec![0.0f32; weight.len()];
+    for (o, b) in bias.iter_mut().enumerate() {
+        let row = &weight[o * k..(o + 1) * k];
         for j in 0..k {
-            weight[o * k + j] = (0..k).map(|i| row[i] as f64 * t[i * k + j]).sum::<f64>() as f32;
+            folded[o * k + j] = (0..k).map(|i| row[i] as f64 * t[i * k + j]).sum::<f64>() as f32;
         }
         let shift: f64 = row.iter().zip(s).map(|(w, s)| *w as f64 * s).sum();
-        layer.bias[o] = (layer.bias[o] as f64 + shift) as f32;
+        *b = (*b as f64 + shift) as f32;
     }
-    layer.weight = weight;
+    weight.copy_from_slice(&folded);
 }
 
 /// A layer writing `y_old` becomes one writing `y_new = Tᵀ y_old + c`: `W' = Tᵀ W`,
 /// `b' = Tᵀ b + c`.
-fn fold_into_output(layer: &mut Linear, t: &[f64], c: &[f64], k: usize) {
-    let n_in = layer.n_in;
-    let mut weight = vec![0.0f32; layer.weight.len()];
-    let mut bias = vec![0.0f32; k];
+///
+/// `weight` is the layer's row-major `k × n_in` matrix and `bias` its `k` biases; both are
+/// rewritten in place, so the layer keeps its shape.
+fn fold_into_output(
+    weight: &mut [f32],
+    bias: &mut [f32],
+    n_in: usize,
+    t: &[f64],
+    c: &[f64],
+    k: usize,
+) {
+    debug_assert_eq!((weight.len(), bias.len()), (k * n_in, k));
+    let mut folded = vec![0.0f32; weight.len()];
+    let mut folded_bias = vec![0.0f32; k];
     for j in 0..k {
         for h in 0..n_in {
-            weight[j * n_in + h] = (0..k)
-                .map(|i| t[i * k + j] * layer.weight[i * n_in + h] as f64)
+            folded[j * n_in + h] = (0..k)
+                .map(|i| t[i * k + j] * weight[i * n_in + h] as f64)
                 .sum::<f64>() as f32;
         }
-        bias[j] = ((0..k)
-            .map(|i| t[i * k + j] * layer.bias[i] as f64)
-            .sum::<f64>()
-            + c[j]) as f32;
+        folded_bias[j] = ((0..k).map(|i| t[i * k + j] * bias[i] as f64).sum::<f64>() + c[j]) as f32;
     }
-    layer.weight = weight;
-    layer.bias = bias;
+    weight.copy_from_slice(&folded);
+    bias.copy_from_slice(&folded_bias);
 }
 
 #[cfg(test)]

@@ -36,12 +36,12 @@ impl MlpWorkspace {
 
     fn prepare(&mut self, mlp: &Mlp, batch: usize) {
         self.batch = batch;
-        let n = mlp.layers.len();
+        let n = mlp.layers().len();
         self.outputs.resize_with(n, Vec::new);
         self.deltas.resize_with(n, Vec::new);
-        for (i, layer) in mlp.layers.iter().enumerate() {
-            self.outputs[i].resize(batch * layer.n_out, 0.0);
-            self.deltas[i].resize(batch * layer.n_out, 0.0);
+        for (i, layer) in mlp.layers().iter().enumerate() {
+            self.outputs[i].resize(batch * layer.n_out(), 0.0);
+            self.deltas[i].resize(batch * layer.n_out(), 0.0);
         }
     }
 }
@@ -57,21 +57,21 @@ impl Mlp {
     ) -> &'w [f32] {
         assert_eq!(x.len(), batch * self.n_in(), "forward_batch: input size");
         ws.prepare(self, batch);
-        let last = self.layers.len().saturating_sub(1);
-        for (i, layer) in self.layers.iter().enumerate() {
+        let last = self.layers().len().saturating_sub(1);
+        for (i, layer) in self.layers().iter().enumerate() {
             let (before, rest) = ws.outputs.split_at_mut(i);
             let input: &[f32] = if i == 0 { x } else { &before[i - 1] };
             let out = &mut rest[0];
-            for row in out.chunks_exact_mut(layer.n_out) {
-                row.copy_from_slice(&layer.bias);
+            for row in out.chunks_exact_mut(layer.n_out()) {
+                row.copy_from_slice(layer.bias());
             }
             sgemm(
                 false,
                 true,
-                (batch, layer.n_in, layer.n_out),
+                (batch, layer.n_in(), layer.n_out()),
                 1.0,
                 input,
-                &layer.weight,
+                layer.weight(),
                 1.0,
                 out,
             );
@@ -97,7 +97,7 @@ impl Mlp {
         d_in: Option<&mut [f32]>,
     ) {
         let batch = ws.batch;
-        let n = self.layers.len();
+        let n = self.layers().len();
         assert_eq!(x.len(), batch * self.n_in(), "backward_batch: input size");
         assert_eq!(
             d_out.len(),
@@ -107,28 +107,28 @@ impl Mlp {
         debug_assert_eq!(grad.sizes(), self.sizes());
         ws.deltas[n - 1].copy_from_slice(d_out);
         for i in (0..n).rev() {
-            let layer = &self.layers[i];
-            let g = &mut grad.layers[i];
+            let layer = &self.layers()[i];
+            let (g_weight, g_bias) = grad.layer_params_mut(i);
             let (deltas_before, deltas_rest) = ws.deltas.split_at_mut(i);
             let delta = &deltas_rest[0];
             let input: &[f32] = if i == 0 { x } else { &ws.outputs[i - 1] };
             sgemm(
                 true,
                 false,
-                (layer.n_out, batch, layer.n_in),
+                (layer.n_out(), batch, layer.n_in()),
                 1.0,
                 delta,
                 input,
                 1.0,
-                &mut g.weight,
+                g_weight,
             );
-            for row in delta.chunks_exact(layer.n_out) {
-                g.bias.iter_mut().zip(row).for_each(|(b, d)| *b += d);
+            for row in delta.chunks_exact(layer.n_out()) {
+                g_bias.iter_mut().zip(row).for_each(|(b, d)| *b += d);
             }
             if i > 0 {
                 let prev = &mut deltas_before[i - 1];
-                let dims = (batch, layer.n_out, layer.n_in);
-                sgemm(false, false, dims, 1.0, delta, &layer.weight, 0.0, prev);
+                let dims = (batch, layer.n_out(), layer.n_in());
+                sgemm(false, false, dims, 1.0, delta, layer.weight(), 0.0, prev);
                 // ReLU: the error passes only where the unit was active.
                 prev.iter_mut().zip(&ws.outputs[i - 1]).for_each(|(d, &a)| {
                     if a <= 0.0 {
@@ -138,16 +138,20 @@ impl Mlp {
             }
         }
         if let Some(d_in) = d_in {
-            let layer = &self.layers[0];
-            assert_eq!(d_in.len(), batch * layer.n_in, "backward_batch: d_in size");
-            let dims = (batch, layer.n_out, layer.n_in);
+            let layer = &self.layers()[0];
+            assert_eq!(
+                d_in.len(),
+                batch * layer.n_in(),
+                "backward_batch: d_in size"
+            );
+            let dims = (batch, layer.n_out(), layer.n_in());
             sgemm(
                 false,
                 false,
                 dims,
                 1.0,
                 &ws.deltas[0],
-                &layer.weight,
+                layer.weight(),
                 0.0,
                 d_in,
             );

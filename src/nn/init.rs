@@ -5,7 +5,7 @@ use faer::Mat;
 use rand::Rng;
 use rand_distr::StandardNormal;
 
-use super::{Linear, Mlp};
+use super::Mlp;
 
 /// A `rows × cols` matrix with orthonormal rows (if `rows ≤ cols`) or columns (otherwise),
 /// row-major: the Q factor of a Gaussian matrix's QR decomposition, signs fixed by `diag(R)`
@@ -33,17 +33,13 @@ pub fn orthogonal_matrix<R: Rng + ?Sized>(rows: usize, cols: usize, rng: &mut R)
 impl Mlp {
     /// A network with the given layer widths, orthogonal weights and zero biases (§5).
     pub fn orthogonal<R: Rng + ?Sized>(sizes: &[usize], rng: &mut R) -> Self {
-        Mlp {
-            layers: sizes
-                .windows(2)
-                .map(|w| Linear {
-                    n_in: w[0],
-                    n_out: w[1],
-                    weight: orthogonal_matrix(w[1], w[0], rng),
-                    bias: vec![0.0; w[1]],
-                })
-                .collect(),
+        let mut mlp = Mlp::zeros(sizes);
+        // Layer by layer, input first: the order of the draws from `rng` is part of the seed's
+        // meaning.
+        for ((weight, _), w) in mlp.params_mut().zip(sizes.windows(2)) {
+            weight.copy_from_slice(&orthogonal_matrix(w[1], w[0], rng));
         }
+        mlp
     }
 }
 

@@ -1,17 +1,24 @@
 //! The paper's `Linear–ReLU–Linear–ReLU–Linear` perceptrons.
+//!
+//! The fields are private so that the shapes are checked once, where a layer or a network is
+//! built ([`Linear::from_parts`], [`Mlp::from_layers`], or the constructors that produce
+//! consistent shapes by design), and every pass after that can rely on them. Parameter
+//! *values* stay writable through slices ([`Mlp::tensors_mut`], [`Mlp::layer_params_mut`]),
+//! which cannot change a length.
 
-use serde::{Deserialize, Serialize};
+use crate::{Error, Result};
 
 /// One affine layer `y = W x + b`.
 ///
 /// `weight` is row-major `n_out × n_in` (row `o` holds the weights into output `o`), the layout
-/// PyTorch uses, so checkpoints read the same way in both.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// PyTorch uses, so checkpoints read the same way in both. Invariant: `weight` holds
+/// `n_in · n_out` values and `bias` holds `n_out`.
+#[derive(Debug, Clone, PartialEq)]
 pub struct Linear {
-    pub n_in: usize,
-    pub n_out: usize,
-    pub weight: Vec<f32>,
-    pub bias: Vec<f32>,
+    n_in: usize,
+    n_out: usize,
+    weight: Vec<f32>,
+    bias: Vec<f32>,
 }
 
 impl Linear {
@@ -23,6 +30,64 @@ impl Linear {
             weight: vec![0.0; n_in * n_out],
             bias: vec![0.0; n_out],
         }
+    }
+
+    /// A layer from its weights (row-major `n_out × n_in`) and biases; fails, naming the
+    /// tensor, unless they hold exactly `n_in · n_out` and `n_out` values.
+    pub fn from_parts(n_in: usize, n_out: usize, weight: Vec<f32>, bias: Vec<f32>) -> Result<Self> {
+        let Some(n_weights) = n_in.checked_mul(n_out) else {
+            return Err(Error::invalid(format!(
+                "a layer of {n_in} inputs and {n_out} outputs is too large"
+            )));
+        };
+        if weight.len() != n_weights {
+            return Err(Error::invalid(format!(
+                "a {n_out}×{n_in} layer needs {n_weights} weights, got {}",
+                weight.len()
+            )));
+        }
+        if bias.len() != n_out {
+            return Err(Error::invalid(format!(
+                "a layer of {n_out} outputs needs {n_out} biases, got {}",
+                bias.len()
+            )));
+        }
+        Ok(Linear {
+            n_in,
+            n_out,
+            weight,
+            bias,
+        })
+    }
+
+    /// Input width.
+    #[inline]
+    pub fn n_in(&self) -> usize {
+        self.n_in
+    }
+
+    /// Output width.
+    #[inline]
+    pub fn n_out(&self) -> usize {
+        self.n_out
+    }
+
+    /// The weights, row-major `n_out × n_in`.
+    #[inline]
+    pub fn weight(&self) -> &[f32] {
+        &self.weight
+    }
+
+    /// The biases, one per output.
+    #[inline]
+    pub fn bias(&self) -> &[f32] {
+        &self.bias
+    }
+
+    /// Weights and biases, mutably: as slices, so that their lengths stay what was checked.
+    #[inline]
+    pub(crate) fn params_mut(&mut self) -> (&mut [f32], &mut [f32]) {
+        (&mut self.weight, &mut self.bias)
     }
 
     /// Number of trainable parameters.
@@ -44,9 +109,11 @@ impl Linear {
 }
 
 /// A multilayer perceptron with ReLU between layers and a linear output layer.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+///
+/// Invariant: each layer takes as many inputs as the one before has outputs.
+#[derive(Debug, Clone, PartialEq)]
 pub struct Mlp {
-    pub layers: Vec<Linear>,
+    layers: Vec<Linear>,
 }
 
 impl Mlp {
@@ -58,6 +125,42 @@ impl Mlp {
                 .map(|w| Linear::zeros(w[0], w[1]))
                 .collect(),
         }
+    }
+
+    /// A network of `layers`, input first; fails, naming the pair, where a layer does not take
+    /// as many inputs as the one before it has outputs.
+    pub fn from_layers(layers: Vec<Linear>) -> Result<Self> {
+        for (i, pair) in layers.windows(2).enumerate() {
+            if pair[0].n_out != pair[1].n_in {
+                return Err(Error::invalid(format!(
+                    "layer {i} has {} outputs but layer {} takes {} inputs",
+                    pair[0].n_out,
+                    i + 1,
+                    pair[1].n_in
+                )));
+            }
+        }
+        Ok(Mlp { layers })
+    }
+
+    /// The layers, input first.
+    #[inline]
+    pub fn layers(&self) -> &[Linear] {
+        &self.layers
+    }
+
+    /// Weights and biases of layer `i`, mutably (see [`Linear::params_mut`]).
+    ///
+    /// # Panics
+    /// If `i` is not below `layers().len()`.
+    #[inline]
+    pub(crate) fn layer_params_mut(&mut self, i: usize) -> (&mut [f32], &mut [f32]) {
+        self.layers[i].params_mut()
+    }
+
+    /// Weights and biases of every layer, mutably, input first.
+    pub(crate) fn params_mut(&mut self) -> impl Iterator<Item = (&mut [f32], &mut [f32])> {
+        self.layers.iter_mut().map(Linear::params_mut)
     }
 
     /// Layer widths, input first.
@@ -95,5 +198,34 @@ impl Mlp {
             h = out;
         }
         h
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{Linear, Mlp};
+
+    #[test]
+    fn from_parts_checks_the_lengths() {
+        assert!(Linear::from_parts(2, 3, vec![0.0; 6], vec![0.0; 3]).is_ok());
+        let short = Linear::from_parts(2, 3, vec![0.0; 5], vec![0.0; 3]).unwrap_err();
+        assert_eq!(short.to_string(), "a 3×2 layer needs 6 weights, got 5");
+        let bias = Linear::from_parts(2, 3, vec![0.0; 6], vec![0.0; 2]).unwrap_err();
+        assert_eq!(
+            bias.to_string(),
+            "a layer of 3 outputs needs 3 biases, got 2"
+        );
+        assert!(Linear::from_parts(usize::MAX, 2, Vec::new(), vec![0.0; 2]).is_err());
+    }
+
+    #[test]
+    fn from_layers_checks_that_the_widths_chain() {
+        let chained = vec![Linear::zeros(4, 3), Linear::zeros(3, 2)];
+        assert_eq!(Mlp::from_layers(chained).unwrap().sizes(), [4, 3, 2]);
+        let broken = vec![Linear::zeros(4, 3), Linear::zeros(5, 2)];
+        assert_eq!(
+            Mlp::from_layers(broken).unwrap_err().to_string(),
+            "layer 0 has 3 outputs but layer 1 takes 5 inputs"
+        );
     }
 }

@@ -7,16 +7,12 @@ use crate::{Error, Result};
 impl Mlp {
     /// The parameter tensors in a fixed order: for each layer its weight, then its bias.
     pub fn tensors(&self) -> impl Iterator<Item = &[f32]> {
-        self.layers
-            .iter()
-            .flat_map(|l| [l.weight.as_slice(), l.bias.as_slice()])
+        self.layers().iter().flat_map(|l| [l.weight(), l.bias()])
     }
 
     /// The parameter tensors, mutably, in the order of [`Mlp::tensors`].
     pub fn tensors_mut(&mut self) -> impl Iterator<Item = &mut [f32]> {
-        self.layers
-            .iter_mut()
-            .flat_map(|l| [l.weight.as_mut_slice(), l.bias.as_mut_slice()])
+        self.params_mut().flat_map(|(weight, bias)| [weight, bias])
     }
 
     /// Sets every parameter to zero (a gradient accumulator between steps).

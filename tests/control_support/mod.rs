@@ -33,17 +33,14 @@ pub fn orthogonal_predictor(sizes: &[usize], rng: &mut impl Rng) -> Mlp {
         .windows(2)
         .map(|w| {
             let (n_in, n_out) = (w[0], w[1]);
-            Linear {
-                n_in,
-                n_out,
-                weight: orthogonal(n_out, n_in, rng),
-                bias: (0..n_out)
-                    .map(|_| 0.1 * rng.random_range(-1.0..1.0f32))
-                    .collect(),
-            }
+            let weight = orthogonal(n_out, n_in, rng);
+            let bias = (0..n_out)
+                .map(|_| 0.1 * rng.random_range(-1.0..1.0f32))
+                .collect();
+            Linear::from_parts(n_in, n_out, weight, bias).expect("a layer of consistent shape")
         })
         .collect();
-    Mlp { layers }
+    Mlp::from_layers(layers).expect("widths that chain")
 }
 
 /// A row-major `rows × cols` matrix with orthonormal rows (rows ≤ cols) or columns, by
