@@ -238,8 +238,9 @@ impl MlpPredictor {
     ///
     /// The input layout is read off the widths, with `n_z` the output width and `n_u` the
     /// number of limits: `2·n_z + n_u` inputs are the paper's `[z_prev, z_now, u/u_max]`,
-    /// `2·n_z + 2·n_u` are `[z_prev, z_now, u_prev/u_max, u/u_max]`. Fails on any other width
-    /// or on layers that do not chain.
+    /// `2·n_z + 2·n_u` are `[z_prev, z_now, u_prev/u_max, u/u_max]`. Fails on any other width,
+    /// on non-finite weights or on limits that are not finite and positive; that the layers
+    /// chain and hold as many weights as their widths say is [`Mlp`]'s own invariant.
     pub fn new(predictor: &Mlp, u_max: &[f64]) -> Result<Self> {
         let n_u = u_max.len();
         let n_z = predictor.n_out();
@@ -262,39 +263,8 @@ impl MlpPredictor {
                 2 * n_z + 2 * n_u,
             )));
         };
-        for (i, pair) in predictor.layers().windows(2).enumerate() {
-            if pair[0].n_out() != pair[1].n_in() {
-                return Err(Error::invalid(format!(
-                    "predictor layer {} has {} outputs but layer {} takes {} inputs",
-                    i,
-                    pair[0].n_out(),
-                    i + 1,
-                    pair[1].n_in()
-                )));
-            }
-        }
-        for layer in predictor.layers() {
-            if layer.weight().len() != layer.n_in() * layer.n_out()
-                || layer.bias().len() != layer.n_out()
-            {
-                return Err(Error::invalid(format!(
-                    "a {}×{} layer needs {} weights and {} biases, got {} and {}",
-                    layer.n_out(),
-                    layer.n_in(),
-                    layer.n_in() * layer.n_out(),
-                    layer.n_out(),
-                    layer.weight().len(),
-                    layer.bias().len()
-                )));
-            }
-            if !layer
-                .weight()
-                .iter()
-                .chain(layer.bias())
-                .all(|v| v.is_finite())
-            {
-                return Err(Error::NonFinite("a predictor weight".into()));
-            }
+        if !predictor.tensors().flatten().all(|v| v.is_finite()) {
+            return Err(Error::NonFinite("a predictor weight".into()));
         }
         if let Some(&bad) = u_max.iter().find(|&&u| !(u.is_finite() && u > 0.0)) {
             return Err(Error::invalid(format!(
