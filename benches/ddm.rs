@@ -73,8 +73,7 @@ fn adam_step_bench(c: &mut Criterion, name: &str, ddm: &Ddm, data: &Dataset) {
                 controls: &controls,
             };
             loss.evaluate(&nets, batch, options, Some((&mut grad, 1.0 / 128.0)));
-            let params = nets.nets_mut().into_iter().flat_map(|n| n.tensors_mut());
-            adam.update(params.zip(grad.nets().into_iter().flat_map(|n| n.tensors())));
+            adam.update(nets.tensors_mut().zip(grad.tensors()));
         })
     });
 }

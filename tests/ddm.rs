@@ -106,7 +106,7 @@ fn joint_loss_f64(
     stop_gradient_target: bool,
 ) -> f64 {
     let b = batch.len;
-    let p = nets.encoder.n_in();
+    let p = nets.encoder().n_in();
     let n_u = batch.controls.len() / b;
     let row = |k: usize, i: usize| -> Vec<f64> {
         batch.frames[(k * b + i) * p..(k * b + i + 1) * p]
@@ -117,10 +117,10 @@ fn joint_loss_f64(
     let mut total = 0.0;
     for i in 0..b {
         let (x_prev, x_now, x_next) = (row(0, i), row(1, i), row(2, i));
-        let z_prev = forward_f64(&nets.encoder, &x_prev);
-        let z_now = forward_f64(&nets.encoder, &x_now);
+        let z_prev = forward_f64(nets.encoder(), &x_prev);
+        let z_now = forward_f64(nets.encoder(), &x_now);
         let target_net = if stop_gradient_target { frozen } else { nets };
-        let z_next = forward_f64(&target_net.encoder, &x_next);
+        let z_next = forward_f64(target_net.encoder(), &x_next);
         let mut input = z_prev.clone();
         input.extend(&z_now);
         input.extend(
@@ -128,9 +128,9 @@ fn joint_loss_f64(
                 .iter()
                 .map(|&u| u as f64),
         );
-        let z_hat = forward_f64(&nets.predictor, &input);
-        total += sq(&forward_f64(&nets.decoder, &z_now), &x_now)
-            + sq(&forward_f64(&nets.decoder, &z_hat), &x_next)
+        let z_hat = forward_f64(nets.predictor(), &input);
+        total += sq(&forward_f64(nets.decoder(), &z_now), &x_now)
+            + sq(&forward_f64(nets.decoder(), &z_hat), &x_next)
             + alpha * sq(&z_hat, &z_next);
     }
     total / b as f64
@@ -234,9 +234,9 @@ fn stop_gradient_changes_only_the_encoder_gradient() {
         JointLoss::new().evaluate(&nets, batch, options, Some((&mut grad, 1.0 / 3.0)));
         grads.push(grad);
     }
-    assert_eq!(grads[0].decoder, grads[1].decoder);
-    assert_eq!(grads[0].predictor, grads[1].predictor);
-    assert_ne!(grads[0].encoder, grads[1].encoder);
+    assert_eq!(grads[0].decoder(), grads[1].decoder());
+    assert_eq!(grads[0].predictor(), grads[1].predictor());
+    assert_ne!(grads[0].encoder(), grads[1].encoder());
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -84,9 +84,9 @@ impl Ddm {
     pub fn save(&self, dir: &Path) -> Result<()> {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
         let mut tensors = Vec::new();
-        net_tensors("encoder", &self.nets.encoder, &mut tensors);
-        net_tensors("decoder", &self.nets.decoder, &mut tensors);
-        net_tensors("predictor", &self.nets.predictor, &mut tensors);
+        net_tensors("encoder", self.nets.encoder(), &mut tensors);
+        net_tensors("decoder", self.nets.decoder(), &mut tensors);
+        net_tensors("predictor", self.nets.predictor(), &mut tensors);
         let (d, k) = (self.pca.input_dim(), self.pca.n_components());
         tensors.push(f32_tensor("pca.mean".into(), vec![d], self.pca.mean()));
         tensors.push(f32_tensor(
@@ -124,9 +124,9 @@ impl Ddm {
             image_side: self.image_side,
             u_max: self.u_max.clone(),
             sizes: NetSizes {
-                encoder: self.nets.encoder.sizes(),
-                decoder: self.nets.decoder.sizes(),
-                predictor: self.nets.predictor.sizes(),
+                encoder: self.nets.encoder().sizes(),
+                decoder: self.nets.decoder().sizes(),
+                predictor: self.nets.predictor().sizes(),
             },
             n_params: self.n_params(),
         };
@@ -174,8 +174,9 @@ impl Ddm {
                 .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
                 .collect()
         };
-        // `read` checks each tensor's shape against `sizes`; the constructors hold the layers to
-        // it, so a failure of theirs here would mean a file this code cannot have written.
+        // `read` checks each tensor's shape against `sizes`, and `check_meta` matched `sizes` to
+        // the configuration; the constructors hold the networks to both, so a failure of theirs
+        // here would mean a file this code cannot have written.
         let in_weights = |e: Error| corrupt(&weights_path, e.to_string());
         let read_net = |prefix: &str, sizes: &[usize]| -> Result<Mlp> {
             let layers = sizes
@@ -192,11 +193,14 @@ impl Ddm {
                 .collect::<Result<Vec<_>>>()?;
             Mlp::from_layers(layers).map_err(in_weights)
         };
-        let nets = DdmNets {
-            encoder: read_net("encoder", &meta.sizes.encoder)?,
-            decoder: read_net("decoder", &meta.sizes.decoder)?,
-            predictor: read_net("predictor", &meta.sizes.predictor)?,
-        };
+        let nets = DdmNets::from_parts(
+            &meta.ddm,
+            meta.u_max.len(),
+            read_net("encoder", &meta.sizes.encoder)?,
+            read_net("decoder", &meta.sizes.decoder)?,
+            read_net("predictor", &meta.sizes.predictor)?,
+        )
+        .map_err(in_weights)?;
         let (d, k) = (meta.image_side * meta.image_side, meta.ddm.pca_dim);
         let mean = as_f32(read("pca.mean", &[d], Dtype::F32)?);
         let components = as_f32(read("pca.components", &[k, d], Dtype::F32)?);

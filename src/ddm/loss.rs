@@ -109,17 +109,16 @@ impl JointLoss {
         grad: Option<(&mut DdmNets, f32)>,
     ) -> LossTerms {
         let b = batch.len;
-        let p = nets.encoder.n_in();
-        let z_dim = nets.encoder.n_out();
-        let n_u = nets.predictor.n_in() - 2 * z_dim;
+        let [encoder, decoder, predictor] = nets.nets();
+        let p = encoder.n_in();
+        let z_dim = encoder.n_out();
+        let n_u = predictor.n_in() - 2 * z_dim;
         assert_eq!(batch.frames.len(), 3 * b * p, "triple batch frames");
         assert_eq!(batch.controls.len(), b * n_u, "triple batch controls");
         let (x_now, x_next) = (&batch.frames[b * p..2 * b * p], &batch.frames[2 * b * p..]);
 
         // Encode x_{t−1}, x_t, x_{t+1} in one pass.
-        let z = nets
-            .encoder
-            .forward_batch(batch.frames, 3 * b, &mut self.encoder);
+        let z = encoder.forward_batch(batch.frames, 3 * b, &mut self.encoder);
         self.z.clear();
         self.z.extend_from_slice(z);
         let (z_prev, z_now, z_next) = (
@@ -138,9 +137,7 @@ impl JointLoss {
             self.pred_in
                 .extend_from_slice(&batch.controls[i * n_u..(i + 1) * n_u]);
         }
-        let z_hat = nets
-            .predictor
-            .forward_batch(&self.pred_in, b, &mut self.predictor);
+        let z_hat = predictor.forward_batch(&self.pred_in, b, &mut self.predictor);
         self.z_hat.clear();
         self.z_hat.extend_from_slice(z_hat);
 
@@ -148,9 +145,7 @@ impl JointLoss {
         self.dec_in.clear();
         self.dec_in.extend_from_slice(z_now);
         self.dec_in.extend_from_slice(&self.z_hat);
-        let x_out = nets
-            .decoder
-            .forward_batch(&self.dec_in, 2 * b, &mut self.decoder);
+        let x_out = decoder.forward_batch(&self.dec_in, 2 * b, &mut self.decoder);
 
         let squared = |a: &[f32], b: &[f32]| -> f64 {
             a.iter().zip(b).map(|(a, b)| ((a - b) as f64).powi(2)).sum()
@@ -163,6 +158,7 @@ impl JointLoss {
         let Some((grad, scale)) = grad else {
             return terms;
         };
+        let [g_encoder, g_decoder, g_predictor] = grad.nets_mut();
 
         // Decoder: ∂/∂x_out of Σ‖x_out − target‖², both halves at once.
         self.d_dec_out.clear();
@@ -173,11 +169,11 @@ impl JointLoss {
                 .map(|(o, t)| 2.0 * scale * (o - t)),
         );
         self.d_dec_in.resize(2 * b * z_dim, 0.0);
-        nets.decoder.backward_batch(
+        decoder.backward_batch(
             &self.dec_in,
             &mut self.decoder,
             &self.d_dec_out,
-            &mut grad.decoder,
+            g_decoder,
             Some(&mut self.d_dec_in),
         );
 
@@ -190,18 +186,18 @@ impl JointLoss {
                 .zip(self.z_hat.iter().zip(z_next))
                 .map(|(d, (zh, zn))| d + latent * (zh - zn)),
         );
-        self.d_pred_in.resize(b * nets.predictor.n_in(), 0.0);
-        nets.predictor.backward_batch(
+        self.d_pred_in.resize(b * predictor.n_in(), 0.0);
+        predictor.backward_batch(
             &self.pred_in,
             &mut self.predictor,
             &self.d_z_hat,
-            &mut grad.predictor,
+            g_predictor,
             Some(&mut self.d_pred_in),
         );
 
         // Encoder: z_{t−1} and z_t feed the predictor, z_t also the decoder, z_{t+1} is L's
         // target (unless it is held constant).
-        let width = nets.predictor.n_in();
+        let width = predictor.n_in();
         self.d_z.resize(3 * b * z_dim, 0.0);
         let (d_prev, rest) = self.d_z.split_at_mut(b * z_dim);
         let (d_now, d_next) = rest.split_at_mut(b * z_dim);
@@ -223,13 +219,7 @@ impl JointLoss {
                 .zip(self.z_hat.iter().zip(z_next))
                 .for_each(|(d, (zh, zn))| *d = -latent * (zh - zn));
         }
-        nets.encoder.backward_batch(
-            batch.frames,
-            &mut self.encoder,
-            &self.d_z,
-            &mut grad.encoder,
-            None,
-        );
+        encoder.backward_batch(batch.frames, &mut self.encoder, &self.d_z, g_encoder, None);
         terms
     }
 }

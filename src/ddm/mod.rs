@@ -4,7 +4,9 @@
 //!
 //! - [`DdmConfig`], [`TrainConfig`]: architecture and training parameters, per preset.
 //! - [`Ddm`]: `encode`, `decode`, `predict`, open-loop `rollout`; the predictor's weights are
-//!   public for the NMPC's own fused rollout.
+//!   readable ([`Ddm::predictor`]) for the NMPC's own fused rollout.
+//! - [`DdmNets`]: the three networks, whose widths are checked against the configuration when
+//!   they are built and cannot be changed after.
 //! - [`train`]: joint training with Adam, validation and early stopping.
 //! - [`JointLoss`]: eq. 6 and its exact gradient over batched passes.
 //! - checkpoints ([`Ddm::save`], [`Ddm::load`]) and the latent sweeps of paper Fig. 4.

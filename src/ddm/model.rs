@@ -9,14 +9,20 @@ use crate::pca::Pca;
 use crate::{Error, Result};
 
 /// The three networks of the DDM. The same type holds their gradients during training.
+///
+/// Invariant: the widths are those a [`DdmConfig`] implies for some number of controls, so the
+/// encoder's output, the decoder's input and the predictor's output agree, and the predictor
+/// reads two features and the control input. The fields are private so that this is checked
+/// once, where the networks are built ([`DdmNets::orthogonal`], [`DdmNets::from_parts`],
+/// [`DdmNets::zeros_like`]); the training loss and the checkpoint writer rely on it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DdmNets {
     /// `f_enc`: PCA coefficients → z (eq. 3a).
-    pub encoder: Mlp,
+    encoder: Mlp,
     /// `f_dec`: z → PCA coefficients (eq. 3b, 3d).
-    pub decoder: Mlp,
+    decoder: Mlp,
     /// `f_pred`: `(z_{t−1}, z_t, u_t/u_max)` → ẑ_{t+1} (eq. 3c).
-    pub predictor: Mlp,
+    predictor: Mlp,
 }
 
 impl DdmNets {
@@ -29,6 +35,35 @@ impl DdmNets {
         }
     }
 
+    /// Networks built elsewhere (read from a file, say); fails, naming the network, unless
+    /// each has the widths `config` implies for `n_u` controls.
+    pub fn from_parts(
+        config: &DdmConfig,
+        n_u: usize,
+        encoder: Mlp,
+        decoder: Mlp,
+        predictor: Mlp,
+    ) -> Result<Self> {
+        let expected = [
+            ("encoder", config.encoder_sizes()),
+            ("decoder", config.decoder_sizes()),
+            ("predictor", config.predictor_sizes(n_u)),
+        ];
+        for ((name, want), net) in expected.iter().zip([&encoder, &decoder, &predictor]) {
+            if net.sizes() != want {
+                return Err(Error::invalid(format!(
+                    "the {name} has widths {:?} but the configuration implies {want:?}",
+                    net.sizes()
+                )));
+            }
+        }
+        Ok(DdmNets {
+            encoder,
+            decoder,
+            predictor,
+        })
+    }
+
     /// Networks of zeros shaped like `self` (a gradient accumulator).
     pub fn zeros_like(&self) -> Self {
         DdmNets {
@@ -38,14 +73,43 @@ impl DdmNets {
         }
     }
 
+    /// `f_enc`: PCA coefficients → z (eq. 3a).
+    pub fn encoder(&self) -> &Mlp {
+        &self.encoder
+    }
+
+    /// `f_dec`: z → PCA coefficients (eq. 3b, 3d).
+    pub fn decoder(&self) -> &Mlp {
+        &self.decoder
+    }
+
+    /// `f_pred`: `(z_{t−1}, z_t, u_t/u_max)` → ẑ_{t+1} (eq. 3c).
+    pub fn predictor(&self) -> &Mlp {
+        &self.predictor
+    }
+
     /// The networks in their fixed order: encoder, decoder, predictor.
     pub fn nets(&self) -> [&Mlp; 3] {
         [&self.encoder, &self.decoder, &self.predictor]
     }
 
-    /// The networks, mutably, in the order of [`DdmNets::nets`].
-    pub fn nets_mut(&mut self) -> [&mut Mlp; 3] {
+    /// The networks, mutably, in the order of [`DdmNets::nets`]: for the crate's own passes
+    /// that write weights or gradients in place. Only within the crate, because assigning a
+    /// network of other widths through it would break the invariant the constructors checked;
+    /// callers change values, never shapes.
+    pub(crate) fn nets_mut(&mut self) -> [&mut Mlp; 3] {
         [&mut self.encoder, &mut self.decoder, &mut self.predictor]
+    }
+
+    /// The parameter tensors of the three networks in the order of [`DdmNets::params_flat`]
+    /// (what an optimiser pairs with a gradient of the same shape).
+    pub fn tensors(&self) -> impl Iterator<Item = &[f32]> {
+        self.nets().into_iter().flat_map(Mlp::tensors)
+    }
+
+    /// The parameter tensors, mutably, in the order of [`DdmNets::tensors`].
+    pub fn tensors_mut(&mut self) -> impl Iterator<Item = &mut [f32]> {
+        self.nets_mut().into_iter().flat_map(Mlp::tensors_mut)
     }
 
     /// Trainable parameters of all three networks.
@@ -192,14 +256,16 @@ impl Ddm {
         &self.nets
     }
 
-    /// The three networks, mutably (for tools and tests that set weights).
-    pub fn nets_mut(&mut self) -> &mut DdmNets {
+    /// The three networks, mutably, for the crate's own rewrites of their weights (the warm
+    /// start across a PCA refit). Not public: replacing them by networks of another
+    /// configuration would leave the model inconsistent.
+    pub(crate) fn nets_mut(&mut self) -> &mut DdmNets {
         &mut self.nets
     }
 
     /// The predictor `f_pred`, whose input is `(z_{t−1}, z_t, u_t / u_max)`.
     pub fn predictor(&self) -> &Mlp {
-        &self.nets.predictor
+        self.nets.predictor()
     }
 
     /// The torque limits the predictor's control input is divided by.
@@ -238,7 +304,7 @@ impl Ddm {
         let n = projected.len() / self.config.pca_dim;
         let mut ws = MlpWorkspace::new();
         self.nets
-            .encoder
+            .encoder()
             .forward_batch(&projected, n, &mut ws)
             .to_vec()
     }
@@ -252,7 +318,7 @@ impl Ddm {
     pub fn decode_batch(&self, z: &[f32]) -> Vec<f32> {
         let n = z.len() / self.config.z_dim;
         let mut ws = MlpWorkspace::new();
-        let coefficients = self.nets.decoder.forward_batch(z, n, &mut ws);
+        let coefficients = self.nets.decoder().forward_batch(z, n, &mut ws);
         self.pca.inverse_batch(coefficients)
     }
 
@@ -284,11 +350,11 @@ impl Ddm {
     /// `u_prev`, the torque of the period before (0 at rest), is read only by a model with
     /// [`DdmConfig::previous_torque`].
     pub fn predict(&self, z_prev: &[f32], z_now: &[f32], u_prev: &[f64], u: &[f64]) -> Vec<f32> {
-        let mut input = Vec::with_capacity(self.nets.predictor.n_in());
+        let mut input = Vec::with_capacity(self.nets.predictor().n_in());
         input.extend_from_slice(z_prev);
         input.extend_from_slice(z_now);
         input.extend(self.control_input(u_prev, u));
-        self.nets.predictor.forward_one(&input)
+        self.nets.predictor().forward_one(&input)
     }
 
     /// Open-loop prediction: from frames `x_{t−1}`, `x_t`, the torque `u_before` applied
@@ -326,5 +392,38 @@ impl Ddm {
             .iter()
             .map(|z| self.decode(z))
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn from_parts_takes_the_configured_widths_only() {
+        let config = DdmConfig {
+            pca_dim: 6,
+            z_dim: 2,
+            hidden: 5,
+            pred_hidden: 4,
+            previous_torque: false,
+        };
+        let nets = DdmNets::orthogonal(&config, 1, &mut ChaCha8Rng::seed_from_u64(1));
+        let [encoder, decoder, predictor] = nets.nets().map(Mlp::clone);
+        let rebuilt = DdmNets::from_parts(
+            &config,
+            1,
+            encoder.clone(),
+            decoder.clone(),
+            predictor.clone(),
+        );
+        assert_eq!(rebuilt.unwrap(), nets);
+        let err = DdmNets::from_parts(&config, 2, encoder, decoder, predictor).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "the predictor has widths [5, 4, 4, 2] but the configuration implies [6, 4, 4, 2]"
+        );
     }
 }

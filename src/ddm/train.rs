@@ -298,12 +298,7 @@ pub fn train<R: Rng + ?Sized>(
             if minibatch.len() > 1 {
                 grad.add_assign(&second.grad);
             }
-            let params = ddm
-                .nets
-                .nets_mut()
-                .into_iter()
-                .flat_map(|n| n.tensors_mut());
-            adam.update(params.zip(grad.nets().into_iter().flat_map(|n| n.tensors())));
+            adam.update(ddm.nets.tensors_mut().zip(grad.tensors()));
             step += 1;
             epoch_sum = epoch_sum.add(&terms);
             epoch_triples += minibatch.len();

@@ -30,8 +30,7 @@ pub fn carry_across_pca(ddm: &mut Ddm, new: Pca) -> Result<()> {
         .map(|v| -v)
         .collect(); // C_new (μ_old − μ_new)
     ddm.set_pca(new)?;
-    let nets = ddm.nets_mut();
-    let (encoder, decoder) = (&mut nets.encoder, &mut nets.decoder);
+    let [encoder, decoder, _] = ddm.nets_mut().nets_mut();
     if !encoder.layers().is_empty() {
         let (weight, bias) = encoder.layer_params_mut(0);
         fold_into_input(weight, bias, &t, &s, k);
