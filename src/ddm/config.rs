@@ -4,6 +4,7 @@
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
+use super::PredictorInput;
 use crate::env::Preset;
 use crate::nn::AdamConfig;
 use crate::{Error, Result};
@@ -82,25 +83,23 @@ impl DdmConfig {
         [self.z_dim, self.hidden, self.hidden, self.pca_dim]
     }
 
-    /// Predictor widths `(2 z_dim + n_u) × pred_hidden × pred_hidden × z_dim`: its input is
-    /// `(z_{t−1}, z_t, u_t / u_max)` (eq. 3c), with `u_{t−1} / u_max` before `u_t` when
-    /// [`previous_torque`](Self::previous_torque) is on.
+    /// Predictor widths `(2 z_dim + n_u) × pred_hidden × pred_hidden × z_dim`, or
+    /// `(2 z_dim + 2 n_u) × …` with [`previous_torque`](Self::previous_torque): the input is
+    /// laid out by [`DdmConfig::predictor_input`].
     pub fn predictor_sizes(&self, n_u: usize) -> [usize; 4] {
         [
-            2 * self.z_dim + self.control_inputs(n_u),
+            self.predictor_input(n_u).width(),
             self.pred_hidden,
             self.pred_hidden,
             self.z_dim,
         ]
     }
 
-    /// Width of the predictor's control input: `u_t`, or `u_{t−1}, u_t`.
-    pub fn control_inputs(&self, n_u: usize) -> usize {
-        if self.previous_torque {
-            2 * n_u
-        } else {
-            n_u
-        }
+    /// The predictor's input layout for `n_u` controls: `(z_{t−1}, z_t, u_t / u_max)`
+    /// (eq. 3c), with `u_{t−1} / u_max` before `u_t` when
+    /// [`previous_torque`](Self::previous_torque) is on.
+    pub fn predictor_input(&self, n_u: usize) -> PredictorInput {
+        PredictorInput::new(self.z_dim, n_u, self.previous_torque)
     }
 
     /// Trainable parameters of the three networks for `n_u` controls.

@@ -9,6 +9,8 @@
 //!   they are built and cannot be changed after.
 //! - [`train`]: joint training with Adam, validation and early stopping.
 //! - [`JointLoss`]: eq. 6 and its exact gradient over batched passes.
+//! - [`PredictorInput`]: the order of the predictor's inputs, for everything that builds them
+//!   or reads their gradient.
 //! - checkpoints ([`Ddm::save`], [`Ddm::load`]) and the latent sweeps of paper Fig. 4.
 //!
 //! ## Reference
@@ -16,6 +18,7 @@
 
 mod checkpoint;
 mod config;
+mod input;
 mod latent;
 mod loss;
 mod model;
@@ -23,6 +26,7 @@ mod train;
 
 pub use checkpoint::MODEL_FORMAT_VERSION;
 pub use config::{field_names, set_field, DdmConfig, TrainConfig};
+pub use input::PredictorInput;
 pub use latent::{latent_sweep, principal_plane, winding_number, LatentSweep};
 pub use loss::{JointLoss, LossOptions, LossTerms, TripleBatch};
 pub use model::{Ddm, DdmNets};

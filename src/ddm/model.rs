@@ -2,7 +2,7 @@
 
 use rand::Rng;
 
-use super::DdmConfig;
+use super::{DdmConfig, PredictorInput};
 use crate::env::Preset;
 use crate::nn::{Mlp, MlpWorkspace};
 use crate::pca::Pca;
@@ -12,7 +12,7 @@ use crate::{Error, Result};
 ///
 /// Invariant: the widths are those a [`DdmConfig`] implies for some number of controls, so the
 /// encoder's output, the decoder's input and the predictor's output agree, and the predictor
-/// reads two features and the control input. The fields are private so that this is checked
+/// reads a row laid out as `input` says. The fields are private so that this is checked
 /// once, where the networks are built ([`DdmNets::orthogonal`], [`DdmNets::from_parts`],
 /// [`DdmNets::zeros_like`]); the training loss and the checkpoint writer rely on it.
 #[derive(Debug, Clone, PartialEq)]
@@ -21,8 +21,11 @@ pub struct DdmNets {
     encoder: Mlp,
     /// `f_dec`: z → PCA coefficients (eq. 3b, 3d).
     decoder: Mlp,
-    /// `f_pred`: `(z_{t−1}, z_t, u_t/u_max)` → ẑ_{t+1} (eq. 3c).
+    /// `f_pred`: `(z_{t−1}, z_t, u_t/u_max)` → ẑ_{t+1} (eq. 3c), laid out by `input`.
     predictor: Mlp,
+    /// The predictor's input layout, kept with the networks so that the loss, which sees
+    /// only them, lays out its rows the way the model does.
+    input: PredictorInput,
 }
 
 impl DdmNets {
@@ -32,6 +35,7 @@ impl DdmNets {
             encoder: Mlp::orthogonal(&config.encoder_sizes(), rng),
             decoder: Mlp::orthogonal(&config.decoder_sizes(), rng),
             predictor: Mlp::orthogonal(&config.predictor_sizes(n_u), rng),
+            input: config.predictor_input(n_u),
         }
     }
 
@@ -61,6 +65,7 @@ impl DdmNets {
             encoder,
             decoder,
             predictor,
+            input: config.predictor_input(n_u),
         })
     }
 
@@ -70,6 +75,7 @@ impl DdmNets {
             encoder: Mlp::zeros(&self.encoder.sizes()),
             decoder: Mlp::zeros(&self.decoder.sizes()),
             predictor: Mlp::zeros(&self.predictor.sizes()),
+            input: self.input,
         }
     }
 
@@ -83,9 +89,15 @@ impl DdmNets {
         &self.decoder
     }
 
-    /// `f_pred`: `(z_{t−1}, z_t, u_t/u_max)` → ẑ_{t+1} (eq. 3c).
+    /// `f_pred`: `(z_{t−1}, z_t, u_t/u_max)` → ẑ_{t+1} (eq. 3c), its input laid out by
+    /// [`DdmNets::predictor_input`].
     pub fn predictor(&self) -> &Mlp {
         &self.predictor
+    }
+
+    /// The layout of the predictor's input row.
+    pub fn predictor_input(&self) -> PredictorInput {
+        self.input
     }
 
     /// The networks in their fixed order: encoder, decoder, predictor.
@@ -263,9 +275,16 @@ impl Ddm {
         &mut self.nets
     }
 
-    /// The predictor `f_pred`, whose input is `(z_{t−1}, z_t, u_t / u_max)`.
+    /// The predictor `f_pred`, whose input is `(z_{t−1}, z_t, u_t / u_max)` or, with the
+    /// previous torque, `(z_{t−1}, z_t, u_{t−1} / u_max, u_t / u_max)`
+    /// ([`Ddm::predictor_input`]).
     pub fn predictor(&self) -> &Mlp {
         self.nets.predictor()
+    }
+
+    /// The layout of the predictor's input row.
+    pub fn predictor_input(&self) -> PredictorInput {
+        self.nets.predictor_input()
     }
 
     /// The torque limits the predictor's control input is divided by.
@@ -336,24 +355,27 @@ impl Ddm {
     }
 
     /// The predictor's control input for torques in N·m: `u_t / u_max`, preceded by
-    /// `u_{t−1} / u_max` when the model reads the previous torque.
+    /// `u_{t−1} / u_max` when the model reads the previous torque
+    /// ([`PredictorInput::extend_controls`]).
     pub fn control_input(&self, u_prev: &[f64], u: &[f64]) -> Vec<f32> {
-        let mut input = Vec::with_capacity(2 * u.len());
-        if self.config.previous_torque {
-            input.extend(self.normalize_control(u_prev));
-        }
-        input.extend(self.normalize_control(u));
+        let layout = self.predictor_input();
+        let mut input = Vec::with_capacity(layout.control_width());
+        let (u_prev, u) = (self.normalize_control(u_prev), self.normalize_control(u));
+        layout.extend_controls(&u_prev, &u, &mut input);
         input
     }
 
     /// `ẑ_{t+1} = f_pred(z_{t−1}, z_t, u_t / u_max)` for a torque `u` in N·m (eq. 3c);
     /// `u_prev`, the torque of the period before (0 at rest), is read only by a model with
     /// [`DdmConfig::previous_torque`].
+    ///
+    /// # Panics
+    /// If `z_prev` or `z_now` does not hold [`Ddm::z_dim`] values, or `u` (and, with the
+    /// previous torque, `u_prev`) fewer than [`Ddm::n_controls`].
     pub fn predict(&self, z_prev: &[f32], z_now: &[f32], u_prev: &[f64], u: &[f64]) -> Vec<f32> {
-        let mut input = Vec::with_capacity(self.nets.predictor().n_in());
-        input.extend_from_slice(z_prev);
-        input.extend_from_slice(z_now);
-        input.extend(self.control_input(u_prev, u));
+        let layout = self.predictor_input();
+        let mut input = vec![0.0; layout.width()];
+        layout.write(z_prev, z_now, &self.control_input(u_prev, u), &mut input);
         self.nets.predictor().forward_one(&input)
     }
 
