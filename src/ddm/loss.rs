@@ -69,7 +69,9 @@ pub struct TripleBatch<'a> {
     /// `3b × pca_dim`: rows `0..b` are `x_{t−1}`, `b..2b` are `x_t`, `2b..3b` are `x_{t+1}`.
     pub frames: &'a [f32],
     /// `b × n_c`: the predictor's control input of each triple, `u_t / u_max` (`n_c = n_u`),
-    /// or `u_{t−1} / u_max, u_t / u_max` with the previous-torque option (`n_c = 2 n_u`).
+    /// or `u_{t−1} / u_max, u_t / u_max` with the previous-torque option (`n_c = 2 n_u`): the
+    /// control blocks of [`PredictorInput`](super::PredictorInput), in the order of
+    /// [`PredictorInput::extend_controls`](super::PredictorInput::extend_controls).
     pub controls: &'a [f32],
 }
 
@@ -110,11 +112,11 @@ impl JointLoss {
     ) -> LossTerms {
         let b = batch.len;
         let [encoder, decoder, predictor] = nets.nets();
+        let input = nets.predictor_input();
         let p = encoder.n_in();
-        let z_dim = encoder.n_out();
-        let n_u = predictor.n_in() - 2 * z_dim;
+        let (z_dim, n_c, width) = (input.n_z(), input.control_width(), input.width());
         assert_eq!(batch.frames.len(), 3 * b * p, "triple batch frames");
-        assert_eq!(batch.controls.len(), b * n_u, "triple batch controls");
+        assert_eq!(batch.controls.len(), b * n_c, "triple batch controls");
         let (x_now, x_next) = (&batch.frames[b * p..2 * b * p], &batch.frames[2 * b * p..]);
 
         // Encode x_{t−1}, x_t, x_{t+1} in one pass.
@@ -128,14 +130,11 @@ impl JointLoss {
         );
 
         // ẑ_{t+1} = pred(z_{t−1}, z_t, u_t).
-        self.pred_in.clear();
-        for i in 0..b {
-            self.pred_in
-                .extend_from_slice(&z_prev[i * z_dim..(i + 1) * z_dim]);
-            self.pred_in
-                .extend_from_slice(&z_now[i * z_dim..(i + 1) * z_dim]);
-            self.pred_in
-                .extend_from_slice(&batch.controls[i * n_u..(i + 1) * n_u]);
+        self.pred_in.resize(b * width, 0.0);
+        for (i, row) in self.pred_in.chunks_exact_mut(width).enumerate() {
+            let z = i * z_dim..(i + 1) * z_dim;
+            let controls = &batch.controls[i * n_c..(i + 1) * n_c];
+            input.write(&z_prev[z.clone()], &z_now[z], controls, row);
         }
         let z_hat = predictor.forward_batch(&self.pred_in, b, &mut self.predictor);
         self.z_hat.clear();
@@ -186,7 +185,7 @@ impl JointLoss {
                 .zip(self.z_hat.iter().zip(z_next))
                 .map(|(d, (zh, zn))| d + latent * (zh - zn)),
         );
-        self.d_pred_in.resize(b * predictor.n_in(), 0.0);
+        self.d_pred_in.resize(b * width, 0.0);
         predictor.backward_batch(
             &self.pred_in,
             &mut self.predictor,
@@ -197,17 +196,16 @@ impl JointLoss {
 
         // Encoder: z_{t−1} and z_t feed the predictor, z_t also the decoder, z_{t+1} is L's
         // target (unless it is held constant).
-        let width = predictor.n_in();
         self.d_z.resize(3 * b * z_dim, 0.0);
         let (d_prev, rest) = self.d_z.split_at_mut(b * z_dim);
         let (d_now, d_next) = rest.split_at_mut(b * z_dim);
         for i in 0..b {
             let row = &self.d_pred_in[i * width..(i + 1) * width];
             let dz = i * z_dim..(i + 1) * z_dim;
-            d_prev[dz.clone()].copy_from_slice(&row[..z_dim]);
+            d_prev[dz.clone()].copy_from_slice(&row[input.z_prev()]);
             d_now[dz.clone()]
                 .iter_mut()
-                .zip(&row[z_dim..2 * z_dim])
+                .zip(&row[input.z_now()])
                 .zip(&self.d_dec_in[dz])
                 .for_each(|((d, from_pred), from_dec)| *d = from_pred + from_dec);
         }

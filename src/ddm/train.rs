@@ -6,7 +6,7 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use super::loss::{JointLoss, LossOptions, LossTerms, TripleBatch};
-use super::{Ddm, DdmNets, TrainConfig};
+use super::{Ddm, DdmNets, PredictorInput, TrainConfig};
 use crate::data::{Dataset, Triple};
 use crate::nn::Adam;
 use crate::{Error, Result};
@@ -61,11 +61,13 @@ pub struct TrainReport {
 /// Frames in PCA space, controls divided by their limits, and the triples split in two.
 struct TrainingSet {
     pca_dim: usize,
-    n_u: usize,
-    /// Whether each triple's control input is `(u_{t−1}, u_t)` rather than `u_t`.
-    previous_torque: bool,
+    /// The predictor's input layout: whether each triple's control block is `(u_{t−1}, u_t)`
+    /// rather than `u_t`.
+    input: PredictorInput,
     projected: Vec<f32>,
     controls: Vec<f32>,
+    /// `u_{−1} = 0` of a triple at an episode start, where the system was at rest.
+    at_rest: Vec<f32>,
     train: Vec<Triple>,
     validation: Vec<Triple>,
 }
@@ -106,10 +108,10 @@ impl TrainingSet {
             .collect();
         Ok(TrainingSet {
             pca_dim: ddm.pca.n_components(),
-            n_u: ddm.n_controls(),
-            previous_torque: ddm.uses_previous_torque(),
+            input: ddm.predictor_input(),
             projected: ddm.pca.transform_batch(data.frames()),
             controls,
+            at_rest: vec![0.0; ddm.n_controls()],
             train,
             validation: triples,
         })
@@ -117,7 +119,7 @@ impl TrainingSet {
 
     /// Gathers `triples` into the fused layout of [`TripleBatch`].
     fn gather(&self, triples: &[Triple], frames: &mut Vec<f32>, controls: &mut Vec<f32>) {
-        let (p, n_u) = (self.pca_dim, self.n_u);
+        let (p, n_u) = (self.pca_dim, self.input.n_u());
         frames.clear();
         controls.clear();
         for pick in [|t: &Triple| t.prev, |t: &Triple| t.now, |t: &Triple| t.next] {
@@ -126,16 +128,15 @@ impl TrainingSet {
                 frames.extend_from_slice(&self.projected[row * p..(row + 1) * p]);
             }
         }
+        let row = |i: usize| &self.controls[i * n_u..(i + 1) * n_u];
         for t in triples {
-            if self.previous_torque {
-                // At an episode start (x_{−1} = x_0) the system was at rest: u_{−1} = 0.
-                if t.prev == t.now {
-                    controls.extend(std::iter::repeat_n(0.0, n_u));
-                } else {
-                    controls.extend_from_slice(&self.controls[t.prev * n_u..(t.prev + 1) * n_u]);
-                }
-            }
-            controls.extend_from_slice(&self.controls[t.now * n_u..(t.now + 1) * n_u]);
+            // At an episode start (x_{−1} = x_0) the system was at rest: u_{−1} = 0.
+            let u_prev = if t.prev == t.now {
+                &self.at_rest
+            } else {
+                row(t.prev)
+            };
+            self.input.extend_controls(u_prev, row(t.now), controls);
         }
     }
 }
