@@ -71,8 +71,8 @@ pub struct NmpcController<M: LatentModel = MlpPredictor> {
 impl NmpcController<MlpPredictor> {
     /// The controller the learning loop uses: the learned `predictor` (input
     /// `[z_prev, z_now, u/u_max]`, or `[z_prev, z_now, u_prev/u_max, u/u_max]`, see
-    /// [`MlpPredictor::new`]), torque limits `u_max` (N·m), and `z_ref`, the encoding of the
-    /// target frame.
+    /// [`MlpPredictor::new`] and [`PredictorInput`](crate::ddm::PredictorInput)), torque
+    /// limits `u_max` (N·m), and `z_ref`, the encoding of the target frame.
     pub fn from_predictor(
         predictor: &Mlp,
         u_max: &[f64],

@@ -2,6 +2,7 @@
 //! adjoint over the paper's `Linear–ReLU–Linear–ReLU–Linear` network.
 
 use super::LatentModel;
+use crate::ddm::PredictorInput;
 use crate::nn::Mlp;
 use crate::{Error, Result};
 
@@ -212,10 +213,9 @@ unsafe fn backward_layers_avx2(
 #[derive(Debug, Clone)]
 pub struct MlpPredictor {
     layers: Vec<DenseLayer>,
-    n_z: usize,
-    n_u: usize,
-    /// Whether the input holds `u_prev/u_max` between `z_now` and `u/u_max`.
-    previous_torque: bool,
+    /// Where `z_prev`, `z_now`, `u_prev/u_max` (if taken) and `u/u_max` sit in the input, and
+    /// so in its adjoint.
+    input: PredictorInput,
     inv_u_max: Vec<f64>,
     /// Widest layer, the size of the adjoint scratch vectors.
     widest: usize,
@@ -227,7 +227,8 @@ pub struct MlpPredictor {
 }
 
 /// The activations of one step: the input `[z_prev, z_now, u/u_max]` (or `[z_prev, z_now,
-/// u_prev/u_max, u/u_max]`) and each hidden layer's output after its ReLU, concatenated.
+/// u_prev/u_max, u/u_max]`, see [`PredictorInput`]) and each hidden layer's output after its
+/// ReLU, concatenated.
 #[derive(Debug, Clone)]
 pub struct MlpTape {
     activations: Vec<f64>,
@@ -236,9 +237,10 @@ pub struct MlpTape {
 impl MlpPredictor {
     /// Wraps `predictor` (output `z_next`) for torque limits `u_max` (one per torque, N·m).
     ///
-    /// The input layout is read off the widths, with `n_z` the output width and `n_u` the
-    /// number of limits: `2·n_z + n_u` inputs are the paper's `[z_prev, z_now, u/u_max]`,
-    /// `2·n_z + 2·n_u` are `[z_prev, z_now, u_prev/u_max, u/u_max]`. Fails on any other width,
+    /// The input layout is read off the widths ([`PredictorInput::from_widths`]), with `n_z`
+    /// the output width and `n_u` the number of limits: `2·n_z + n_u` inputs are the paper's
+    /// `[z_prev, z_now, u/u_max]`, `2·n_z + 2·n_u` are `[z_prev, z_now, u_prev/u_max,
+    /// u/u_max]`. Fails on any other width,
     /// on non-finite weights or on limits that are not finite and positive; that the layers
     /// chain and hold as many weights as their widths say is [`Mlp`]'s own invariant.
     pub fn new(predictor: &Mlp, u_max: &[f64]) -> Result<Self> {
@@ -250,19 +252,7 @@ impl MlpPredictor {
         if n_u == 0 {
             return Err(Error::invalid("u_max needs at least one torque limit"));
         }
-        let n_in = predictor.n_in();
-        let previous_torque = if n_in == 2 * n_z + n_u {
-            false
-        } else if n_in == 2 * n_z + 2 * n_u {
-            true
-        } else {
-            return Err(Error::invalid(format!(
-                "a predictor with {n_z} output feature(s) and {n_u} torque(s) needs {} inputs \
-                 (z_prev, z_now, u) or {} (z_prev, z_now, u_prev, u), got {n_in}",
-                2 * n_z + n_u,
-                2 * n_z + 2 * n_u,
-            )));
-        };
+        let input = PredictorInput::from_widths(predictor.n_in(), n_z, n_u)?;
         if !predictor.tensors().flatten().all(|v| v.is_finite()) {
             return Err(Error::NonFinite("a predictor weight".into()));
         }
@@ -279,9 +269,7 @@ impl MlpPredictor {
         let widest = predictor.sizes().into_iter().max().unwrap_or(0);
         Ok(MlpPredictor {
             layers,
-            n_z,
-            n_u,
-            previous_torque,
+            input,
             inv_u_max: u_max.iter().map(|u| 1.0 / u).collect(),
             widest,
             kernel: Kernel::detect(),
@@ -302,12 +290,7 @@ impl MlpPredictor {
     /// Whether the input holds the previous torque `u_prev/u_max` (`2·n_z + 2·n_u` inputs)
     /// rather than the paper's `[z_prev, z_now, u/u_max]` alone.
     pub fn uses_previous_torque(&self) -> bool {
-        self.previous_torque
-    }
-
-    /// Where `u/u_max` starts in the input; `u_prev/u_max`, if taken, fills `2·n_z` up to it.
-    fn u_offset(&self) -> usize {
-        2 * self.n_z + if self.previous_torque { self.n_u } else { 0 }
+        self.input.uses_previous_torque()
     }
 
     /// Whether the AVX2+FMA kernel is in use.
@@ -325,11 +308,11 @@ impl LatentModel for MlpPredictor {
     type Tape = MlpTape;
 
     fn n_z(&self) -> usize {
-        self.n_z
+        self.input.n_z()
     }
 
     fn n_u(&self) -> usize {
-        self.n_u
+        self.input.n_u()
     }
 
     fn new_tape(&self) -> MlpTape {
@@ -347,14 +330,13 @@ impl LatentModel for MlpPredictor {
         z_next: &mut [f64],
         tape: &mut MlpTape,
     ) -> Result<()> {
-        let n_z = self.n_z;
-        let u_at = self.u_offset();
+        let input = self.input;
         let acts = &mut tape.activations;
-        acts[..n_z].copy_from_slice(z_prev);
-        acts[n_z..2 * n_z].copy_from_slice(z_now);
+        acts[input.z_prev()].copy_from_slice(z_prev);
+        acts[input.z_now()].copy_from_slice(z_now);
         // Empty in the paper's layout, which ignores `u_prev`.
-        scale_into(&mut acts[2 * n_z..u_at], u_prev, &self.inv_u_max);
-        scale_into(&mut acts[u_at..u_at + self.n_u], u, &self.inv_u_max);
+        scale_into(&mut acts[input.u_prev()], u_prev, &self.inv_u_max);
+        scale_into(&mut acts[input.u()], u, &self.inv_u_max);
         match self.kernel {
             Kernel::Portable => {
                 forward_layers::<false>(&self.layers, acts, z_next, &mut self.nonzero)
@@ -405,13 +387,12 @@ impl LatentModel for MlpPredictor {
             },
         };
         let g_out = if in_first { &self.g_a } else { &self.g_b };
-        let n_z = self.n_z;
-        add_into(g_prev, &g_out[..n_z]);
-        add_into(g_now, &g_out[n_z..2 * n_z]);
+        let input = self.input;
+        add_into(g_prev, &g_out[input.z_prev()]);
+        add_into(g_now, &g_out[input.z_now()]);
         // The torques enter scaled by 1/u_max, so their adjoints leave scaled by it too.
-        let u_at = self.u_offset();
-        add_scaled_into(g_u_prev, &g_out[2 * n_z..u_at], &self.inv_u_max);
-        add_scaled_into(g_u, &g_out[u_at..u_at + self.n_u], &self.inv_u_max);
+        add_scaled_into(g_u_prev, &g_out[input.u_prev()], &self.inv_u_max);
+        add_scaled_into(g_u, &g_out[input.u()], &self.inv_u_max);
     }
 }
 
