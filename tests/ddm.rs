@@ -67,16 +67,16 @@ fn the_papers_architectures_have_the_papers_parameter_counts() {
 
 fn forward_f64(mlp: &Mlp, x: &[f64]) -> Vec<f64> {
     let mut h = x.to_vec();
-    for (i, layer) in mlp.layers.iter().enumerate() {
-        let mut out: Vec<f64> = (0..layer.n_out)
+    for (i, layer) in mlp.layers().iter().enumerate() {
+        let mut out: Vec<f64> = (0..layer.n_out())
             .map(|o| {
-                layer.bias[o] as f64
-                    + (0..layer.n_in)
-                        .map(|j| layer.weight[o * layer.n_in + j] as f64 * h[j])
+                layer.bias()[o] as f64
+                    + (0..layer.n_in())
+                        .map(|j| layer.weight()[o * layer.n_in() + j] as f64 * h[j])
                         .sum::<f64>()
             })
             .collect();
-        if i + 1 < mlp.layers.len() {
+        if i + 1 < mlp.layers().len() {
             out.iter_mut().for_each(|v| *v = v.max(0.0));
         }
         h = out;
@@ -98,7 +98,7 @@ fn joint_loss_f64(
     stop_gradient_target: bool,
 ) -> f64 {
     let b = batch.len;
-    let p = nets.encoder.n_in();
+    let p = nets.encoder().n_in();
     let n_u = batch.controls.len() / b;
     let row = |k: usize, i: usize| -> Vec<f64> {
         batch.frames[(k * b + i) * p..(k * b + i + 1) * p]
@@ -109,10 +109,10 @@ fn joint_loss_f64(
     let mut total = 0.0;
     for i in 0..b {
         let (x_prev, x_now, x_next) = (row(0, i), row(1, i), row(2, i));
-        let z_prev = forward_f64(&nets.encoder, &x_prev);
-        let z_now = forward_f64(&nets.encoder, &x_now);
+        let z_prev = forward_f64(nets.encoder(), &x_prev);
+        let z_now = forward_f64(nets.encoder(), &x_now);
         let target_net = if stop_gradient_target { frozen } else { nets };
-        let z_next = forward_f64(&target_net.encoder, &x_next);
+        let z_next = forward_f64(target_net.encoder(), &x_next);
         let mut input = z_prev.clone();
         input.extend(&z_now);
         input.extend(
@@ -120,9 +120,9 @@ fn joint_loss_f64(
                 .iter()
                 .map(|&u| u as f64),
         );
-        let z_hat = forward_f64(&nets.predictor, &input);
-        total += sq(&forward_f64(&nets.decoder, &z_now), &x_now)
-            + sq(&forward_f64(&nets.decoder, &z_hat), &x_next)
+        let z_hat = forward_f64(nets.predictor(), &input);
+        total += sq(&forward_f64(nets.decoder(), &z_now), &x_now)
+            + sq(&forward_f64(nets.decoder(), &z_hat), &x_next)
             + alpha * sq(&z_hat, &z_next);
     }
     total / b as f64
@@ -226,9 +226,9 @@ fn stop_gradient_changes_only_the_encoder_gradient() {
         JointLoss::new().evaluate(&nets, batch, options, Some((&mut grad, 1.0 / 3.0)));
         grads.push(grad);
     }
-    assert_eq!(grads[0].decoder, grads[1].decoder);
-    assert_eq!(grads[0].predictor, grads[1].predictor);
-    assert_ne!(grads[0].encoder, grads[1].encoder);
+    assert_eq!(grads[0].decoder(), grads[1].decoder());
+    assert_eq!(grads[0].predictor(), grads[1].predictor());
+    assert_ne!(grads[0].encoder(), grads[1].encoder());
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -2,6 +2,7 @@
 //! adjoint over the paper's `Linear–ReLU–Linear–ReLU–Linear` network.
 
 use super::LatentModel;
+use crate::ddm::PredictorInput;
 use crate::nn::Mlp;
 use crate::{Error, Result};
 
@@ -25,8 +26,8 @@ struct DenseLayer {
 
 impl DenseLayer {
     fn from_linear(layer: &crate::nn::Linear) -> Self {
-        let (n_in, n_out) = (layer.n_in, layer.n_out);
-        let by_output: Vec<f64> = layer.weight.iter().map(|&w| f64::from(w)).collect();
+        let (n_in, n_out) = (layer.n_in(), layer.n_out());
+        let by_output: Vec<f64> = layer.weight().iter().map(|&w| f64::from(w)).collect();
         let mut by_input = vec![0.0; n_in * n_out];
         for o in 0..n_out {
             for i in 0..n_in {
@@ -38,7 +39,7 @@ impl DenseLayer {
             n_out,
             by_input,
             by_output,
-            bias: layer.bias.iter().map(|&b| f64::from(b)).collect(),
+            bias: layer.bias().iter().map(|&b| f64::from(b)).collect(),
         }
     }
 
@@ -212,10 +213,9 @@ unsafe fn backward_layers_avx2(
 #[derive(Debug, Clone)]
 pub struct MlpPredictor {
     layers: Vec<DenseLayer>,
-    n_z: usize,
-    n_u: usize,
-    /// Whether the input holds `u_prev/u_max` between `z_now` and `u/u_max`.
-    previous_torque: bool,
+    /// Where `z_prev`, `z_now`, `u_prev/u_max` (if taken) and `u/u_max` sit in the input, and
+    /// so in its adjoint.
+    input: PredictorInput,
     inv_u_max: Vec<f64>,
     /// Widest layer, the size of the adjoint scratch vectors.
     widest: usize,
@@ -227,7 +227,8 @@ pub struct MlpPredictor {
 }
 
 /// The activations of one step: the input `[z_prev, z_now, u/u_max]` (or `[z_prev, z_now,
-/// u_prev/u_max, u/u_max]`) and each hidden layer's output after its ReLU, concatenated.
+/// u_prev/u_max, u/u_max]`, see [`PredictorInput`]) and each hidden layer's output after its
+/// ReLU, concatenated.
 #[derive(Debug, Clone)]
 pub struct MlpTape {
     activations: Vec<f64>,
@@ -236,63 +237,24 @@ pub struct MlpTape {
 impl MlpPredictor {
     /// Wraps `predictor` (output `z_next`) for torque limits `u_max` (one per torque, N·m).
     ///
-    /// The input layout is read off the widths, with `n_z` the output width and `n_u` the
-    /// number of limits: `2·n_z + n_u` inputs are the paper's `[z_prev, z_now, u/u_max]`,
-    /// `2·n_z + 2·n_u` are `[z_prev, z_now, u_prev/u_max, u/u_max]`. Fails on any other width
-    /// or on layers that do not chain.
+    /// The input layout is read off the widths ([`PredictorInput::from_widths`]), with `n_z`
+    /// the output width and `n_u` the number of limits: `2·n_z + n_u` inputs are the paper's
+    /// `[z_prev, z_now, u/u_max]`, `2·n_z + 2·n_u` are `[z_prev, z_now, u_prev/u_max,
+    /// u/u_max]`. Fails on any other width,
+    /// on non-finite weights or on limits that are not finite and positive; that the layers
+    /// chain and hold as many weights as their widths say is [`Mlp`]'s own invariant.
     pub fn new(predictor: &Mlp, u_max: &[f64]) -> Result<Self> {
         let n_u = u_max.len();
         let n_z = predictor.n_out();
-        if predictor.layers.is_empty() {
+        if predictor.layers().is_empty() {
             return Err(Error::invalid("the predictor has no layers"));
         }
         if n_u == 0 {
             return Err(Error::invalid("u_max needs at least one torque limit"));
         }
-        let n_in = predictor.n_in();
-        let previous_torque = if n_in == 2 * n_z + n_u {
-            false
-        } else if n_in == 2 * n_z + 2 * n_u {
-            true
-        } else {
-            return Err(Error::invalid(format!(
-                "a predictor with {n_z} output feature(s) and {n_u} torque(s) needs {} inputs \
-                 (z_prev, z_now, u) or {} (z_prev, z_now, u_prev, u), got {n_in}",
-                2 * n_z + n_u,
-                2 * n_z + 2 * n_u,
-            )));
-        };
-        for (i, pair) in predictor.layers.windows(2).enumerate() {
-            if pair[0].n_out != pair[1].n_in {
-                return Err(Error::invalid(format!(
-                    "predictor layer {} has {} outputs but layer {} takes {} inputs",
-                    i,
-                    pair[0].n_out,
-                    i + 1,
-                    pair[1].n_in
-                )));
-            }
-        }
-        for layer in &predictor.layers {
-            if layer.weight.len() != layer.n_in * layer.n_out || layer.bias.len() != layer.n_out {
-                return Err(Error::invalid(format!(
-                    "a {}×{} layer needs {} weights and {} biases, got {} and {}",
-                    layer.n_out,
-                    layer.n_in,
-                    layer.n_in * layer.n_out,
-                    layer.n_out,
-                    layer.weight.len(),
-                    layer.bias.len()
-                )));
-            }
-            if !layer
-                .weight
-                .iter()
-                .chain(&layer.bias)
-                .all(|v| v.is_finite())
-            {
-                return Err(Error::NonFinite("a predictor weight".into()));
-            }
+        let input = PredictorInput::from_widths(predictor.n_in(), n_z, n_u)?;
+        if !predictor.tensors().flatten().all(|v| v.is_finite()) {
+            return Err(Error::NonFinite("a predictor weight".into()));
         }
         if let Some(&bad) = u_max.iter().find(|&&u| !(u.is_finite() && u > 0.0)) {
             return Err(Error::invalid(format!(
@@ -300,16 +262,14 @@ impl MlpPredictor {
             )));
         }
         let layers: Vec<DenseLayer> = predictor
-            .layers
+            .layers()
             .iter()
             .map(DenseLayer::from_linear)
             .collect();
         let widest = predictor.sizes().into_iter().max().unwrap_or(0);
         Ok(MlpPredictor {
             layers,
-            n_z,
-            n_u,
-            previous_torque,
+            input,
             inv_u_max: u_max.iter().map(|u| 1.0 / u).collect(),
             widest,
             kernel: Kernel::detect(),
@@ -330,12 +290,7 @@ impl MlpPredictor {
     /// Whether the input holds the previous torque `u_prev/u_max` (`2·n_z + 2·n_u` inputs)
     /// rather than the paper's `[z_prev, z_now, u/u_max]` alone.
     pub fn uses_previous_torque(&self) -> bool {
-        self.previous_torque
-    }
-
-    /// Where `u/u_max` starts in the input; `u_prev/u_max`, if taken, fills `2·n_z` up to it.
-    fn u_offset(&self) -> usize {
-        2 * self.n_z + if self.previous_torque { self.n_u } else { 0 }
+        self.input.uses_previous_torque()
     }
 
     /// Whether the AVX2+FMA kernel is in use.
@@ -353,11 +308,11 @@ impl LatentModel for MlpPredictor {
     type Tape = MlpTape;
 
     fn n_z(&self) -> usize {
-        self.n_z
+        self.input.n_z()
     }
 
     fn n_u(&self) -> usize {
-        self.n_u
+        self.input.n_u()
     }
 
     fn new_tape(&self) -> MlpTape {
@@ -375,14 +330,13 @@ impl LatentModel for MlpPredictor {
         z_next: &mut [f64],
         tape: &mut MlpTape,
     ) -> Result<()> {
-        let n_z = self.n_z;
-        let u_at = self.u_offset();
+        let input = self.input;
         let acts = &mut tape.activations;
-        acts[..n_z].copy_from_slice(z_prev);
-        acts[n_z..2 * n_z].copy_from_slice(z_now);
+        acts[input.z_prev()].copy_from_slice(z_prev);
+        acts[input.z_now()].copy_from_slice(z_now);
         // Empty in the paper's layout, which ignores `u_prev`.
-        scale_into(&mut acts[2 * n_z..u_at], u_prev, &self.inv_u_max);
-        scale_into(&mut acts[u_at..u_at + self.n_u], u, &self.inv_u_max);
+        scale_into(&mut acts[input.u_prev()], u_prev, &self.inv_u_max);
+        scale_into(&mut acts[input.u()], u, &self.inv_u_max);
         match self.kernel {
             Kernel::Portable => {
                 forward_layers::<false>(&self.layers, acts, z_next, &mut self.nonzero)
@@ -433,13 +387,12 @@ impl LatentModel for MlpPredictor {
             },
         };
         let g_out = if in_first { &self.g_a } else { &self.g_b };
-        let n_z = self.n_z;
-        add_into(g_prev, &g_out[..n_z]);
-        add_into(g_now, &g_out[n_z..2 * n_z]);
+        let input = self.input;
+        add_into(g_prev, &g_out[input.z_prev()]);
+        add_into(g_now, &g_out[input.z_now()]);
         // The torques enter scaled by 1/u_max, so their adjoints leave scaled by it too.
-        let u_at = self.u_offset();
-        add_scaled_into(g_u_prev, &g_out[2 * n_z..u_at], &self.inv_u_max);
-        add_scaled_into(g_u, &g_out[u_at..u_at + self.n_u], &self.inv_u_max);
+        add_scaled_into(g_u_prev, &g_out[input.u_prev()], &self.inv_u_max);
+        add_scaled_into(g_u, &g_out[input.u()], &self.inv_u_max);
     }
 }
 
