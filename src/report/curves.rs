@@ -129,7 +129,10 @@ pub fn write_learning_curve(
 
 /// A value axis label as a person writes it: `0.01`, `1`, `100`, `-250`.
 fn value_label(v: &f64) -> String {
-    let text = format!("{:.3}", v);
+    if *v != 0.0 && v.abs() < 0.001 {
+        return format!("{v:.0e}");
+    }
+    let text = format!("{v:.3}");
     text.trim_end_matches('0').trim_end_matches('.').to_string()
 }
 
@@ -386,5 +389,19 @@ impl Curves<'_> {
             )
         }))?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::value_label;
+
+    #[test]
+    fn axis_labels_are_written_as_a_person_writes_them() {
+        assert_eq!(value_label(&100.0), "100");
+        assert_eq!(value_label(&0.01), "0.01");
+        assert_eq!(value_label(&-250.0), "-250");
+        assert_eq!(value_label(&0.0001), "1e-4");
+        assert_eq!(value_label(&0.0), "0");
     }
 }
