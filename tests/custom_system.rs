@@ -3,7 +3,10 @@
 //! with identical numbers, and the one-line error of p2t's own commands, which cannot make a
 //! cart.
 
+mod run_support;
+
 use assert_cmd::Command;
+use run_support::{assert_success, json, read, result_columns};
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
@@ -27,37 +30,6 @@ fn tiny(out: &Path, extra: &[&str]) -> std::process::Output {
         .arg(out)
         .output()
         .unwrap()
-}
-
-fn assert_success(output: &std::process::Output) {
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-}
-
-fn read(path: &Path) -> String {
-    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&read(path)).unwrap()
-}
-
-/// `trials.csv` without its timing columns.
-fn results(csv: &str) -> Vec<String> {
-    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
-    csv.lines()
-        .map(|l| {
-            l.split(',')
-                .zip(&header)
-                .filter(|(_, h)| !h.ends_with("_seconds") && !h.starts_with("control_ms"))
-                .map(|(v, _)| v)
-                .collect::<Vec<_>>()
-                .join(",")
-        })
-        .collect()
 }
 
 #[test]
@@ -145,8 +117,8 @@ fn a_killed_run_of_the_system_resumes_to_the_same_numbers() {
     assert_success(&tiny(&killed, &["--trials", "3"]));
 
     assert_eq!(
-        results(&read(&whole.join("trials.csv"))),
-        results(&read(&killed.join("trials.csv")))
+        result_columns(&read(&whole.join("trials.csv"))),
+        result_columns(&read(&killed.join("trials.csv")))
     );
     for file in [
         "dataset/frames.npy",

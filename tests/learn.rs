@@ -1,7 +1,10 @@
 //! `p2t learn` end to end on a tiny budget: every file of the run folder, resume after
 //! `kill -9` with identical numbers, many seeds, and bad input.
 
+mod run_support;
+
 use assert_cmd::Command;
+use run_support::{assert_success, json, read, result_columns};
 use std::path::Path;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
@@ -56,44 +59,6 @@ fn tiny_run(out: &Path, trials: usize, seed: u64) -> std::process::Output {
         .arg(out)
         .output()
         .unwrap()
-}
-
-/// Asserts a command succeeded, showing its error output if not.
-fn assert_success(output: &std::process::Output) {
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-}
-
-fn read(path: &Path) -> String {
-    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&read(path)).unwrap()
-}
-
-/// The columns of `trials.csv` that are results, not timings.
-fn result_columns(csv: &str) -> Vec<Vec<String>> {
-    let mut lines = csv.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let timing = [
-        "pca_seconds",
-        "train_seconds",
-        "control_ms_median",
-        "control_seconds",
-    ];
-    lines
-        .map(|l| {
-            l.split(',')
-                .zip(&header)
-                .filter(|(_, h)| !timing.contains(h))
-                .map(|(v, _)| v.to_string())
-                .collect()
-        })
-        .collect()
 }
 
 /// The summary without its timings.

@@ -214,27 +214,24 @@ impl Dataset {
     /// per row (the spec is validated).
     pub fn new(system: SystemSpec, state_dim: usize, n_links: usize, seed: u64) -> Result<Self> {
         system.validate()?;
-        Ok(Dataset {
-            meta: DatasetMeta {
-                format_version: DATASET_FORMAT_VERSION,
-                system,
-                state_dim,
-                n_links,
-                seed,
-            },
-            frames: Vec::new(),
-            states: Vec::new(),
-            controls: Vec::new(),
-            rewards: Vec::new(),
-            angles: Vec::new(),
-            episode_starts: Vec::new(),
-        })
+        Ok(Dataset::with_meta(DatasetMeta {
+            format_version: DATASET_FORMAT_VERSION,
+            system,
+            state_dim,
+            n_links,
+            seed,
+        }))
     }
 
     /// An empty dataset with the same metadata.
     pub fn empty_like(&self) -> Dataset {
+        Dataset::with_meta(self.meta.clone())
+    }
+
+    /// An empty dataset with metadata `meta` (already validated).
+    fn with_meta(meta: DatasetMeta) -> Dataset {
         Dataset {
-            meta: self.meta.clone(),
+            meta,
             frames: Vec::new(),
             states: Vec::new(),
             controls: Vec::new(),

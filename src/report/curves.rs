@@ -8,7 +8,8 @@
 use std::ops::Range;
 use std::path::Path;
 
-use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
+use plotters::coord::ranged1d::{AsRangedCoord, Ranged, ValueFormatter};
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 use super::plot::{drawing_error, ensure_font, Canvas, FONT_FAMILY};
@@ -178,17 +179,7 @@ where
         .label_style((FONT_FAMILY, 15))
         .axis_desc_style((FONT_FAMILY, 17))
         .draw()?;
-    if let Some(threshold) = measure.threshold() {
-        chart
-            .draw_series(DashedLineSeries::new(
-                [(0.5, threshold), (trials + 0.5, threshold)],
-                8,
-                6,
-                BLACK.stroke_width(1),
-            ))?
-            .label(format!("{} (success)", measure.success_rule()))
-            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK));
-    }
+    draw_success_line(&mut chart, measure, trials)?;
     let links = points.first().map_or(0, |p| p.per_link.len());
     if links > 1 {
         for (k, colour) in LINK_COLOURS.iter().enumerate().take(links) {
@@ -223,14 +214,40 @@ where
         };
         Circle::new(xy, 5, style)
     }))?;
+    draw_legend(&mut chart)
+}
+
+/// The measure's success threshold as a dashed line across the trials, with its legend entry.
+fn draw_success_line<'a, DB: DrawingBackend + 'a, Y: Ranged<ValueType = f64>>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, Y>>,
+    measure: &Measure,
+    trials: f64,
+) -> std::result::Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    if let Some(threshold) = measure.threshold() {
+        chart
+            .draw_series(DashedLineSeries::new(
+                [(0.5, threshold), (trials + 0.5, threshold)],
+                8,
+                6,
+                BLACK.stroke_width(1),
+            ))?
+            .label(format!("{} (success)", measure.success_rule()))
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK));
+    }
+    Ok(())
+}
+
+/// The legend box of a curve chart, in its upper right corner.
+fn draw_legend<'a, DB: DrawingBackend + 'a, Y: Ranged<ValueType = f64>>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, Y>>,
+) -> std::result::Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
     chart
         .configure_series_labels()
         .background_style(WHITE.mix(0.9))
         .border_style(BLACK)
         .label_font((FONT_FAMILY, 15))
         .position(SeriesLabelPosition::UpperRight)
-        .draw()?;
-    Ok(())
+        .draw()
 }
 
 /// `learning_curves.png`: every seed's curve, the median with its inter-quartile band, and the
@@ -337,17 +354,7 @@ impl Curves<'_> {
                     .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], grey));
             }
         }
-        if let Some(threshold) = self.measure.threshold() {
-            chart
-                .draw_series(DashedLineSeries::new(
-                    [(0.5, threshold), (trials + 0.5, threshold)],
-                    8,
-                    6,
-                    BLACK.stroke_width(1),
-                ))?
-                .label(format!("{} (success)", self.measure.success_rule()))
-                .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK));
-        }
+        draw_success_line(&mut chart, self.measure, trials)?;
         let median: Vec<(f64, f64)> = self
             .band
             .iter()
@@ -358,13 +365,7 @@ impl Curves<'_> {
             .label("median")
             .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLUE.stroke_width(3)));
         chart.draw_series(median.iter().map(|&p| Circle::new(p, 4, BLUE.filled())))?;
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.9))
-            .border_style(BLACK)
-            .label_font((FONT_FAMILY, 15))
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()?;
+        draw_legend(&mut chart)?;
 
         let label = trial_labels(self.band.iter().map(|t| (t.trial, t.frames)).collect());
         let mut rate = ChartBuilder::on(&lower)

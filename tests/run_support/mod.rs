@@ -1,0 +1,44 @@
+//! Shared by the end-to-end run tests: reading what a run folder holds, and asserting that a
+//! command succeeded.
+
+#![allow(dead_code)]
+
+use std::path::Path;
+
+/// Asserts a command succeeded, showing its error output if not.
+pub fn assert_success(output: &std::process::Output) {
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+}
+
+pub fn read(path: &Path) -> String {
+    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+pub fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&read(path)).unwrap()
+}
+
+/// The columns of `trials.csv` that are results, not timings.
+pub fn result_columns(csv: &str) -> Vec<Vec<String>> {
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let timing = [
+        "pca_seconds",
+        "train_seconds",
+        "control_ms_median",
+        "control_seconds",
+    ];
+    lines
+        .map(|l| {
+            l.split(',')
+                .zip(&header)
+                .filter(|(_, h)| !timing.contains(h))
+                .map(|(v, _)| v.to_string())
+                .collect()
+        })
+        .collect()
+}
