@@ -7,11 +7,13 @@ use anyhow::{bail, Context, Result};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::control::{oracle_episode, NmpcConfig, NmpcController, SolveReport};
+use crate::control::{oracle_episode, NmpcConfig, SolveReport};
 use crate::data::episode_csv;
 use crate::ddm::Ddm;
 use crate::env::{make_env, Env, Measure, Renderer};
-use crate::learn::{controlled_episode, median, score_episodes, LearnConfig, Stream};
+use crate::learn::{
+    controlled_episode, greedy_controller, median, score_episodes, LearnConfig, Stream,
+};
 use crate::report::{write_gif, GifFrame};
 
 #[derive(Debug, clap::Args)]
@@ -145,10 +147,7 @@ fn learned(args: &Args, model: &Path) -> Result<(String, NmpcConfig, Outcome)> {
     };
     check_model_fits(&ddm, env.as_ref())?;
     let nmpc = nmpc_config(&base_nmpc, &args.set)?;
-    let z_ref = ddm.encode(&env.target_frame());
-    let mut controller =
-        NmpcController::from_predictor(ddm.predictor(), ddm.u_max(), z_ref, &nmpc)?;
-    controller.set_epsilon(0.0)?;
+    let mut controller = greedy_controller(&nmpc, &ddm, ddm.encode(&env.target_frame()))?;
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
     let mut start = Stream::TestStart.rng(args.seed, 0, 0);
     let steps = args.steps as usize;

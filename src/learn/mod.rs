@@ -89,8 +89,17 @@ pub fn learn(
 
         // Greedy test episodes (ε = 0, not added to the data): the trial's score.
         let z_ref = ddm.encode(&target);
-        let mut controller = greedy_controller(config, &ddm, &target)?;
-        let tests = test_episodes(config, &state, &ddm, &mut controller, env, trial, observer)?;
+        let mut controller = greedy_controller(&config.nmpc, &ddm, z_ref.clone())?;
+        let tests = test_episodes(
+            config,
+            &state,
+            &ddm,
+            &mut controller,
+            env,
+            trial,
+            config.test_episodes,
+            observer,
+        )?;
         let score = score_tests(config, env, &tests)?;
 
         // ε-greedy NMPC trial, appended to the data.
@@ -109,10 +118,7 @@ pub fn learn(
             fresh.push(run_e.episode);
         }
 
-        let test = tests
-            .into_iter()
-            .next()
-            .ok_or_else(|| Error::invalid("no test episode"))?;
+        let test = first(tests)?;
         let record = records::trial_record(
             trial,
             &data,
@@ -142,21 +148,18 @@ pub fn learn(
             Some(test) => test,
             // Resumed after the last trial: replay its test episode (same model, same stream).
             None => {
-                let mut controller = greedy_controller(config, ddm, &target)?;
+                let mut controller = greedy_controller(&config.nmpc, ddm, ddm.encode(&target))?;
                 let trial = state.completed_trials;
-                let mut tests = test_episodes(
-                    &LearnConfig {
-                        test_episodes: 1,
-                        ..config.clone()
-                    },
+                first(test_episodes(
+                    config,
                     &state,
                     ddm,
                     &mut controller,
                     env,
                     trial,
+                    1,
                     observer,
-                )?;
-                tests.remove(0)
+                )?)?
             }
         };
         write_run_figures(run, config, &state.records, ddm, &data, &test, env)?;
@@ -193,19 +196,21 @@ fn target_frame(env: &dyn Env) -> Result<Vec<f32>> {
     Ok(target)
 }
 
-/// The greedy (ε = 0) controller of a model: NMPC toward the target frame's feature.
-fn greedy_controller(config: &LearnConfig, ddm: &Ddm, target: &[f32]) -> Result<NmpcController> {
-    let mut controller = NmpcController::from_predictor(
-        ddm.predictor(),
-        ddm.u_max(),
-        ddm.encode(target),
-        &config.nmpc,
-    )?;
+/// The greedy (ε = 0) controller of a model with the settings `nmpc`: latent NMPC toward
+/// `z_ref`, the target frame's feature.
+pub fn greedy_controller(
+    nmpc: &crate::control::NmpcConfig,
+    ddm: &Ddm,
+    z_ref: Vec<f32>,
+) -> Result<NmpcController> {
+    let mut controller = NmpcController::from_predictor(ddm.predictor(), ddm.u_max(), z_ref, nmpc)?;
     controller.set_epsilon(0.0)?;
     Ok(controller)
 }
 
-/// The `test_episodes` greedy test episodes of `trial`, each from its own seeded streams.
+/// The first `count` greedy test episodes of `trial`, each from its own seeded streams (a
+/// replay needs only the first of them).
+#[allow(clippy::too_many_arguments)]
 fn test_episodes(
     config: &LearnConfig,
     state: &RunState,
@@ -213,9 +218,10 @@ fn test_episodes(
     controller: &mut NmpcController,
     env: &mut dyn Env,
     trial: usize,
+    count: usize,
     observer: &mut dyn Observer,
 ) -> Result<Vec<ControlledEpisode>> {
-    (0..config.test_episodes as u64)
+    (0..count as u64)
         .map(|i| {
             controlled_episode(
                 env,
@@ -243,6 +249,14 @@ fn score_tests(
         env.n_links(),
         config.score_steps,
     )
+}
+
+/// The first test episode: the one a trial's records, CSV and GIF show.
+fn first(tests: Vec<ControlledEpisode>) -> Result<ControlledEpisode> {
+    tests
+        .into_iter()
+        .next()
+        .ok_or_else(|| Error::invalid("test_episodes must be at least 1, got 0"))
 }
 
 fn episode_progress(observer: &mut dyn Observer, label: &str, step: usize, steps: usize) {
