@@ -182,6 +182,8 @@ fn run_seeds(config: LearnConfig, seeds: &[u64], out: Option<&Path>) -> Result<(
     let workers = std::thread::available_parallelism()
         .map_or(1, |n| n.get())
         .min(seeds.len());
+    // Each seed makes its own system; making one now refuses a system p2t cannot recreate
+    // before any folder is written.
     crate::env::make(&config.system)?;
     eprintln!(
         "p2t learn: {} seeds {:?} on {workers} core(s) -> {}",
