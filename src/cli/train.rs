@@ -57,21 +57,27 @@ pub fn run(args: Args) -> Result<()> {
         data.len()
     );
     let report = if std::io::stderr().is_terminal() {
-        let bar = indicatif::ProgressBar::new(train_config.max_steps as u64);
+        let bar = indicatif::ProgressBar::new(train_config.cold_start_budget() as u64);
         if let Ok(style) =
             indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} steps {msg} [{elapsed}]")
         {
             bar.set_style(style);
         }
-        let report = train_fresh(&mut ddm, &data, &train_config, &mut rng, |e| {
-            bar.set_position(e.step as u64);
-            bar.set_message(epoch_line(e, train_config.alpha));
+        let report = train_fresh(&mut ddm, &data, &train_config, &mut rng, |p| {
+            bar.set_position(p.done as u64);
+            bar.set_message(match p.epoch {
+                Some(e) => epoch_line(e, train_config.alpha),
+                None => "trying initialisations".into(),
+            });
         })?;
         bar.finish_and_clear();
         report
     } else {
-        train_fresh(&mut ddm, &data, &train_config, &mut rng, |e| {
-            eprintln!("{}", epoch_line(e, train_config.alpha));
+        train_fresh(&mut ddm, &data, &train_config, &mut rng, |p| {
+            match p.epoch {
+                Some(e) => eprintln!("{}", epoch_line(e, train_config.alpha)),
+                None => eprintln!("initialisations tried: step {}/{}", p.done, p.budget),
+            }
         })?
     };
     ddm.save(&args.out)?;

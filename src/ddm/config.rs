@@ -130,6 +130,12 @@ pub struct TrainConfig {
     /// A regulariser for the few hundred triples of the first trials.
     #[serde(default)]
     pub weight_decay: f32,
+    /// The step size at `max_steps`, as a fraction of `lr`: the step size falls from `lr` to
+    /// `lr · lr_final` along a half cosine over `max_steps` (1: constant, the paper's Adam).
+    /// A falling step settles into the minimum the constant one keeps circling, so fewer steps
+    /// reach the same validation loss.
+    #[serde(default = "default_lr_final")]
+    pub lr_final: f32,
     /// Triples per minibatch.
     pub batch_size: usize,
     /// Weight α of the latent consistency term L (eq. 6; the paper uses 1).
@@ -180,6 +186,7 @@ impl Default for TrainConfig {
             beta2: 0.999,
             eps: 1e-8,
             weight_decay: 0.0,
+            lr_final: default_lr_final(),
             batch_size: 128,
             alpha: 1.0,
             stop_gradient_target: false,
@@ -192,6 +199,10 @@ impl Default for TrainConfig {
             parallel: true,
         }
     }
+}
+
+fn default_lr_final() -> f32 {
+    1.0
 }
 
 fn default_init_candidates() -> usize {
@@ -219,6 +230,28 @@ impl TrainConfig {
         }
     }
 
+    /// The step size of Adam step `step` (0-based): `lr` falling to `lr · lr_final` along a
+    /// half cosine over `max_steps`.
+    pub fn lr_at(&self, step: usize) -> f32 {
+        if self.lr_final >= 1.0 {
+            return self.lr;
+        }
+        let progress = (step as f64 / self.max_steps.max(1) as f64).min(1.0);
+        let fall = 0.5 * (1.0 + (std::f64::consts::PI * progress).cos());
+        let fraction = self.lr_final as f64 + (1.0 - self.lr_final as f64) * fall;
+        (self.lr as f64 * fraction) as f32
+    }
+
+    /// The most Adam steps a cold start takes: every initialisation probe, then `max_steps`.
+    pub fn cold_start_budget(&self) -> usize {
+        let probes = if self.init_candidates > 1 {
+            self.init_candidates * self.init_probe_steps
+        } else {
+            0
+        };
+        probes + self.max_steps
+    }
+
     /// Rejects values the training cannot run with, naming the field.
     pub fn validate(&self) -> Result<()> {
         self.adam().validate()?;
@@ -232,6 +265,12 @@ impl TrainConfig {
             if v == 0 {
                 return Err(Error::invalid(format!("{name} must be at least 1, got 0")));
             }
+        }
+        if !(self.lr_final.is_finite() && self.lr_final > 0.0 && self.lr_final <= 1.0) {
+            return Err(Error::invalid(format!(
+                "lr_final must be in (0, 1], got {}",
+                self.lr_final
+            )));
         }
         if !(self.alpha.is_finite() && self.alpha >= 0.0) {
             return Err(Error::invalid(format!(

@@ -30,4 +30,4 @@ pub use input::PredictorInput;
 pub use latent::{latent_sweep, principal_plane, winding_number, LatentSweep};
 pub use loss::{JointLoss, LossOptions, LossTerms, TripleBatch};
 pub use model::{Ddm, DdmNets};
-pub use train::{train, train_fresh, EpochReport, StopReason, TrainReport};
+pub use train::{train, train_fresh, ColdStartProgress, EpochReport, StopReason, TrainReport};

@@ -3,6 +3,7 @@
 
 use rand::seq::SliceRandom;
 use rand::Rng;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::loss::{JointLoss, LossOptions, LossTerms, TripleBatch};
@@ -34,6 +35,18 @@ pub struct EpochReport {
     pub validation: Option<LossTerms>,
     /// Best validation total so far (eq. 6 with the training α).
     pub best_validation: Option<f64>,
+}
+
+/// How far a cold start ([`train_fresh`]) is, in Adam steps over its whole budget: the
+/// initialisation probes first, then the training of the chosen one.
+#[derive(Debug, Clone, Copy)]
+pub struct ColdStartProgress<'a> {
+    /// Adam steps taken so far, probes included.
+    pub done: usize,
+    /// The most steps the cold start can take: every probe and `max_steps`.
+    pub budget: usize,
+    /// The epoch just finished by the final training; `None` while probing.
+    pub epoch: Option<&'a EpochReport>,
 }
 
 /// What a call of [`train`] did.
@@ -208,40 +221,70 @@ fn mean_loss(
 ///
 /// ## Reference
 /// Our addition (§5): the paper uses one orthogonal initialisation (§3.3).
-pub fn train_fresh<R: Rng + Clone>(
+pub fn train_fresh<R: Rng + Clone + Send + Sync>(
     ddm: &mut Ddm,
     data: &Dataset,
     config: &TrainConfig,
     rng: &mut R,
-    progress: impl FnMut(&EpochReport),
+    mut progress: impl FnMut(ColdStartProgress<'_>),
 ) -> Result<TrainReport> {
     config.validate()?;
+    let budget = config.cold_start_budget();
+    let probe_steps = budget - config.max_steps;
     if config.init_candidates > 1 {
         let probe = TrainConfig {
             max_steps: config.init_probe_steps,
             patience: 0,
             ..config.clone()
         };
+        // Each candidate's weights and the stream its probe starts from, drawn in order, so
+        // that the probes can then run side by side and still give what they give one by one.
+        let mut candidates = vec![(ddm.clone(), rng.clone())];
+        for _ in 1..config.init_candidates {
+            let mut candidate = ddm.clone();
+            candidate.nets = DdmNets::orthogonal(&ddm.config, ddm.n_controls(), rng);
+            candidates.push((candidate, rng.clone()));
+        }
+        // As many probes at a time as there are threads, reporting between rounds.
+        let round = rayon::current_num_threads().max(1);
         let mut best: Option<(f64, DdmNets)> = None;
-        for candidate in 0..config.init_candidates {
-            let mut trial = ddm.clone();
-            if candidate > 0 {
-                trial.nets = DdmNets::orthogonal(&ddm.config, ddm.n_controls(), rng);
+        let mut done = 0;
+        for chunk in candidates.chunks(round) {
+            let probed: Vec<(f64, DdmNets)> = chunk
+                .par_iter()
+                .map(|(candidate, stream)| {
+                    let (mut candidate, mut stream) = (candidate.clone(), stream.clone());
+                    let report = train(&mut candidate, data, &probe, &mut stream, |_| {})?;
+                    let loss = report
+                        .validation
+                        .unwrap_or(report.train)
+                        .total(config.alpha as f64);
+                    Ok((loss, candidate.nets))
+                })
+                .collect::<Result<_>>()?;
+            for (loss, nets) in probed {
+                if best.as_ref().is_none_or(|(b, _)| loss < *b) {
+                    best = Some((loss, nets));
+                }
             }
-            let report = train(&mut trial, data, &probe, &mut rng.clone(), |_| {})?;
-            let loss = report
-                .validation
-                .unwrap_or(report.train)
-                .total(config.alpha as f64);
-            if best.as_ref().is_none_or(|(b, _)| loss < *b) {
-                best = Some((loss, trial.nets));
-            }
+            done += chunk.len() * config.init_probe_steps;
+            progress(ColdStartProgress {
+                done,
+                budget,
+                epoch: None,
+            });
         }
         if let Some((_, nets)) = best {
             ddm.nets = nets;
         }
     }
-    train(ddm, data, config, rng, progress)
+    train(ddm, data, config, rng, |epoch| {
+        progress(ColdStartProgress {
+            done: probe_steps + epoch.step,
+            budget,
+            epoch: Some(epoch),
+        })
+    })
 }
 
 /// Trains `ddm` on the triples of `data`, continuing from its current weights (a fresh
@@ -299,6 +342,7 @@ pub fn train<R: Rng + ?Sized>(
             if minibatch.len() > 1 {
                 grad.add_assign(&second.grad);
             }
+            adam.set_lr(config.lr_at(step));
             adam.update(ddm.nets.tensors_mut().zip(grad.tensors()));
             step += 1;
             epoch_sum = epoch_sum.add(&terms);
@@ -395,15 +439,10 @@ fn gradient_step(
     }
     let (a, b) = minibatch.split_at(minibatch.len().div_ceil(2));
     let (terms_a, terms_b) = if parallel {
-        std::thread::scope(|s| {
-            let handle = s.spawn(|| second.run(set, b, nets, options, scale));
-            let terms_a = first.run(set, a, nets, options, scale);
-            // A panic in the helper is a bug; surface it here rather than hide it.
-            let terms_b = handle
-                .join()
-                .unwrap_or_else(|e| std::panic::resume_unwind(e));
-            (terms_a, terms_b)
-        })
+        rayon::join(
+            || first.run(set, a, nets, options, scale),
+            || second.run(set, b, nets, options, scale),
+        )
     } else {
         let terms_a = first.run(set, a, nets, options, scale);
         (terms_a, second.run(set, b, nets, options, scale))

@@ -39,7 +39,7 @@ use std::time::Instant;
 
 use crate::control::NmpcController;
 use crate::data::{collect_random_held, Dataset, Episode};
-use crate::ddm::{train, train_fresh, Ddm, TrainConfig};
+use crate::ddm::{train, train_fresh, ColdStartProgress, Ddm, TrainConfig};
 use crate::env::Env;
 use crate::pca::Pca;
 use crate::{Error, Result};
@@ -324,19 +324,29 @@ fn fit_model(
         }
     };
     let mut rng = state::stream_rng(seed, Stream::Train, trial, 0);
-    let max_steps = train_config.max_steps;
     let alpha = train_config.alpha as f64;
-    let on_epoch = |epoch: &crate::ddm::EpochReport| {
+    let mut report_progress = |progress: ColdStartProgress<'_>| {
         observer.on(Event::Training {
-            step: epoch.step,
-            max_steps,
-            val_loss: epoch.validation.map(|v| v.total(alpha)),
+            step: progress.done,
+            max_steps: progress.budget,
+            probing: progress.epoch.is_none(),
+            val_loss: progress
+                .epoch
+                .and_then(|e| e.validation)
+                .map(|v| v.total(alpha)),
         })
     };
     let report = if warm {
-        train(&mut ddm, data, &train_config, &mut rng, on_epoch)?
+        let budget = train_config.max_steps;
+        train(&mut ddm, data, &train_config, &mut rng, |epoch| {
+            report_progress(ColdStartProgress {
+                done: epoch.step,
+                budget,
+                epoch: Some(epoch),
+            })
+        })?
     } else {
-        train_fresh(&mut ddm, data, &train_config, &mut rng, on_epoch)?
+        train_fresh(&mut ddm, data, &train_config, &mut rng, report_progress)?
     };
     let times = TrialTimes {
         pca: pca_seconds,

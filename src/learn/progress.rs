@@ -17,10 +17,13 @@ pub enum Event<'a> {
         trials: usize,
         frames: usize,
     },
-    /// Training progress: Adam steps so far out of the cap, latest validation loss.
+    /// Training progress: Adam steps so far out of the most the training can take, the
+    /// initialisation probes of a cold start included (`probing` while they run), and the
+    /// latest validation loss.
     Training {
         step: usize,
         max_steps: usize,
+        probing: bool,
         val_loss: Option<f64>,
     },
     /// An episode is under way (`label` names it: random, test, ε-greedy).
@@ -175,14 +178,20 @@ impl Observer for RunProgress {
             Event::Training {
                 step,
                 max_steps,
+                probing,
                 val_loss,
             } => {
                 let loss = val_loss.map_or(String::new(), |l| format!(", val loss {l:.4}"));
-                self.work(max_steps as u64, format!("training{loss}"));
+                let what = if probing {
+                    "trying initialisations"
+                } else {
+                    "training"
+                };
+                self.work(max_steps as u64, format!("{what}{loss}"));
                 if let Some(bar) = &self.work_bar {
                     bar.set_position(step as u64);
                 }
-                self.throttled_line(&format!("  training step {step}/{max_steps}{loss}"));
+                self.throttled_line(&format!("  {what}: step {step}/{max_steps}{loss}"));
             }
             Event::Episode { label, step, steps } => {
                 self.work(steps as u64, format!("{label} episode"));

@@ -1,5 +1,6 @@
 //! The Adam optimiser (Kingma & Ba 2015), as the paper trains the DDM (paper §3.3).
 
+use super::simd::with_avx2;
 use crate::{Error, Result};
 
 /// Adam's hyper-parameters.
@@ -81,6 +82,11 @@ impl Adam {
         }
     }
 
+    /// Changes the step size from the next update on (a schedule).
+    pub fn set_lr(&mut self, lr: f32) {
+        self.config.lr = lr;
+    }
+
     /// Number of updates applied so far.
     pub fn steps(&self) -> u64 {
         self.step
@@ -107,12 +113,16 @@ impl Adam {
         for (params, grads) in tensors {
             assert_eq!(params.len(), grads.len(), "adam: tensor and gradient sizes");
             let end = offset + params.len();
-            let (m, v) = (&mut self.m[offset..end], &mut self.v[offset..end]);
-            for (((p, &g), m), v) in params.iter_mut().zip(grads).zip(m).zip(v) {
-                *m = beta1 * *m + (1.0 - beta1) * g;
-                *v = beta2 * *v + (1.0 - beta2) * g * g;
-                *p = *p * shrink - step_size * *m / (v.sqrt() * inv_sqrt_c2 + eps);
-            }
+            let moments = (&mut self.m[offset..end], &mut self.v[offset..end]);
+            let coefficients = Coefficients {
+                beta1,
+                beta2,
+                eps,
+                shrink,
+                step_size,
+                inv_sqrt_c2,
+            };
+            update_tensor(params, grads, moments, coefficients);
             offset = end;
         }
         assert_eq!(
@@ -120,5 +130,38 @@ impl Adam {
             self.m.len(),
             "adam: parameters do not cover the state"
         );
+    }
+}
+
+/// The scalars of one update, the same for every tensor.
+#[derive(Debug, Clone, Copy)]
+struct Coefficients {
+    beta1: f32,
+    beta2: f32,
+    eps: f32,
+    shrink: f32,
+    step_size: f32,
+    inv_sqrt_c2: f32,
+}
+
+with_avx2! {
+    /// One tensor's update: a square root and a division per parameter, which the AVX2 build
+    /// runs eight at a time (it was a tenth of a step at four).
+    fn update_tensor => update_tensor_avx2, update_tensor_impl(
+        params: &mut [f32], grads: &[f32], moments: (&mut [f32], &mut [f32]), c: Coefficients,
+    )
+}
+
+#[inline(always)]
+fn update_tensor_impl(
+    params: &mut [f32],
+    grads: &[f32],
+    (m, v): (&mut [f32], &mut [f32]),
+    c: Coefficients,
+) {
+    for (((p, &g), m), v) in params.iter_mut().zip(grads).zip(m).zip(v) {
+        *m = c.beta1 * *m + (1.0 - c.beta1) * g;
+        *v = c.beta2 * *v + (1.0 - c.beta2) * g * g;
+        *p = *p * c.shrink - c.step_size * *m / (v.sqrt() * c.inv_sqrt_c2 + c.eps);
     }
 }

@@ -6,7 +6,8 @@
 //! training loop that reuses it allocates nothing after its first step.
 
 use super::gemm::sgemm;
-use super::Mlp;
+use super::narrow::{self, Shape};
+use super::{Linear, Mlp};
 
 /// Activations and back-propagated errors of one batched pass, reused from step to step.
 #[derive(Debug, Clone, Default)]
@@ -16,6 +17,8 @@ pub struct MlpWorkspace {
     outputs: Vec<Vec<f32>>,
     /// Error signal at each layer's output during the backward pass.
     deltas: Vec<Vec<f32>>,
+    /// A transposed weight or gradient of a narrow layer ([`narrow`]).
+    scratch: Vec<f32>,
 }
 
 impl MlpWorkspace {
@@ -62,19 +65,7 @@ impl Mlp {
             let (before, rest) = ws.outputs.split_at_mut(i);
             let input: &[f32] = if i == 0 { x } else { &before[i - 1] };
             let out = &mut rest[0];
-            for row in out.chunks_exact_mut(layer.n_out()) {
-                row.copy_from_slice(layer.bias());
-            }
-            sgemm(
-                false,
-                true,
-                (batch, layer.n_in(), layer.n_out()),
-                1.0,
-                input,
-                layer.weight(),
-                1.0,
-                out,
-            );
+            layer_forward(layer, input, batch, out, &mut ws.scratch);
             if i < last {
                 out.iter_mut().for_each(|v| *v = v.max(0.0));
             }
@@ -112,29 +103,24 @@ impl Mlp {
             let (deltas_before, deltas_rest) = ws.deltas.split_at_mut(i);
             let delta = &deltas_rest[0];
             let input: &[f32] = if i == 0 { x } else { &ws.outputs[i - 1] };
-            sgemm(
-                true,
-                false,
-                (layer.n_out(), batch, layer.n_in()),
-                1.0,
+            layer_weight_gradient(
+                layer,
                 delta,
                 input,
-                1.0,
+                batch,
                 g_weight,
+                g_bias,
+                &mut ws.scratch,
             );
-            for row in delta.chunks_exact(layer.n_out()) {
-                g_bias.iter_mut().zip(row).for_each(|(b, d)| *b += d);
-            }
             if i > 0 {
                 let prev = &mut deltas_before[i - 1];
-                let dims = (batch, layer.n_out(), layer.n_in());
-                sgemm(false, false, dims, 1.0, delta, layer.weight(), 0.0, prev);
+                layer_input_gradient(layer, delta, batch, prev, &mut ws.scratch);
                 // ReLU: the error passes only where the unit was active.
-                prev.iter_mut().zip(&ws.outputs[i - 1]).for_each(|(d, &a)| {
-                    if a <= 0.0 {
-                        *d = 0.0
-                    }
-                });
+                // Written as a select, not a conditional store, so that it compiles to a
+                // vector mask instead of a branch per element (it was a quarter of a step).
+                prev.iter_mut()
+                    .zip(&ws.outputs[i - 1])
+                    .for_each(|(d, &a)| *d = if a > 0.0 { *d } else { 0.0 });
             }
         }
         if let Some(d_in) = d_in {
@@ -144,17 +130,98 @@ impl Mlp {
                 batch * layer.n_in(),
                 "backward_batch: d_in size"
             );
-            let dims = (batch, layer.n_out(), layer.n_in());
-            sgemm(
-                false,
-                false,
-                dims,
-                1.0,
-                &ws.deltas[0],
-                layer.weight(),
-                0.0,
-                d_in,
-            );
+            layer_input_gradient(layer, &ws.deltas[0], batch, d_in, &mut ws.scratch);
         }
     }
+}
+
+fn shape(layer: &Linear, batch: usize) -> Shape {
+    Shape {
+        batch,
+        n_in: layer.n_in(),
+        n_out: layer.n_out(),
+    }
+}
+
+/// `out = X Wᵀ + 1 bᵀ`: one matrix product, or the narrow passes for a layer into or out of a
+/// few units.
+fn layer_forward(layer: &Linear, x: &[f32], batch: usize, out: &mut [f32], scratch: &mut Vec<f32>) {
+    let (n_in, n_out) = (layer.n_in(), layer.n_out());
+    if narrow::is_narrow(n_in, n_out) {
+        return narrow::forward(
+            shape(layer, batch),
+            x,
+            layer.weight(),
+            layer.bias(),
+            out,
+            scratch,
+        );
+    }
+    for row in out.chunks_exact_mut(n_out) {
+        row.copy_from_slice(layer.bias());
+    }
+    sgemm(
+        false,
+        true,
+        (batch, n_in, n_out),
+        1.0,
+        x,
+        layer.weight(),
+        1.0,
+        out,
+    );
+}
+
+/// `gW += dYᵀ X`, `gb += Σ_rows dY`.
+fn layer_weight_gradient(
+    layer: &Linear,
+    delta: &[f32],
+    x: &[f32],
+    batch: usize,
+    g_weight: &mut [f32],
+    g_bias: &mut [f32],
+    scratch: &mut Vec<f32>,
+) {
+    let (n_in, n_out) = (layer.n_in(), layer.n_out());
+    if narrow::is_narrow(n_in, n_out) {
+        let shape = shape(layer, batch);
+        return narrow::weight_gradient(shape, delta, x, g_weight, g_bias, scratch);
+    }
+    sgemm(
+        true,
+        false,
+        (n_out, batch, n_in),
+        1.0,
+        delta,
+        x,
+        1.0,
+        g_weight,
+    );
+    for row in delta.chunks_exact(n_out) {
+        g_bias.iter_mut().zip(row).for_each(|(b, d)| *b += d);
+    }
+}
+
+/// `dX = dY W`, overwriting `d_in`.
+fn layer_input_gradient(
+    layer: &Linear,
+    delta: &[f32],
+    batch: usize,
+    d_in: &mut [f32],
+    scratch: &mut Vec<f32>,
+) {
+    let (n_in, n_out) = (layer.n_in(), layer.n_out());
+    if narrow::is_narrow(n_in, n_out) {
+        return narrow::input_gradient(shape(layer, batch), delta, layer.weight(), d_in, scratch);
+    }
+    sgemm(
+        false,
+        false,
+        (batch, n_out, n_in),
+        1.0,
+        delta,
+        layer.weight(),
+        0.0,
+        d_in,
+    );
 }

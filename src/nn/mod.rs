@@ -13,7 +13,9 @@ mod batch;
 mod gemm;
 mod init;
 mod mlp;
+mod narrow;
 mod params;
+mod simd;
 
 pub use adam::{Adam, AdamConfig};
 pub use batch::MlpWorkspace;
