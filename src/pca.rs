@@ -29,7 +29,7 @@ impl Pca {
     /// Fits `k` components to the `n × d` row-major `frames`.
     ///
     /// Uses the symmetric eigendecomposition of the `d × d` covariance when `n ≥ d` and of the
-    /// `n × n` Gram matrix otherwise, whichever is smaller, in f32. For 2 000 frames of
+    /// `n × n` Gram matrix otherwise, whichever is smaller (both in f64). For 2 000 frames of
     /// 40×40 this takes about a second here; a thin SVD of the data matrix took several times
     /// longer. Each component's sign is fixed so that its largest entry is positive, which makes
     /// a fit a function of the data alone.
@@ -74,13 +74,10 @@ impl Pca {
                 .for_each(|(m, &v)| *m += v as f64);
         }
         mean.iter_mut().for_each(|m| *m /= n as f64);
-        let mean: Vec<f32> = mean.iter().map(|&m| m as f32).collect();
-        // In f32: twice as fast as f64 for the product and the eigendecomposition, and the
-        // leading eigenvalues and vectors agree with f64 to 1e-5 (design §9).
-        let centred = Mat::<f32>::from_fn(n, d, |i, j| row(i)[j] - mean[j]);
+        let centred = Mat::<f64>::from_fn(n, d, |i, j| row(i)[j] as f64 - mean[j]);
         let denominator = (n.max(2) - 1) as f64;
         let (mut components, variances) = if n >= d {
-            top_eigenvectors(&(centred.transpose() * &centred), k)?
+            top_eigenvectors(&covariance_sum(&centred), k)?
         } else {
             // Right singular vectors from the left ones: v = Xᵀu / ‖Xᵀu‖.
             let (left, variances) = top_eigenvectors(&(&centred * centred.transpose()), k)?;
@@ -90,10 +87,9 @@ impl Pca {
         for c in components.chunks_exact_mut(d) {
             fix_sign(c);
         }
-        let explained_variance = variances
-            .iter()
-            .map(|&l| (l as f64).max(0.0) / denominator)
-            .collect();
+        let components: Vec<f32> = components.drain(..).map(|v| v as f32).collect();
+        let mean: Vec<f32> = mean.iter().map(|&m| m as f32).collect();
+        let explained_variance = variances.iter().map(|l| l.max(0.0) / denominator).collect();
         Ok(Pca::from_parts(d, mean, components, explained_variance))
     }
 
@@ -199,9 +195,22 @@ impl Pca {
     }
 }
 
+/// `XᵀX` of the centred `n × d` data, as the sum of the products of its two halves of rows,
+/// computed on two threads (the larger share of a fit, with the eigendecomposition, of 5 050
+/// frames). The halves are fixed by `n`, so the sum is the same on any machine load.
+fn covariance_sum(centred: &Mat<f64>) -> Mat<f64> {
+    let half = centred.nrows() / 2;
+    let (top, bottom) = (
+        centred.subrows(0, half),
+        centred.subrows(half, centred.nrows() - half),
+    );
+    let (a, b) = rayon::join(|| top.transpose() * top, || bottom.transpose() * bottom);
+    a + b
+}
+
 /// The eigenvectors of the `k` largest eigenvalues of a symmetric matrix, as rows of a
 /// row-major `k × size` vector, and those eigenvalues, descending.
-fn top_eigenvectors(symmetric: &Mat<f32>, k: usize) -> Result<(Vec<f32>, Vec<f32>)> {
+fn top_eigenvectors(symmetric: &Mat<f64>, k: usize) -> Result<(Vec<f64>, Vec<f64>)> {
     let size = symmetric.nrows();
     let eigen = symmetric
         .self_adjoint_eigen(Side::Lower)
@@ -209,7 +218,7 @@ fn top_eigenvectors(symmetric: &Mat<f32>, k: usize) -> Result<(Vec<f32>, Vec<f32
     let (vectors, values) = (eigen.U(), eigen.S().column_vector());
     // faer sorts eigenvalues ascending: take them from the end.
     let order: Vec<usize> = (0..k).map(|c| size - 1 - c).collect();
-    let mut rows = vec![0.0f32; k * size];
+    let mut rows = vec![0.0f64; k * size];
     for (c, &col) in order.iter().enumerate() {
         for i in 0..size {
             rows[c * size + i] = vectors[(i, col)];
@@ -225,16 +234,16 @@ fn top_eigenvectors(symmetric: &Mat<f32>, k: usize) -> Result<(Vec<f32>, Vec<f32
 /// is the same to the last bit), but eight components share one pass over `X` stored by rows:
 /// with 512 components of 2 304-pixel frames, one pass per component streamed the whole matrix
 /// from memory 512 times and took longer than the eigendecomposition.
-fn right_singular_vectors(centred: &Mat<f32>, left: &[f32], k: usize) -> Vec<f32> {
+fn right_singular_vectors(centred: &Mat<f64>, left: &[f64], k: usize) -> Vec<f64> {
     const BLOCK: usize = 8;
     let (n, d) = (centred.nrows(), centred.ncols());
-    let mut rows = vec![0.0f32; n * d];
+    let mut rows = vec![0.0f64; n * d];
     for (i, row) in rows.chunks_exact_mut(d).enumerate() {
         row.iter_mut()
             .enumerate()
             .for_each(|(j, x)| *x = centred[(i, j)]);
     }
-    let mut right = vec![0.0f32; k * d];
+    let mut right = vec![0.0f64; k * d];
     for (block, vs) in right.chunks_mut(BLOCK * d).enumerate() {
         let first = block * BLOCK;
         for (i, row) in rows.chunks_exact(d).enumerate() {
@@ -245,18 +254,18 @@ fn right_singular_vectors(centred: &Mat<f32>, left: &[f32], k: usize) -> Vec<f32
         }
     }
     for v in right.chunks_exact_mut(d) {
-        let norm = v.iter().map(|&x| (x as f64).powi(2)).sum::<f64>().sqrt();
+        let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
         if norm > 0.0 {
-            v.iter_mut().for_each(|x| *x = (*x as f64 / norm) as f32);
+            v.iter_mut().for_each(|x| *x /= norm);
         }
     }
     right
 }
 
 /// Flips `v` so that its entry of largest magnitude is positive.
-fn fix_sign(v: &mut [f32]) {
+fn fix_sign(v: &mut [f64]) {
     let largest = v.iter().copied().fold(
-        0.0f32,
+        0.0f64,
         |best, x| if x.abs() > best.abs() { x } else { best },
     );
     if largest < 0.0 {
