@@ -4,7 +4,7 @@
 //!
 //! Run with `cargo bench --bench ddm`.
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -41,6 +41,27 @@ fn one_epoch(parallel: bool) -> TrainConfig {
     }
 }
 
+/// Floating-point operations of one joint-loss step on `batch` triples: two per multiply–add of
+/// every layer's forward pass, weight gradient and input gradient (all but the encoder's first
+/// layer, whose input is data). The encoder runs on `3·batch` rows, the decoder on `2·batch`,
+/// the predictor on `batch`. Criterion reports the throughput in these units, so its
+/// "elem/s" is the achieved FLOP/s.
+fn step_flops(ddm: &Ddm, batch: usize) -> u64 {
+    let [encoder, decoder, predictor] = ddm.nets().nets();
+    let mut flops = 0;
+    for (net, rows, data_input) in [
+        (encoder, 3, true),
+        (decoder, 2, false),
+        (predictor, 1, false),
+    ] {
+        for (i, layer) in net.layers().iter().enumerate() {
+            let passes = if i == 0 && data_input { 2 } else { 3 };
+            flops += 2 * passes * rows * batch * layer.n_in() * layer.n_out();
+        }
+    }
+    flops as u64
+}
+
 /// A fixed minibatch of 128 random triples in PCA space and one Adam step on it.
 fn adam_step_bench(c: &mut Criterion, name: &str, ddm: &Ddm, data: &Dataset) {
     let p = ddm.pca().n_components();
@@ -57,7 +78,9 @@ fn adam_step_bench(c: &mut Criterion, name: &str, ddm: &Ddm, data: &Dataset) {
         alpha: 1.0,
         stop_gradient_target: false,
     };
-    c.bench_function(name, |b| {
+    let mut group = c.benchmark_group("adam_step");
+    group.throughput(Throughput::Elements(step_flops(ddm, 128)));
+    group.bench_function(name, |b| {
         b.iter(|| {
             grad.fill_zero();
             let batch = TripleBatch {
@@ -69,75 +92,40 @@ fn adam_step_bench(c: &mut Criterion, name: &str, ddm: &Ddm, data: &Dataset) {
             adam.update(nets.tensors_mut().zip(grad.tensors()));
         })
     });
+    group.finish();
+}
+
+/// One epoch of [`train`] over the 5 000 triples (40 steps, the set-up of projecting the frames
+/// and the final losses included), on one thread or with each minibatch split over two. The
+/// throughput counts the 40 steps' FLOPs only.
+fn epoch_bench(c: &mut Criterion, system: &str, ddm: &Ddm, data: &Dataset) {
+    let steps = one_epoch(false).max_steps as u64;
+    let mut group = c.benchmark_group("epoch");
+    group.throughput(Throughput::Elements(steps * step_flops(ddm, 128)));
+    for (parallel, threads) in [(false, "one_thread"), (true, "two_threads")] {
+        let name = format!("{system}_5000_triples_b128_{threads}");
+        group.bench_function(&name, |b| {
+            b.iter(|| {
+                let mut ddm = ddm.clone();
+                let mut rng = ChaCha8Rng::seed_from_u64(1);
+                train(&mut ddm, data, &one_epoch(parallel), &mut rng, |_| {}).unwrap()
+            })
+        });
+    }
+    group.finish();
 }
 
 fn bench(c: &mut Criterion) {
     let (single_data, single) = setup(Preset::Pendulum);
-    adam_step_bench(
-        c,
-        "adam_step/pendulum_b128_one_thread",
-        &single,
-        &single_data,
-    );
-    for parallel in [false, true] {
-        let name = format!(
-            "epoch/pendulum_5000_triples_b128_{}",
-            if parallel {
-                "two_threads"
-            } else {
-                "one_thread"
-            }
-        );
-        c.bench_function(&name, |b| {
-            b.iter(|| {
-                let mut ddm = single.clone();
-                let mut rng = ChaCha8Rng::seed_from_u64(1);
-                train(
-                    &mut ddm,
-                    &single_data,
-                    &one_epoch(parallel),
-                    &mut rng,
-                    |_| {},
-                )
-                .unwrap()
-            })
-        });
-    }
+    adam_step_bench(c, "pendulum_b128_one_thread", &single, &single_data);
+    epoch_bench(c, "pendulum", &single, &single_data);
     c.bench_function("epoch/pendulum_projection_only", |b| {
         b.iter(|| single.pca().transform_batch(single_data.frames()))
     });
 
     let (double_data, double) = setup(Preset::DoublePendulum);
-    adam_step_bench(
-        c,
-        "adam_step/double_pendulum_b128_one_thread",
-        &double,
-        &double_data,
-    );
-    for parallel in [false, true] {
-        let name = format!(
-            "epoch/double_pendulum_5000_triples_b128_{}",
-            if parallel {
-                "two_threads"
-            } else {
-                "one_thread"
-            }
-        );
-        c.bench_function(&name, |b| {
-            b.iter(|| {
-                let mut ddm = double.clone();
-                let mut rng = ChaCha8Rng::seed_from_u64(1);
-                train(
-                    &mut ddm,
-                    &double_data,
-                    &one_epoch(parallel),
-                    &mut rng,
-                    |_| {},
-                )
-                .unwrap()
-            })
-        });
-    }
+    adam_step_bench(c, "double_pendulum_b128_one_thread", &double, &double_data);
+    epoch_bench(c, "double_pendulum", &double, &double_data);
 }
 
 /// The PCA fits of §4 at the sizes of a few trials: 2 000 pendulum frames of 40×40 to 100

@@ -29,7 +29,8 @@ impl Pca {
     /// Fits `k` components to the `n × d` row-major `frames`.
     ///
     /// Uses the symmetric eigendecomposition of the `d × d` covariance when `n ≥ d` and of the
-    /// `n × n` Gram matrix otherwise, whichever is smaller (both in f64). For 2 000 frames of
+    /// `n × n` Gram matrix otherwise, whichever is smaller, in f32, then makes the components
+    /// orthonormal in f64 (see [`orthonormalize`]). For 2 000 frames of
     /// 40×40 this takes about a second here; a thin SVD of the data matrix took several times
     /// longer. Each component's sign is fixed so that its largest entry is positive, which makes
     /// a fit a function of the data alone.
@@ -74,7 +75,10 @@ impl Pca {
                 .for_each(|(m, &v)| *m += v as f64);
         }
         mean.iter_mut().for_each(|m| *m /= n as f64);
-        let centred = Mat::<f64>::from_fn(n, d, |i, j| row(i)[j] as f64 - mean[j]);
+        // f32 halves the time of the product and the eigendecomposition (a third of a
+        // 10-trial run's PCA time went there); the leading eigenpairs of real frames agree with
+        // f64 to 1e-6, and the f64 orthonormalisation below keeps the basis exact.
+        let centred = Mat::<f32>::from_fn(n, d, |i, j| (row(i)[j] as f64 - mean[j]) as f32);
         let denominator = (n.max(2) - 1) as f64;
         let (mut components, variances) = if n >= d {
             top_eigenvectors(&covariance_sum(&centred), k)?
@@ -84,6 +88,7 @@ impl Pca {
             let right = right_singular_vectors(&centred, &left, k);
             (right, variances)
         };
+        orthonormalize(&mut components, d);
         for c in components.chunks_exact_mut(d) {
             fix_sign(c);
         }
@@ -198,7 +203,7 @@ impl Pca {
 /// `XᵀX` of the centred `n × d` data, as the sum of the products of its two halves of rows,
 /// computed on two threads (the larger share of a fit, with the eigendecomposition, of 5 050
 /// frames). The halves are fixed by `n`, so the sum is the same on any machine load.
-fn covariance_sum(centred: &Mat<f64>) -> Mat<f64> {
+fn covariance_sum(centred: &Mat<f32>) -> Mat<f32> {
     let half = centred.nrows() / 2;
     let (top, bottom) = (
         centred.subrows(0, half),
@@ -210,7 +215,7 @@ fn covariance_sum(centred: &Mat<f64>) -> Mat<f64> {
 
 /// The eigenvectors of the `k` largest eigenvalues of a symmetric matrix, as rows of a
 /// row-major `k × size` vector, and those eigenvalues, descending.
-fn top_eigenvectors(symmetric: &Mat<f64>, k: usize) -> Result<(Vec<f64>, Vec<f64>)> {
+fn top_eigenvectors(symmetric: &Mat<f32>, k: usize) -> Result<(Vec<f64>, Vec<f64>)> {
     let size = symmetric.nrows();
     let eigen = symmetric
         .self_adjoint_eigen(Side::Lower)
@@ -221,10 +226,10 @@ fn top_eigenvectors(symmetric: &Mat<f64>, k: usize) -> Result<(Vec<f64>, Vec<f64
     let mut rows = vec![0.0f64; k * size];
     for (c, &col) in order.iter().enumerate() {
         for i in 0..size {
-            rows[c * size + i] = vectors[(i, col)];
+            rows[c * size + i] = vectors[(i, col)] as f64;
         }
     }
-    Ok((rows, order.iter().map(|&c| values[c]).collect()))
+    Ok((rows, order.iter().map(|&c| values[c] as f64).collect()))
 }
 
 /// The right singular vectors `v_c = Xᵀu_c / ‖Xᵀu_c‖` of the centred `n × d` data `X` from its
@@ -234,14 +239,14 @@ fn top_eigenvectors(symmetric: &Mat<f64>, k: usize) -> Result<(Vec<f64>, Vec<f64
 /// is the same to the last bit), but eight components share one pass over `X` stored by rows:
 /// with 512 components of 2 304-pixel frames, one pass per component streamed the whole matrix
 /// from memory 512 times and took longer than the eigendecomposition.
-fn right_singular_vectors(centred: &Mat<f64>, left: &[f64], k: usize) -> Vec<f64> {
+fn right_singular_vectors(centred: &Mat<f32>, left: &[f64], k: usize) -> Vec<f64> {
     const BLOCK: usize = 8;
     let (n, d) = (centred.nrows(), centred.ncols());
     let mut rows = vec![0.0f64; n * d];
     for (i, row) in rows.chunks_exact_mut(d).enumerate() {
         row.iter_mut()
             .enumerate()
-            .for_each(|(j, x)| *x = centred[(i, j)]);
+            .for_each(|(j, x)| *x = centred[(i, j)] as f64);
     }
     let mut right = vec![0.0f64; k * d];
     for (block, vs) in right.chunks_mut(BLOCK * d).enumerate() {
@@ -260,6 +265,51 @@ fn right_singular_vectors(centred: &Mat<f64>, left: &[f64], k: usize) -> Vec<f64
         }
     }
     right
+}
+
+/// Makes the rows of the row-major `k × d` `components` orthonormal, in order (modified
+/// Gram–Schmidt in f64): each row loses its parts along the rows before it and is scaled to
+/// unit length.
+///
+/// The f32 eigenvectors are orthonormal only to about 1e-7 of the largest eigenvalue: the
+/// leading components, which carry the frames, are unchanged to that precision, but
+/// components of tiny variance can come out far from orthogonal (1e-3 in the property tests),
+/// and an unorthogonal basis no longer reconstructs better with more components. A row that
+/// vanishes (a component inside the span of those before it) is left at zero.
+fn orthonormalize(components: &mut [f64], d: usize) {
+    for i in 0..components.len() / d {
+        let (before, rest) = components.split_at_mut(i * d);
+        let row = &mut rest[..d];
+        for previous in before.chunks_exact(d) {
+            let along = dot(row, previous);
+            row.iter_mut()
+                .zip(previous)
+                .for_each(|(a, b)| *a -= along * b);
+        }
+        let norm = row.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if norm > 0.0 {
+            row.iter_mut().for_each(|x| *x /= norm);
+        }
+    }
+}
+
+/// `Σ a_i b_i` over four interleaved partial sums, which the compiler keeps in one vector
+/// register (with one running sum every addition waits for the one before).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut partial = [0.0f64; 4];
+    let (a_chunks, b_chunks) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = a_chunks
+        .remainder()
+        .iter()
+        .zip(b_chunks.remainder())
+        .map(|(a, b)| a * b)
+        .sum();
+    for (a, b) in a_chunks.zip(b_chunks) {
+        for lane in 0..4 {
+            partial[lane] += a[lane] * b[lane];
+        }
+    }
+    (partial[0] + partial[2]) + (partial[1] + partial[3]) + tail
 }
 
 /// Flips `v` so that its entry of largest magnitude is positive.

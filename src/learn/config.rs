@@ -12,13 +12,13 @@ fn one() -> usize {
 }
 
 /// Adam-step cap of each trial's training.
-const LEARN_MAX_STEPS: usize = 5_000;
+const LEARN_MAX_STEPS: usize = 4_000;
 /// Adam's step size in the loop: twice the paper's 1e-3 reaches in 5 000 steps the validation
 /// loss 1e-3 reaches in 10 000 (`pendulum`, 505 and 5 050 frames: 9.0 against 10.1, 4.45
 /// against 4.30), in half the time.
 const LEARN_LR: f32 = 2e-3;
 /// Steps of each initialisation probe at [`LEARN_LR`].
-const LEARN_PROBE_STEPS: usize = 500;
+const LEARN_PROBE_STEPS: usize = 250;
 
 /// Everything that decides a learning run: with the same configuration (seed included) and the
 /// same system the same machine produces the same numbers. Defaults come from the preset

@@ -1,5 +1,7 @@
 //! The Adam optimiser (Kingma & Ba 2015), as the paper trains the DDM (paper §3.3).
 
+use rayon::prelude::*;
+
 use super::simd::with_avx2;
 use crate::{Error, Result};
 
@@ -109,27 +111,38 @@ impl Adam {
         let correction2 = 1.0 - beta2.powi(t);
         let step_size = lr / correction1;
         let inv_sqrt_c2 = 1.0 / correction2.sqrt();
-        let mut offset = 0;
+        let coefficients = Coefficients {
+            beta1,
+            beta2,
+            eps,
+            shrink,
+            step_size,
+            inv_sqrt_c2,
+        };
+        // Pieces of at most `PIECE` parameters, updated on all cores: every parameter's update
+        // reads only its own gradient and moments, so the split changes no number.
+        const PIECE: usize = 8192;
+        let mut pieces = Vec::new();
+        let (mut m_rest, mut v_rest) = (self.m.as_mut_slice(), self.v.as_mut_slice());
         for (params, grads) in tensors {
             assert_eq!(params.len(), grads.len(), "adam: tensor and gradient sizes");
-            let end = offset + params.len();
-            let moments = (&mut self.m[offset..end], &mut self.v[offset..end]);
-            let coefficients = Coefficients {
-                beta1,
-                beta2,
-                eps,
-                shrink,
-                step_size,
-                inv_sqrt_c2,
-            };
-            update_tensor(params, grads, moments, coefficients);
-            offset = end;
+            assert!(
+                params.len() <= m_rest.len(),
+                "adam: parameters exceed the state"
+            );
+            let (m, m_tail) = std::mem::take(&mut m_rest).split_at_mut(params.len());
+            let (v, v_tail) = std::mem::take(&mut v_rest).split_at_mut(params.len());
+            (m_rest, v_rest) = (m_tail, v_tail);
+            let chunks = params
+                .chunks_mut(PIECE)
+                .zip(grads.chunks(PIECE))
+                .zip(m.chunks_mut(PIECE).zip(v.chunks_mut(PIECE)));
+            pieces.extend(chunks.map(|((p, g), (m, v))| (p, g, m, v)));
         }
-        assert_eq!(
-            offset,
-            self.m.len(),
-            "adam: parameters do not cover the state"
-        );
+        assert!(m_rest.is_empty(), "adam: parameters do not cover the state");
+        pieces
+            .into_par_iter()
+            .for_each(|(p, g, m, v)| update_tensor(p, g, (m, v), coefficients));
     }
 }
 

@@ -1,10 +1,18 @@
-//! Safe row-major wrappers over `matrixmultiply::sgemm`.
+//! Row-major matrix products over `faer`'s kernels.
+//!
+//! `faer` picks a kernel for the shape at hand; on the one-link step's small products
+//! (`128 × 100 × 50` and the like) it took 0.64 ms per Adam step where `matrixmultiply`, which
+//! packs both operands into panels first, took 0.71 (design §9). One thread per product: the
+//! parallelism is the minibatch halves', and the result is the same on every run.
+
+use faer::linalg::matmul::matmul;
+use faer::{Accum, MatMut, MatRef, Par};
 
 /// `C ← alpha · op(A) · op(B) + beta · C` for row-major slices, `op(A)` being `m × k` and
 /// `op(B)` `k × n`. With `trans_a`, `a` holds the `k × m` matrix `Aᵀ` (and likewise for `b`).
 ///
 /// Transposes are expressed as strides, never copies: this is what keeps the layer passes of
-/// [`Mlp`](super::Mlp) at one kernel call each.
+/// [`Mlp`](super::Mlp) at one kernel call each. `beta` must be 0 or 1.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn sgemm(
     trans_a: bool,
@@ -22,29 +30,25 @@ pub(crate) fn sgemm(
     if m == 0 || n == 0 {
         return;
     }
-    let (rsa, csa) = if trans_a { (1, m) } else { (k, 1) };
-    let (rsb, csb) = if trans_b { (1, k) } else { (n, 1) };
-    // SAFETY: the asserts above guarantee that every element addressed through these strides,
-    // `i·rs + j·cs` for `i < rows, j < cols`, lies inside its slice, and `c` is borrowed
-    // mutably, so it aliases neither `a` nor `b`.
-    unsafe {
-        matrixmultiply::sgemm(
-            m,
-            k,
-            n,
-            alpha,
-            a.as_ptr(),
-            rsa as isize,
-            csa as isize,
-            b.as_ptr(),
-            rsb as isize,
-            csb as isize,
-            beta,
-            c.as_mut_ptr(),
-            n as isize,
-            1,
-        );
-    }
+    let a = if trans_a {
+        MatRef::from_row_major_slice(&a[..m * k], k, m).transpose()
+    } else {
+        MatRef::from_row_major_slice(&a[..m * k], m, k)
+    };
+    let b = if trans_b {
+        MatRef::from_row_major_slice(&b[..k * n], n, k).transpose()
+    } else {
+        MatRef::from_row_major_slice(&b[..k * n], k, n)
+    };
+    let c = MatMut::from_row_major_slice_mut(&mut c[..m * n], m, n);
+    // β is 0 (overwrite) or 1 (accumulate) in every pass; anything else is a caller's bug.
+    let accum = if beta == 0.0 {
+        Accum::Replace
+    } else {
+        assert_eq!(beta, 1.0, "sgemm: beta must be 0 or 1");
+        Accum::Add
+    };
+    matmul(c, accum, a, b, alpha, Par::Seq);
 }
 
 #[cfg(test)]
@@ -70,11 +74,13 @@ mod tests {
         let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.71).cos()).collect();
         for ta in [false, true] {
             for tb in [false, true] {
-                let mut c = vec![1.0; m * n];
-                sgemm(ta, tb, (m, k, n), 2.0, &a, &b, 0.5, &mut c);
-                let want = naive(ta, tb, m, k, n, &a, &b);
-                for (got, want) in c.iter().zip(&want) {
-                    assert!((got - (2.0 * want + 0.5)).abs() < 1e-5);
+                for beta in [0.0, 1.0] {
+                    let mut c = vec![1.0; m * n];
+                    sgemm(ta, tb, (m, k, n), 2.0, &a, &b, beta, &mut c);
+                    let want = naive(ta, tb, m, k, n, &a, &b);
+                    for (got, want) in c.iter().zip(&want) {
+                        assert!((got - (2.0 * want + beta)).abs() < 1e-5);
+                    }
                 }
             }
         }

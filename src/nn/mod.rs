@@ -1,4 +1,4 @@
-//! Small fully connected networks, written by hand over `matrixmultiply` (§9: for nets this
+//! Small fully connected networks, written by hand over `faer`'s matrix products (§9: for nets this
 //! small, per-operation framework overhead dominates; see design §9's measurements).
 //!
 //! - [`Mlp`]: the paper's `Linear–ReLU–Linear–ReLU–Linear` perceptron, row-major weights.
