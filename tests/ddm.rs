@@ -373,15 +373,14 @@ fn learn_random_pendulum(
 
 /// The model `p2t learn` trains (the predictor also reads the previous torque, and the loop's
 /// training settings), trained on 1 000 random frames. The latent curve of a full turn winds
-/// exactly once around its centre (paper Fig. 4) for seeds 1, 2 and 4; seed 3 folds it into a
-/// figure eight (winding 0), as about one cold start in four does on these frames with the
-/// loop's settings or the earlier ones (lr 1e-3, 6 000 steps, 1 000-step probes: seed 5 of
-/// 3–6 folded) — which is why every trial retrains from fresh initialisations. Every model, folded or
-/// not, predicts: its 8-step open-loop predictions on the training frames are at least 3×
-/// better than repeating the last frame (measured 12.9, 6.9, 7.4, 13.5× for seeds 1–4), and on
-/// held-out episodes at least 3× over one step and 2.5× over eight (measured 15.5, 10.9, 9.6,
-/// 12.2× and 9.2, 4.4, 4.2, 9.6×: what remains is mostly the decoder's blur, which bounds the
-/// ratio where the held-out arm moves slowly).
+/// exactly once around its centre (paper Fig. 4) for seeds 1–4. A fold into a figure eight
+/// (winding 0) remains possible: the earlier settings (lr 1e-3, 6 000 steps, 1 000-step probes)
+/// folded seed 5 of seeds 3–6, and 5 000 steps after 500-step probes folded seed 3 — which is
+/// why every trial retrains from fresh initialisations. Its 8-step open-loop predictions on
+/// the training frames are at least 3× better than repeating the last frame (measured 8.3,
+/// 7.1, 6.0, 9.7× for seeds 1–4), and on held-out episodes at least 3× over one step and 2.5×
+/// over eight (measured 13.6, 9.8, 7.5, 10.2× and 6.9, 4.0, 3.6, 6.2×: what remains is mostly
+/// the decoder's blur, which bounds the ratio where the held-out arm moves slowly).
 #[test]
 fn on_random_pendulum_frames_the_model_learns_the_angle_and_predicts() {
     let config = DdmConfig {
@@ -400,7 +399,7 @@ fn on_random_pendulum_frames_the_model_learns_the_angle_and_predicts() {
             "seed {seed}: 8-step ratio on the training frames {eight_seen}"
         );
     }
-    assert_eq!(windings, [1.0, 1.0, 0.0, 1.0], "windings of seeds 1–4");
+    assert_eq!(windings, [1.0; 4], "windings of seeds 1–4");
 }
 
 /// The paper's predictor, `(z_{t−1}, z_t, u_t)`, learns the angle as well, but cannot reach

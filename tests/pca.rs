@@ -82,9 +82,12 @@ fn full_rank_projection_inverts_exactly() {
     for (a, b) in back.iter().zip(&x) {
         assert!((a - b).abs() < 1e-4, "{a} vs {b}");
     }
-    // One frame at a time agrees with the batch.
+    // One frame at a time agrees with the batch, to rounding: the matrix kernels are chosen by
+    // shape, so a row's last bits may depend on how many rows share the product.
     let one = pca.transform(&x[..d]);
-    assert_eq!(one, pca.transform_batch(&x)[..d].to_vec());
+    for (a, b) in one.iter().zip(&pca.transform_batch(&x)[..d]) {
+        assert!((a - b).abs() <= 1e-5 * (1.0 + b.abs()), "{a} vs {b}");
+    }
 }
 
 #[test]

@@ -13,9 +13,10 @@ fn one() -> usize {
 
 /// Adam-step cap of each trial's training.
 const LEARN_MAX_STEPS: usize = 4_000;
-/// Adam's step size in the loop: twice the paper's 1e-3 reaches in 5 000 steps the validation
-/// loss 1e-3 reaches in 10 000 (`pendulum`, 505 and 5 050 frames: 9.0 against 10.1, 4.45
-/// against 4.30), in half the time.
+/// Adam's step size in the loop. Twice the paper's 1e-3 reaches in 5 000 steps the validation
+/// loss 1e-3 reaches in 10 000 (`p2t train` on `pendulum`, 505 and 5 050 frames: 9.6 against
+/// 10.1, 4.6 against 4.3); 4 000 steps, with 250-step probes, cost 10–15 % of that loss (11.1
+/// and 4.9) and brought a 10-trial `pendulum` run under 30 s, with the same first successes.
 const LEARN_LR: f32 = 2e-3;
 /// Steps of each initialisation probe at [`LEARN_LR`].
 const LEARN_PROBE_STEPS: usize = 250;
@@ -115,8 +116,6 @@ impl LearnConfig {
                 previous_torque: true,
                 ..DdmConfig::for_preset(preset)
             },
-            // Early stopping rarely runs past 10k steps here, and trial errors with a 10k cap
-            // matched those with 20k on `pendulum` seeds 1–5 at half the time.
             train: TrainConfig {
                 lr: LEARN_LR,
                 max_steps: LEARN_MAX_STEPS,

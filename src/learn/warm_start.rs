@@ -8,6 +8,8 @@
 //! layer leaves the model's frame-to-frame behaviour unchanged up to what the old subspace
 //! could not represent.
 
+use faer::linalg::matmul::matmul;
+use faer::{Accum, MatMut, MatRef, Par};
 use crate::ddm::Ddm;
 use crate::pca::Pca;
 use crate::Result;
@@ -49,26 +51,12 @@ fn basis_change(old: &Pca, new: &Pca) -> Vec<f64> {
     let a: Vec<f64> = old.components().iter().map(|&v| v as f64).collect();
     let b: Vec<f64> = new.components().iter().map(|&v| v as f64).collect();
     let mut t = vec![0.0f64; k * k];
-    // SAFETY: the pointers and strides describe the k×d, d×k (transposed view) and k×k
-    // row-major buffers allocated just above, which outlive the call.
-    unsafe {
-        matrixmultiply::dgemm(
-            k,
-            d,
-            k,
-            1.0,
-            a.as_ptr(),
-            d as isize,
-            1,
-            b.as_ptr(),
-            1,
-            d as isize,
-            0.0,
-            t.as_mut_ptr(),
-            k as isize,
-            1,
-        );
-    }
+    let (a, b) = (
+        MatRef::from_row_major_slice(&a, k, d),
+        MatRef::from_row_major_slice(&b, k, d),
+    );
+    let product = MatMut::from_row_major_slice_mut(&mut t, k, k);
+    matmul(product, Accum::Replace, a, b.transpose(), 1.0, Par::Seq);
     t
 }
 
