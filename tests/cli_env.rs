@@ -149,7 +149,7 @@ fn bad_input_gets_a_one_line_error() {
     let cases: Vec<(Vec<String>, &str)> = vec![
         (
             vec!["info".into(), "--env".into(), "cartpole".into()],
-            "known: pendulum, double-pendulum, pendulum-gravity",
+            "known: pendulum, double-pendulum, pendulum-gravity, pendulum-swingup",
         ),
         (
             vec![

@@ -1,4 +1,5 @@
-//! Physics of the two arms: conservation, small-angle period, integrator order, saturation.
+//! Physics of the two arms: conservation, small-angle period, integrator order, saturation,
+//! and what the swing-up preset's torque can and cannot do.
 
 use p2t::env::{DoublePendulum, Env, EnvConfig, Pendulum, Preset};
 use proptest::prelude::*;
@@ -158,7 +159,7 @@ fn invalid_configurations_are_rejected_with_the_field_named() {
     assert!(err.contains("mass"), "{err}");
     let err = "cartpole".parse::<Preset>().unwrap_err().to_string();
     assert!(
-        err.contains("pendulum, double-pendulum, pendulum-gravity"),
+        err.contains("pendulum, double-pendulum, pendulum-gravity, pendulum-swingup"),
         "{err}"
     );
 }
@@ -178,4 +179,64 @@ fn errors_are_measured_to_the_upright_target() {
     arm.set_state(&[std::f64::consts::PI, std::f64::consts::PI, 0.0, 0.0])
         .unwrap();
     assert!((p2t::env::angle_errors_deg(&arm)[1] - 180.0).abs() < 1e-9);
+}
+
+/// Largest angle from "down" (degrees, wrapped to [0°, 180°]) reached over `periods` periods
+/// from rest when `policy` picks each period's torque from the state.
+fn swingup_largest_angle(
+    config: EnvConfig,
+    periods: usize,
+    policy: impl Fn(&[f64]) -> f64,
+) -> (f64, Option<usize>) {
+    let mut env = Pendulum::new(config).unwrap();
+    let (mut largest, mut first_up) = (0.0f64, None);
+    for k in 1..=periods {
+        let u = policy(env.state().unwrap());
+        env.step(&[u]).unwrap();
+        let from_down = 180.0 - p2t::env::angle_errors_deg(&env)[0];
+        largest = largest.max(from_down);
+        if from_down > 170.0 && first_up.is_none() {
+            first_up = Some(k);
+        }
+    }
+    (largest, first_up)
+}
+
+/// The swing-up preset is under-actuated: the largest torque held from rest, either way,
+/// rocks the rod to 46° and back, never past 90° (where gravity's 4.9 N·m outweigh 2 N·m).
+#[test]
+fn swingup_held_torque_never_lifts_the_rod_past_90_degrees() {
+    let config = Preset::PendulumSwingup.env_config();
+    let u_max = config.u_max[0];
+    for u in [u_max, -u_max] {
+        let (largest, _) = swingup_largest_angle(config.clone(), 100, |_| u);
+        assert!(largest < 90.0, "u = {u}: reached {largest:.1}°");
+        assert!(largest > 30.0, "u = {u}: reached only {largest:.1}°");
+    }
+}
+
+/// Pumping in step with the rate, `u = u_max · sign(ω)` decided once a period, adds energy
+/// every swing and brings the swing-up rod within 10° of "up" after 15 periods (3.0 s), so
+/// the task is possible, and needs swings; at the other presets' friction of 1 N·m·s/rad the
+/// same pumping stalls at 40°.
+#[test]
+fn swingup_pumping_in_step_with_the_rate_reaches_the_top() {
+    let config = Preset::PendulumSwingup.env_config();
+    let u_max = config.u_max[0];
+    let pump = |x: &[f64]| if x[1] < 0.0 { -u_max } else { u_max };
+    let (largest, first_up) = swingup_largest_angle(config.clone(), 100, pump);
+    let first_up = first_up.unwrap_or_else(|| panic!("pumping reached only {largest:.1}°"));
+    let seconds = first_up as f64 * config.dt;
+    assert!(
+        first_up > 5,
+        "up after {seconds} s: not a swing-up any more"
+    );
+    assert!(seconds <= 6.0, "up only after {seconds} s");
+
+    let damped = EnvConfig {
+        friction: vec![1.0],
+        ..config
+    };
+    let (largest, _) = swingup_largest_angle(damped, 100, pump);
+    assert!(largest < 45.0, "friction 1: pumping reached {largest:.1}°");
 }

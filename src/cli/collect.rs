@@ -11,7 +11,7 @@ use crate::env::make_env;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Environment preset: pendulum, double-pendulum or pendulum-gravity.
+    /// Environment preset: pendulum, double-pendulum, pendulum-gravity or pendulum-swingup.
     #[arg(long, default_value = "pendulum")]
     pub env: String,
     /// Number of episodes, each starting at rest.

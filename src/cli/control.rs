@@ -18,8 +18,8 @@ use crate::report::{write_gif, GifFrame};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Environment preset: pendulum, double-pendulum or pendulum-gravity (default: the
-    /// model's, or pendulum with --oracle).
+    /// Environment preset: pendulum, double-pendulum, pendulum-gravity or pendulum-swingup
+    /// (default: the model's, or pendulum with --oracle).
     #[arg(long)]
     pub env: Option<String>,
     /// Control with the true dynamics instead of a learned model (the oracle check).

@@ -4,7 +4,7 @@ use anyhow::Result;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Environment preset: pendulum, double-pendulum or pendulum-gravity.
+    /// Environment preset: pendulum, double-pendulum, pendulum-gravity or pendulum-swingup.
     #[arg(long, default_value = "pendulum")]
     pub env: String,
 }

@@ -13,7 +13,7 @@ use crate::learn::{
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Environment preset: pendulum, double-pendulum or pendulum-gravity.
+    /// Environment preset: pendulum, double-pendulum, pendulum-gravity or pendulum-swingup.
     #[arg(long)]
     pub env: Option<String>,
     /// Seed of every random stream of the run.

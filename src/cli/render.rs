@@ -11,7 +11,7 @@ use crate::report::{write_gif, write_gray_png, GifFrame};
 #[derive(Debug, clap::Args)]
 #[command(group(clap::ArgGroup::new("source").required(true).args(["angles", "trajectory"])))]
 pub struct Args {
-    /// Environment preset: pendulum, double-pendulum or pendulum-gravity.
+    /// Environment preset: pendulum, double-pendulum, pendulum-gravity or pendulum-swingup.
     #[arg(long, default_value = "pendulum")]
     pub env: String,
     /// Joint angles in radians, `q1` or `q1,q2` (q2 relative to link 1); writes one PNG frame.

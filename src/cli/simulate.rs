@@ -9,7 +9,7 @@ use crate::env::make_env;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Environment preset: pendulum, double-pendulum or pendulum-gravity.
+    /// Environment preset: pendulum, double-pendulum, pendulum-gravity or pendulum-swingup.
     #[arg(long, default_value = "pendulum")]
     pub env: String,
     /// Initial state in radians and rad/s: `q1,w1` (one link) or `q1,q2,w1,w2` (two links).

@@ -41,7 +41,7 @@ impl DdmConfig {
     /// The paper's architecture for a preset: 26 404 parameters for one link, 440 008 for two.
     pub fn for_preset(preset: Preset) -> Self {
         match preset {
-            Preset::Pendulum | Preset::PendulumGravity => DdmConfig {
+            Preset::Pendulum | Preset::PendulumGravity | Preset::PendulumSwingup => DdmConfig {
                 pca_dim: 100,
                 z_dim: 2,
                 hidden: 50,

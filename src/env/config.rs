@@ -14,16 +14,21 @@ pub enum Preset {
     Pendulum,
     /// Two links in a horizontal plane, a torque at each joint, the paper's double pendulum.
     DoublePendulum,
-    /// The single link under gravity: the classic swing-up, much harder for the method.
+    /// The single link under gravity, strong enough (±6 N·m) to lift itself from rest.
     PendulumGravity,
+    /// The single link under gravity, too weak (±2 N·m against a peak gravity torque of
+    /// 4.9 N·m) to lift itself, with little friction (0.1 N·m·s/rad): the under-actuated
+    /// swing-up, which must pump energy in over several swings.
+    PendulumSwingup,
 }
 
 impl Preset {
     /// Every preset, in the order `--help` lists them.
-    pub const ALL: [Preset; 3] = [
+    pub const ALL: [Preset; 4] = [
         Preset::Pendulum,
         Preset::DoublePendulum,
         Preset::PendulumGravity,
+        Preset::PendulumSwingup,
     ];
 
     /// The preset `config` is, or for changed physics the preset of its kind (the same number
@@ -47,6 +52,7 @@ impl Preset {
             Preset::Pendulum => "pendulum",
             Preset::DoublePendulum => "double-pendulum",
             Preset::PendulumGravity => "pendulum-gravity",
+            Preset::PendulumSwingup => "pendulum-swingup",
         }
     }
 
@@ -55,6 +61,15 @@ impl Preset {
         match self {
             Preset::Pendulum => EnvConfig::single_link(0.0),
             Preset::PendulumGravity => EnvConfig::single_link(9.81),
+            // Gymnasium's Pendulum-v1 allows 0.40 of its peak gravity torque and dm_control's
+            // 0.20, both with little or no friction; ±2 N·m is 0.41 of ours. At the other
+            // presets' friction of 1 N·m·s/rad even pumping in step with the rate stalls
+            // near 40° (design §8), so the swing-up needs the low friction too.
+            Preset::PendulumSwingup => EnvConfig {
+                u_max: vec![2.0],
+                friction: vec![0.1],
+                ..EnvConfig::single_link(9.81)
+            },
             Preset::DoublePendulum => EnvConfig {
                 links: 2,
                 gravity: 0.0,

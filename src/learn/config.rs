@@ -76,10 +76,11 @@ impl LearnConfig {
     pub fn for_preset(preset: Preset) -> Self {
         let (trials, episodes_per_trial) = match preset {
             Preset::Pendulum => (10, 5),
-            Preset::PendulumGravity => (10, 5),
+            Preset::PendulumGravity | Preset::PendulumSwingup => (10, 5),
             Preset::DoublePendulum => (7, 10),
         };
         let env = preset.env_config();
+        let under_gravity = matches!(preset, Preset::PendulumGravity | Preset::PendulumSwingup);
         LearnConfig {
             seed: 1,
             trials,
@@ -91,12 +92,8 @@ impl LearnConfig {
             // Under gravity, white-noise torques never lift the rod past ~95° (the target's
             // feature is then an extrapolation); torques held for 5 periods reach 157–180°
             // (seeds 1–5), and the target frame in the PCA keeps its projection exact.
-            explore_hold: if preset == Preset::PendulumGravity {
-                5
-            } else {
-                1
-            },
-            pca_include_target: preset == Preset::PendulumGravity,
+            explore_hold: if under_gravity { 5 } else { 1 },
+            pca_include_target: under_gravity,
             warm_start: false,
             warm_max_steps: LEARN_MAX_STEPS,
             system: SystemSpec::preset(preset, &env)
