@@ -44,6 +44,31 @@ fn oracle_control_writes_the_trajectory_and_its_animation() {
     assert_eq!(&gif[..6], b"GIF89a");
 }
 
+/// The oracle runs the controller the preset's learner runs (K = 8 on the swing-up), and
+/// `--set` still overrides it.
+#[test]
+fn oracle_control_uses_the_preset_learner_settings() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |extra: &[&str]| {
+        let output = p2t()
+            .args(["control", "--env", "pendulum-swingup", "--oracle", "--out"])
+            .arg(dir.path().join("up.csv"))
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(
+            output.status.success(),
+            "{}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        String::from_utf8_lossy(&output.stderr).into_owned()
+    };
+    let stderr = run(&[]);
+    assert!(stderr.contains("(K = 8,"), "{stderr}");
+    let stderr = run(&["--steps", "5", "--set", "horizon=15"]);
+    assert!(stderr.contains("(K = 15,"), "{stderr}");
+}
+
 #[test]
 fn unknown_environment_is_a_one_line_error() {
     let dir = tempfile::tempdir().unwrap();

@@ -1,14 +1,16 @@
-//! The oracle check: NMPC on the true dynamics swings every preset up from rest.
+//! The oracle check: the NMPC each preset's learner runs, driven by the true dynamics,
+//! swings every preset up from rest.
 
-use p2t::control::{oracle_episode, NmpcConfig};
+use p2t::control::oracle_episode;
 use p2t::env::Preset;
+use p2t::learn::LearnConfig;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 fn final_error(preset: Preset) -> f64 {
+    let nmpc = LearnConfig::for_preset(preset).nmpc;
     let mut rng = ChaCha8Rng::seed_from_u64(0);
-    let episode =
-        oracle_episode(&preset.env_config(), &NmpcConfig::default(), 100, &mut rng).unwrap();
+    let episode = oracle_episode(&preset.env_config(), &nmpc, 100, &mut rng).unwrap();
     assert_eq!(episode.trajectory.steps(), 100);
     assert_eq!(episode.solves.len(), 100);
     episode.final_error_deg()
@@ -29,5 +31,12 @@ fn oracle_swings_up_the_pendulum_under_gravity() {
 #[test]
 fn oracle_swings_up_the_double_pendulum() {
     let error = final_error(Preset::DoublePendulum);
+    assert!(error < 10.0, "final error {error}°");
+}
+
+/// The under-actuated rod must be pumped (tests/env.rs); the oracle pumps it up and holds it.
+#[test]
+fn oracle_pumps_the_under_actuated_pendulum_up_and_holds_it() {
+    let error = final_error(Preset::PendulumSwingup);
     assert!(error < 10.0, "final error {error}°");
 }

@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::SolverSettings;
+use crate::env::Preset;
 use crate::{Error, Result};
 
 /// Settings of the latent NMPC controller; independent of any seed (the random draws come
@@ -64,6 +65,29 @@ impl Default for NmpcConfig {
 }
 
 impl NmpcConfig {
+    /// The controller for a preset: the paper's (the default) everywhere except on
+    /// `pendulum-swingup`, which plans over K = 8 periods (1.6 s) instead of 15 (3 s).
+    ///
+    /// Why shorter there: the rod must arrive at "up" slowly enough to be caught, and near
+    /// that unstable equilibrium a prediction error grows about 2.2-fold per period
+    /// (`exp(√(3g/2l)·dt)`), so a learned model's open-loop predictions along the swing-up
+    /// are 5–9° off after 5 periods but 50–85° after 10 and 90–120° after 15 (models of
+    /// seeds 1–2 after 10 trials). A 3-s plan is then mostly ranked by noise. Eight periods
+    /// still span a swing (the small-angle period is 1.64 s): on the true dynamics K = 7–12
+    /// pump the rod up as K = 15 does, and the learned models of seeds 1–2 that fail at
+    /// K = 15 hold it within 0.6° at K = 7–8 (design §8).
+    pub fn for_preset(preset: Preset) -> Self {
+        match preset {
+            Preset::PendulumSwingup => NmpcConfig {
+                horizon: 8,
+                ..NmpcConfig::default()
+            },
+            Preset::Pendulum | Preset::DoublePendulum | Preset::PendulumGravity => {
+                NmpcConfig::default()
+            }
+        }
+    }
+
     /// Rejects settings the method cannot run with, naming the field.
     pub fn validate(&self) -> Result<()> {
         if self.horizon == 0 {

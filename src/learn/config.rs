@@ -112,7 +112,7 @@ impl LearnConfig {
                 max_steps: LEARN_MAX_STEPS,
                 ..TrainConfig::for_preset(preset)
             },
-            nmpc: NmpcConfig::default(),
+            nmpc: NmpcConfig::for_preset(preset),
         }
     }
 
