@@ -139,6 +139,20 @@ fn info_shows_the_preset() {
     let text = String::from_utf8(out.stdout).unwrap();
     assert!(text.contains("9.81"), "{text}");
     assert!(text.contains("40×40"), "{text}");
+    assert!(text.contains("K = 15 periods (3 s)"), "{text}");
+}
+
+#[test]
+fn info_shows_the_swingup_preset_and_its_shorter_horizon() {
+    let out = p2t()
+        .args(["info", "--env", "pendulum-swingup"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("±2 N·m"), "{text}");
+    assert!(text.contains("0.1 N·m·s/rad"), "{text}");
+    assert!(text.contains("K = 8 periods (1.6 s)"), "{text}");
 }
 
 #[test]

@@ -65,6 +65,13 @@ pub fn run(args: Args) -> Result<()> {
         learn.episode_steps,
         learn.frames_per_trial()
     );
+    println!(
+        "controller    NMPC over K = {} periods ({} s), λ = {}, at most {} L-BFGS-B iterations per solve",
+        learn.nmpc.horizon,
+        learn.nmpc.horizon as f64 * c.dt,
+        learn.nmpc.lambda,
+        learn.nmpc.max_iter
+    );
     if learn.explore_hold > 1 || learn.pca_include_target {
         println!(
             "exploration   random torques held {} period(s){}",
