@@ -14,7 +14,8 @@ use crate::{Error, Result};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct NmpcConfig {
-    /// Prediction horizon K in control periods (paper: 15).
+    /// Prediction horizon K in control periods (paper: 15; 8 for `pendulum-swingup`, see
+    /// [`NmpcConfig::for_preset`]).
     pub horizon: usize,
     /// Weight λ of the torque penalty λ Σ‖u_k‖², torques in N·m (paper: 0.01).
     pub lambda: f64,
@@ -69,13 +70,15 @@ impl NmpcConfig {
     /// `pendulum-swingup`, which plans over K = 8 periods (1.6 s) instead of 15 (3 s).
     ///
     /// Why shorter there: the rod must arrive at "up" slowly enough to be caught, and near
-    /// that unstable equilibrium a prediction error grows about 2.2-fold per period
-    /// (`exp(√(3g/2l)·dt)`), so a learned model's open-loop predictions along the swing-up
-    /// are 5–9° off after 5 periods but 50–85° after 10 and 90–120° after 15 (models of
-    /// seeds 1–2 after 10 trials). A 3-s plan is then mostly ranked by noise. Eight periods
+    /// that unstable equilibrium a prediction error grows about 2.1-fold per period
+    /// (`e^{s·dt}`, with `s = 3.7 s⁻¹` the upright rod's unstable eigenvalue), so a learned
+    /// model's open-loop predictions along the swing-up are 5.5–9.1° off 5 periods ahead but
+    /// 52–83° 10 ahead and 91–123° 15 ahead (five models after 10 trials). A 3-s plan is then
+    /// mostly ranked by noise. Eight periods
     /// still span a swing (the small-angle period is 1.64 s): on the true dynamics K = 7–12
-    /// pump the rod up as K = 15 does, and the learned models of seeds 1–2 that fail at
-    /// K = 15 hold it within 0.6° at K = 7–8 (design §8).
+    /// pump the rod up as K = 15 does, two learned models that fail at K = 15 hold it within
+    /// 0.6° at K = 7–8, and in `p2t learn` seeds 1–3 first succeed at trials 4, 3, 4, where
+    /// with K = 15 seeds 1–2 never did in 10 trials (design §8.2).
     pub fn for_preset(preset: Preset) -> Self {
         match preset {
             Preset::PendulumSwingup => NmpcConfig {
