@@ -242,6 +242,10 @@ impl OracleEpisode {
 /// Rate weight of the oracle features: near the target a rate of 1 rad/s costs as much as
 /// an angle error of 0.3 rad. With 0.1 the rod arrives sooner but overshoots; with 1 the
 /// swing-up takes three times as long; 0.3 lifts `pendulum-gravity` in 8 steps, as in design §8.
+///
+/// The rate term is a cost the learned features of a single frame do not have, and it makes
+/// the oracle stricter than the learner on short plans: on `pendulum-swingup` it cannot pump
+/// with a horizon of 6 periods or fewer, which with a weight of 0.01 it does from 3 (design §6).
 pub const ORACLE_RATE_WEIGHT: f64 = 0.3;
 
 /// Runs `steps` greedy NMPC steps (ε = 0) on the true dynamics of `env_config` from rest,
