@@ -77,8 +77,8 @@ impl NmpcConfig {
     /// mostly ranked by noise. Eight periods
     /// still span a swing (the small-angle period is 1.64 s): on the true dynamics K = 7–12
     /// pump the rod up as K = 15 does, two learned models that fail at K = 15 hold it within
-    /// 0.6° at K = 7–8, and in `p2t learn` seeds 1–3 first succeed at trials 4, 3, 4, where
-    /// with K = 15 seeds 1–2 never did in 10 trials (design §8.2).
+    /// 0.6° at K = 7–8, and in `p2t learn` seeds 1–4 first succeed at trials 4, 3, 4, 3,
+    /// where with K = 15 seeds 1–2 never did in 10 trials (design §8.2).
     pub fn for_preset(preset: Preset) -> Self {
         match preset {
             Preset::PendulumSwingup => NmpcConfig {
