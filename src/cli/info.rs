@@ -4,7 +4,7 @@ use anyhow::Result;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Environment preset: pendulum, double-pendulum or pendulum-gravity.
+    /// Environment preset: pendulum, double-pendulum, pendulum-gravity or pendulum-swingup.
     #[arg(long, default_value = "pendulum")]
     pub env: String,
 }
@@ -64,6 +64,13 @@ pub fn run(args: Args) -> Result<()> {
         learn.episodes_per_trial,
         learn.episode_steps,
         learn.frames_per_trial()
+    );
+    println!(
+        "controller    NMPC over K = {} periods ({} s), λ = {}, at most {} L-BFGS-B iterations per solve",
+        learn.nmpc.horizon,
+        learn.nmpc.horizon as f64 * c.dt,
+        learn.nmpc.lambda,
+        learn.nmpc.max_iter
     );
     if learn.explore_hold > 1 || learn.pca_include_target {
         println!(
