@@ -217,9 +217,13 @@ fn covariance_sum(centred: &Mat<f32>) -> Mat<f32> {
 /// row-major `k × size` vector, and those eigenvalues, descending.
 fn top_eigenvectors(symmetric: &Mat<f32>, k: usize) -> Result<(Vec<f64>, Vec<f64>)> {
     let size = symmetric.nrows();
-    let eigen = symmetric
-        .self_adjoint_eigen(Side::Lower)
-        .map_err(|e| Error::invalid(format!("pca: eigendecomposition failed: {e:?}")))?;
+    let Ok(eigen) = symmetric.self_adjoint_eigen(Side::Lower) else {
+        // The f32 iteration can fail to converge (the 2 304 × 2 304 covariance of two-link
+        // frames did); f64 then decides, on the same matrix, so a fit stays a function of the
+        // data.
+        let wide = Mat::<f64>::from_fn(size, size, |i, j| symmetric[(i, j)] as f64);
+        return top_eigenvectors_f64(&wide, k);
+    };
     let (vectors, values) = (eigen.U(), eigen.S().column_vector());
     // faer sorts eigenvalues ascending: take them from the end.
     let order: Vec<usize> = (0..k).map(|c| size - 1 - c).collect();
@@ -230,6 +234,23 @@ fn top_eigenvectors(symmetric: &Mat<f32>, k: usize) -> Result<(Vec<f64>, Vec<f64
         }
     }
     Ok((rows, order.iter().map(|&c| values[c] as f64).collect()))
+}
+
+/// [`top_eigenvectors`] in f64.
+fn top_eigenvectors_f64(symmetric: &Mat<f64>, k: usize) -> Result<(Vec<f64>, Vec<f64>)> {
+    let size = symmetric.nrows();
+    let eigen = symmetric
+        .self_adjoint_eigen(Side::Lower)
+        .map_err(|e| Error::invalid(format!("pca: eigendecomposition failed: {e:?}")))?;
+    let (vectors, values) = (eigen.U(), eigen.S().column_vector());
+    let mut rows = vec![0.0f64; k * size];
+    for c in 0..k {
+        let col = size - 1 - c;
+        for i in 0..size {
+            rows[c * size + i] = vectors[(i, col)];
+        }
+    }
+    Ok((rows, (0..k).map(|c| values[size - 1 - c]).collect()))
 }
 
 /// The right singular vectors `v_c = Xᵀu_c / ‖Xᵀu_c‖` of the centred `n × d` data `X` from its

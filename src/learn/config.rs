@@ -11,15 +11,32 @@ fn one() -> usize {
     1
 }
 
-/// Adam-step cap of each trial's training.
-const LEARN_MAX_STEPS: usize = 4_000;
-/// Adam's step size in the loop. Twice the paper's 1e-3 reaches in 5 000 steps the validation
-/// loss 1e-3 reaches in 10 000 (`p2t train` on `pendulum`, 505 and 5 050 frames: 9.6 against
-/// 10.1, 4.6 against 4.3); 4 000 steps, with 250-step probes, cost 10–15 % of that loss (11.1
-/// and 4.9) and brought a 10-trial `pendulum` run under 30 s, with the same first successes.
-const LEARN_LR: f32 = 2e-3;
-/// Steps of each initialisation probe at [`LEARN_LR`].
-const LEARN_PROBE_STEPS: usize = 250;
+/// The loop's training of the one-link arm in the plane (`pendulum`, and a system of one's
+/// own): twice the paper's step size, 4 000 steps, probes of 250.
+///
+/// At 2e-3, 5 000 steps reach the validation loss 1e-3 reaches in 10 000 (`p2t train` on
+/// `pendulum`, 505 and 5 050 frames: 9.6 against 10.1, 4.6 against 4.3); 4 000 steps after
+/// 250-step probes cost 10–15 % of that loss (11.1 and 4.9) and kept `pendulum`'s first
+/// successes (seeds 1–5: trials 2, 1, 1, 1, 1) in a 10-trial run of 27 s instead of 125 s.
+fn fast_training(preset: Preset) -> TrainConfig {
+    TrainConfig {
+        lr: 2e-3,
+        max_steps: 4_000,
+        init_probe_steps: 250,
+        ..TrainConfig::for_preset(preset)
+    }
+}
+
+/// The loop's training of the other presets: the paper's step size, 10 000 steps, probes of
+/// 1 000. The fast settings cost them what they need: under gravity the first successes of
+/// seeds 1–5 fell from trials 3, 3, 3, 5, 3 to 6, 8, 5, 8, 4, and on the double pendulum
+/// seeds 1 and 5 first succeeded a trial later.
+fn full_training(preset: Preset) -> TrainConfig {
+    TrainConfig {
+        max_steps: 10_000,
+        ..TrainConfig::for_preset(preset)
+    }
+}
 
 /// Everything that decides a learning run: with the same configuration (seed included) and the
 /// same system the same machine produces the same numbers. Defaults come from the preset
@@ -102,7 +119,7 @@ impl LearnConfig {
             explore_hold: if under_gravity { 5 } else { 1 },
             pca_include_target: under_gravity,
             warm_start: false,
-            warm_max_steps: LEARN_MAX_STEPS,
+            warm_max_steps: 10_000,
             system: SystemSpec::preset(preset, &env)
                 .expect("every preset's physics are valid (tests/env.rs)"),
             ddm: DdmConfig {
@@ -113,11 +130,9 @@ impl LearnConfig {
                 previous_torque: true,
                 ..DdmConfig::for_preset(preset)
             },
-            train: TrainConfig {
-                lr: LEARN_LR,
-                max_steps: LEARN_MAX_STEPS,
-                init_probe_steps: LEARN_PROBE_STEPS,
-                ..TrainConfig::for_preset(preset)
+            train: match preset {
+                Preset::Pendulum => fast_training(preset),
+                _ => full_training(preset),
             },
             nmpc: NmpcConfig::for_preset(preset),
         }

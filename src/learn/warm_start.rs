@@ -8,11 +8,11 @@
 //! layer leaves the model's frame-to-frame behaviour unchanged up to what the old subspace
 //! could not represent.
 
-use faer::linalg::matmul::matmul;
-use faer::{Accum, MatMut, MatRef, Par};
 use crate::ddm::Ddm;
 use crate::pca::Pca;
 use crate::Result;
+use faer::linalg::matmul::matmul;
+use faer::{Accum, MatMut, MatRef, Par};
 
 /// Replaces `ddm`'s PCA by `new`, rewriting the encoder's first and the decoder's last layer so
 /// that encodings and decodings of frames stay (almost) what they were.
