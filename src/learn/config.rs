@@ -30,7 +30,7 @@ fn fast_training(preset: Preset) -> TrainConfig {
 /// The loop's training of the other presets: the paper's step size, 10 000 steps, probes of
 /// 1 000. The fast settings cost them what they need: under gravity the first successes of
 /// seeds 1–5 fell from trials 3, 3, 3, 5, 3 to 6, 8, 5, 8, 4, and on the double pendulum
-/// seeds 1 and 5 first succeeded a trial later.
+/// seeds 1 and 5 first succeeded at trial 3 instead of 2, and seed 4 not by trial 3.
 fn full_training(preset: Preset) -> TrainConfig {
     TrainConfig {
         max_steps: 10_000,
