@@ -13,6 +13,7 @@
 
 mod config;
 mod double;
+mod image;
 mod render;
 mod rk4;
 mod single;
@@ -20,6 +21,7 @@ mod spec;
 
 pub use config::{EnvConfig, Preset};
 pub use double::DoublePendulum;
+pub use image::{frame_from_image, CameraImage, Pixels};
 pub use render::{render_links, Renderer};
 pub use rk4::rk4_step;
 pub use single::Pendulum;
