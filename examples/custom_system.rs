@@ -53,6 +53,7 @@ impl Cart {
                 n_controls: 1,
                 u_max: vec![2.0],
                 dt: 0.2,
+                steps_per_decision: 1,
                 image_side: SIDE,
                 measure: Measure::FinalCost {
                     name: "distance_m".into(),

@@ -120,7 +120,7 @@ fn a_tiny_run_writes_every_file_of_the_run_folder() {
     let lines: Vec<&str> = trials.lines().collect();
     assert_eq!(lines.len(), 4, "{trials}");
     assert!(
-        lines[0].starts_with("trial,frames,pca_seconds,train_seconds"),
+        lines[0].starts_with("trial,frames,env_steps,pca_seconds,train_seconds"),
         "{}",
         lines[0]
     );
@@ -140,6 +140,12 @@ fn a_tiny_run_writes_every_file_of_the_run_folder() {
         .map(|l| l.split(',').nth(1).unwrap())
         .collect();
     assert_eq!(frames, ["32", "64", "96"]);
+    // A preset's decision is one step of its simulation: 15 steps per episode.
+    let env_steps: Vec<&str> = lines[1..]
+        .iter()
+        .map(|l| l.split(',').nth(2).unwrap())
+        .collect();
+    assert_eq!(env_steps, ["30", "60", "90"]);
 
     let summary = json(&out.join("summary.json"));
     for key in [

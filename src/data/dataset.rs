@@ -281,6 +281,12 @@ impl Dataset {
         self.rewards.len()
     }
 
+    /// Steps of the system's own clock this experience took: every control period of every
+    /// episode (each frame but an episode's first) times the spec's `steps_per_decision`.
+    pub fn env_steps(&self) -> usize {
+        (self.len() - self.episode_starts.len()) * self.meta.system.steps_per_decision
+    }
+
     /// Whether the dataset holds no frame.
     pub fn is_empty(&self) -> bool {
         self.frames.is_empty()

@@ -7,6 +7,14 @@ use std::fmt;
 use super::{EnvConfig, Preset};
 use crate::{Error, Result};
 
+fn one_step() -> usize {
+    1
+}
+
+fn is_one_step(steps: &usize) -> bool {
+    *steps == 1
+}
+
 /// The maker of p2t's own systems; any other maker names a system defined outside the crate.
 pub const PRESET_MAKER: &str = "preset";
 
@@ -30,6 +38,13 @@ pub struct SystemSpec {
     pub u_max: Vec<f64>,
     /// Control period in seconds: the camera's frame interval, each input held over it.
     pub dt: f64,
+    /// Steps of the system's own clock in one control period: a decision is held for this
+    /// many of them (a Gymnasium environment's `frame_skip`; 1 for p2t's presets, whose
+    /// period is one step). Experience is counted in these steps (`env_steps` in
+    /// `trials.csv`), the unit in which other agents' sample efficiency is reported. Left out
+    /// of files when 1, so specs written before it existed read the same.
+    #[serde(default = "one_step", skip_serializing_if = "is_one_step")]
+    pub steps_per_decision: usize,
     /// Side of the square grayscale camera image in pixels.
     pub image_side: usize,
     /// How a test episode is scored, and what counts as success.
@@ -53,6 +68,7 @@ impl SystemSpec {
             n_controls: config.links,
             u_max: config.u_max.clone(),
             dt: config.dt,
+            steps_per_decision: 1,
             image_side: config.image_side,
             measure: Measure::AngleError,
             params,
@@ -149,6 +165,11 @@ impl SystemSpec {
                 self.dt
             )));
         }
+        if self.steps_per_decision == 0 {
+            return Err(Error::invalid(
+                "steps_per_decision must be at least 1, got 0",
+            ));
+        }
         if !(8..=512).contains(&self.image_side) {
             return Err(Error::invalid(format!(
                 "image_side must be between 8 and 512 pixels, got {}",
@@ -159,6 +180,13 @@ impl SystemSpec {
             .validate()
             .map_err(|e| Error::invalid(format!("measure.{e}")))?;
         if self.is_preset() {
+            if self.steps_per_decision != 1 {
+                return Err(Error::invalid(format!(
+                    "steps_per_decision of a preset must be 1 (its control period is one step of \
+                     its simulation), got {}",
+                    self.steps_per_decision
+                )));
+            }
             self.preset_parts()?;
         }
         Ok(())
@@ -177,6 +205,10 @@ impl SystemSpec {
             ("n_controls", self.n_controls == other.n_controls),
             ("u_max", self.u_max == other.u_max),
             ("dt", self.dt == other.dt),
+            (
+                "steps_per_decision",
+                self.steps_per_decision == other.steps_per_decision,
+            ),
             ("image_side", self.image_side == other.image_side),
             ("measure", self.measure == other.measure),
             ("params", self.params == other.params),

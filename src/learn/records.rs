@@ -16,6 +16,10 @@ pub struct TrialRecord {
     pub trial: usize,
     /// Frames the model of this trial was trained on.
     pub frames: usize,
+    /// Steps of the system's own clock behind those frames ([`Dataset::env_steps`]: every
+    /// step of the data episodes, the random trial's included; test episodes do not count).
+    #[serde(default)]
+    pub env_steps: usize,
     /// Wall time of fitting the PCA, seconds.
     #[serde(default)]
     pub pca_seconds: f64,
@@ -64,6 +68,7 @@ pub fn trials_csv_header(measure: &Measure, links: usize) -> String {
     let mut cols: Vec<String> = [
         "trial",
         "frames",
+        "env_steps",
         "pca_seconds",
         "train_seconds",
         "train_steps",
@@ -100,8 +105,8 @@ pub fn trials_csv(records: &[TrialRecord], measure: &Measure, links: usize) -> S
     out.push('\n');
     for r in records {
         let mut row = format!(
-            "{},{},{:.3},{:.3},{}",
-            r.trial, r.frames, r.pca_seconds, r.train_seconds, r.train_steps
+            "{},{},{},{:.3},{:.3},{}",
+            r.trial, r.frames, r.env_steps, r.pca_seconds, r.train_seconds, r.train_steps
         );
         for l in [r.train_loss, r.val_loss] {
             let _ = write!(
@@ -146,6 +151,9 @@ pub fn trials_csv(records: &[TrialRecord], measure: &Measure, links: usize) -> S
 pub struct TrialSummary {
     pub trial: usize,
     pub frames: usize,
+    /// Steps of the system's own clock behind those frames (see [`TrialRecord::env_steps`]).
+    #[serde(default)]
+    pub env_steps: usize,
     /// The score under the run's measure.
     pub score: f64,
     /// The angle error per link (empty for other measures).
@@ -171,6 +179,9 @@ pub struct Summary {
     pub first_success_trial: Option<usize>,
     /// Frames the model of that trial was trained on.
     pub frames_to_success: Option<usize>,
+    /// Steps of the system's own clock behind those frames.
+    #[serde(default)]
+    pub env_steps_to_success: Option<usize>,
     /// Score of the last trial.
     pub final_score: Option<f64>,
     /// Wall time of the whole run (summed over resumed parts), seconds.
@@ -200,6 +211,7 @@ impl Summary {
                 .map(|r| TrialSummary {
                     trial: r.trial,
                     frames: r.frames,
+                    env_steps: r.env_steps,
                     score: r.score,
                     score_per_link: r.score_per_link.clone(),
                     success: r.success,
@@ -209,6 +221,7 @@ impl Summary {
                 .collect(),
             first_success_trial: first.map(|r| r.trial),
             frames_to_success: first.map(|r| r.frames),
+            env_steps_to_success: first.map(|r| r.env_steps),
             final_score: records.last().map(|r| r.score),
             wall_seconds,
         }
@@ -284,6 +297,7 @@ pub(crate) fn trial_record(
     TrialRecord {
         trial,
         frames: data.len(),
+        env_steps: data.env_steps(),
         pca_seconds: times.pca,
         train_seconds: times.train,
         train_steps: report.steps,
