@@ -97,7 +97,7 @@ fn bench(c: &mut Criterion) {
                     &single_data,
                     &one_epoch(parallel),
                     &mut rng,
-                    |_| {},
+                    |_| Ok(()),
                 )
                 .unwrap()
             })
@@ -132,7 +132,7 @@ fn bench(c: &mut Criterion) {
                     &double_data,
                     &one_epoch(parallel),
                     &mut rng,
-                    |_| {},
+                    |_| Ok(()),
                 )
                 .unwrap()
             })

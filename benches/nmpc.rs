@@ -223,7 +223,7 @@ fn trained_model(preset: Preset, episodes: usize, max_steps: usize) -> (Ddm, Box
         max_steps,
         ..config.train.clone()
     };
-    train_fresh(&mut ddm, &data, &train_config, &mut rng, |_| {}).expect("training");
+    train_fresh(&mut ddm, &data, &train_config, &mut rng, |_| Ok(())).expect("training");
     (ddm, env)
 }
 
@@ -259,7 +259,7 @@ fn closed_loop(c: &mut Criterion) {
                 100,
                 &mut rng,
                 &mut ChaCha8Rng::seed_from_u64(0),
-                |_| {},
+                |_| Ok(()),
             )
             .expect("episode");
             let (iterations, evaluations) = episode.solver_effort_median();

@@ -39,6 +39,11 @@ pub enum Error {
          continue it from the program that defines it (pass its Env to p2t::learn::learn)"
     )]
     CannotRecreate { name: String, maker: String },
+    /// Something outside p2t failed or stopped the work: a system's own code reported an
+    /// error (a Python environment raised, a rig's driver failed), or the program hosting the
+    /// loop asked it to stop (an interrupt). The message names which.
+    #[error("{0}")]
+    External(String),
 }
 
 /// The library's result type.

@@ -253,7 +253,7 @@ fn training_is_bit_identical_for_the_same_seed_with_or_without_threads() {
             ..quick(60)
         };
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let report = train(&mut ddm, &data, &config, &mut rng, |_| {}).unwrap();
+        let report = train(&mut ddm, &data, &config, &mut rng, |_| Ok(())).unwrap();
         (ddm.nets().params_flat(), report)
     };
     let (a, report) = run(true, 5);
@@ -273,7 +273,11 @@ fn training_reports_every_term_and_lowers_the_loss() {
     let mut ddm = model_for(&data, &DdmConfig::default(), 2);
     let mut epochs = Vec::new();
     let mut rng = ChaCha8Rng::seed_from_u64(0);
-    let report = train(&mut ddm, &data, &quick(200), &mut rng, |e| epochs.push(*e)).unwrap();
+    let report = train(&mut ddm, &data, &quick(200), &mut rng, |e| {
+        epochs.push(*e);
+        Ok(())
+    })
+    .unwrap();
     assert_eq!(epochs.len(), report.history.len());
     let first = epochs.first().unwrap().train;
     let last = report.train;
@@ -299,7 +303,7 @@ fn early_stopping_keeps_the_best_weights() {
         ..TrainConfig::default()
     };
     let mut rng = ChaCha8Rng::seed_from_u64(0);
-    let report = train(&mut ddm, &data, &config, &mut rng, |_| {});
+    let report = train(&mut ddm, &data, &config, &mut rng, |_| Ok(()));
     let report = match report {
         Ok(r) => r,
         Err(e) => panic!("{e}"),
@@ -357,7 +361,7 @@ fn learn_random_pendulum(
     let held_out = random_dataset(Preset::Pendulum, 3, 99, 100 + seed);
     let mut ddm = model_for(&data, config, seed);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    train_fresh(&mut ddm, &data, train_config, &mut rng, |_| {}).unwrap();
+    train_fresh(&mut ddm, &data, train_config, &mut rng, |_| Ok(())).unwrap();
     let env = p2t::env::make(data.system()).unwrap();
     let sweep = latent_sweep(&ddm, env.as_ref(), 0, 360).unwrap();
     let winding = winding_number(&sweep.z);
@@ -441,7 +445,7 @@ fn a_checkpoint_round_trip_gives_identical_predictions() {
     };
     let mut ddm = model_for(&data, &config, 4);
     let mut rng = ChaCha8Rng::seed_from_u64(0);
-    train(&mut ddm, &data, &quick(5), &mut rng, |_| {}).unwrap();
+    train(&mut ddm, &data, &quick(5), &mut rng, |_| Ok(())).unwrap();
     let dir = tempfile::tempdir().unwrap();
     ddm.save(dir.path()).unwrap();
     let back = Ddm::load(dir.path()).unwrap();

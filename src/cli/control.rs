@@ -12,7 +12,7 @@ use crate::data::episode_csv;
 use crate::ddm::Ddm;
 use crate::env::{make_env, Env, Measure, Renderer};
 use crate::learn::{
-    controlled_episode, greedy_controller, median, score_episodes, LearnConfig, Stream,
+    controlled_episode, greedy_controller, median, score_episodes, ModelSource, Stream,
 };
 use crate::report::{write_gif, GifFrame};
 
@@ -134,7 +134,7 @@ fn oracle(args: &Args) -> Result<(String, NmpcConfig, Outcome)> {
 
 /// A greedy episode under the latent NMPC of a learned model, from pixels only.
 fn learned(args: &Args, model: &Path) -> Result<(String, NmpcConfig, Outcome)> {
-    let source = ModelSource::find(model)?;
+    let source = ModelSource::find(model).context("--model")?;
     let ddm = Ddm::load(&source.checkpoint)
         .with_context(|| format!("loading the model in {}", source.checkpoint.display()))?;
     let (mut env, base_nmpc) = match (&args.env, &source.run_config) {
@@ -158,7 +158,7 @@ fn learned(args: &Args, model: &Path) -> Result<(String, NmpcConfig, Outcome)> {
         steps,
         &mut rng,
         &mut start,
-        |_| {},
+        |_| Ok(()),
     )?;
     let spec = env.spec().clone();
     let score = score_episodes(
@@ -189,60 +189,6 @@ fn learned(args: &Args, model: &Path) -> Result<(String, NmpcConfig, Outcome)> {
         nmpc,
         outcome,
     ))
-}
-
-/// Where a model and (for a run folder) its run's settings are.
-struct ModelSource {
-    checkpoint: PathBuf,
-    run_config: Option<LearnConfig>,
-}
-
-impl ModelSource {
-    fn find(path: &Path) -> Result<Self> {
-        if !path.is_dir() {
-            bail!("--model {}: no such folder", path.display());
-        }
-        let config = path.join("config.toml");
-        if !config.is_file() {
-            return Ok(ModelSource {
-                checkpoint: path.to_path_buf(),
-                run_config: None,
-            });
-        }
-        let run_config: LearnConfig = crate::config::read_toml(&config)?;
-        let checkpoint = latest_checkpoint(&path.join("checkpoints")).with_context(|| {
-            format!(
-                "{} has no checkpoint yet (no trial completed)",
-                path.display()
-            )
-        })?;
-        Ok(ModelSource {
-            checkpoint,
-            run_config: Some(run_config),
-        })
-    }
-}
-
-/// The `trial-K` folder with the largest K in `dir`.
-fn latest_checkpoint(dir: &Path) -> Result<PathBuf> {
-    let entries = std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))?;
-    let mut best: Option<(usize, PathBuf)> = None;
-    for entry in entries {
-        let entry = entry?;
-        let name = entry.file_name();
-        let Some(k) = name
-            .to_str()
-            .and_then(|n| n.strip_prefix("trial-"))
-            .and_then(|k| k.parse::<usize>().ok())
-        else {
-            continue;
-        };
-        if best.as_ref().is_none_or(|(b, _)| k > *b) {
-            best = Some((k, entry.path()));
-        }
-    }
-    best.map(|(_, p)| p)
-        .with_context(|| format!("no trial-K checkpoint in {}", dir.display()))
 }
 
 /// Refuses a model whose images or torques do not match the system it would control.

@@ -69,6 +69,7 @@ pub fn run(args: Args) -> Result<()> {
                 Some(e) => epoch_line(e, train_config.alpha),
                 None => "trying initialisations".into(),
             });
+            Ok(())
         })?;
         bar.finish_and_clear();
         report
@@ -78,6 +79,7 @@ pub fn run(args: Args) -> Result<()> {
                 Some(e) => eprintln!("{}", epoch_line(e, train_config.alpha)),
                 None => eprintln!("initialisations tried: step {}/{}", p.done, p.budget),
             }
+            Ok(())
         })?
     };
     ddm.save(&args.out)?;

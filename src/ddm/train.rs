@@ -217,7 +217,9 @@ fn mean_loss(
 /// A cold start: tries `config.init_candidates` orthogonal initialisations (the current
 /// weights of `ddm` first), trains each for `config.init_probe_steps` with the same validation
 /// split and minibatch order, keeps the one with the lowest validation loss, and trains it
-/// with `config` ([`train`]). Returns the report of that final training.
+/// with `config` ([`train`]). Returns the report of that final training. `progress` is told
+/// after each round of probes and each epoch of the final training; an error it returns
+/// (the caller wants to stop, e.g. on an interrupt) ends training and is returned.
 ///
 /// ## Reference
 /// Our addition (§5): the paper uses one orthogonal initialisation (§3.3).
@@ -226,7 +228,7 @@ pub fn train_fresh<R: Rng + Clone + Send + Sync>(
     data: &Dataset,
     config: &TrainConfig,
     rng: &mut R,
-    mut progress: impl FnMut(ColdStartProgress<'_>),
+    mut progress: impl FnMut(ColdStartProgress<'_>) -> Result<()>,
 ) -> Result<TrainReport> {
     config.validate()?;
     let budget = config.cold_start_budget();
@@ -254,7 +256,7 @@ pub fn train_fresh<R: Rng + Clone + Send + Sync>(
                 .par_iter()
                 .map(|(candidate, stream)| {
                     let (mut candidate, mut stream) = (candidate.clone(), stream.clone());
-                    let report = train(&mut candidate, data, &probe, &mut stream, |_| {})?;
+                    let report = train(&mut candidate, data, &probe, &mut stream, |_| Ok(()))?;
                     let loss = report
                         .validation
                         .unwrap_or(report.train)
@@ -272,7 +274,7 @@ pub fn train_fresh<R: Rng + Clone + Send + Sync>(
                 done,
                 budget,
                 epoch: None,
-            });
+            })?;
         }
         if let Some((_, nets)) = best {
             ddm.nets = nets;
@@ -295,7 +297,8 @@ pub fn train_fresh<R: Rng + Clone + Send + Sync>(
 /// are remembered; training stops after `patience` evaluations without improvement or at
 /// `max_steps`, and the best weights are kept. All random draws (split, order) come from `rng`,
 /// so the same data, configuration and seed give bit-identical weights on the same machine,
-/// with `parallel` on or off. `progress` is called after every epoch.
+/// with `parallel` on or off. `progress` is called after every epoch; an error it returns
+/// (the caller wants to stop, e.g. on an interrupt) ends training and is returned.
 ///
 /// ## Reference
 /// Paper §3.2 (eq. 6, 7), §3.3 (Adam), design §5; the validation split and early stopping are
@@ -305,7 +308,7 @@ pub fn train<R: Rng + ?Sized>(
     data: &Dataset,
     config: &TrainConfig,
     rng: &mut R,
-    mut progress: impl FnMut(&EpochReport),
+    mut progress: impl FnMut(&EpochReport) -> Result<()>,
 ) -> Result<TrainReport> {
     config.validate()?;
     let set = TrainingSet::new(ddm, data, config.validation_fraction, rng)?;
@@ -382,7 +385,7 @@ pub fn train<R: Rng + ?Sized>(
             validation,
             best_validation: best.as_ref().map(|(b, _, _)| *b),
         };
-        progress(&report);
+        progress(&report)?;
         history.push(report);
         if let Some(stop) = stop {
             break 'training stop;

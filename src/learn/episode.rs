@@ -1,12 +1,13 @@
 //! Episodes under the latent NMPC controller, with what the controller saw and thought.
 
-use rand::RngCore;
+use rand::{Rng, RngCore, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
-use crate::control::NmpcController;
+use crate::control::{Action, NmpcConfig, NmpcController};
 use crate::data::{record_episode, Episode, Trajectory};
 use crate::ddm::Ddm;
 use crate::env::Env;
-use crate::Result;
+use crate::{Error, Result};
 
 /// An episode driven by the controller, with what the controller saw and thought.
 #[derive(Debug, Clone)]
@@ -62,7 +63,8 @@ impl ControlledEpisode {
 /// frames (the first step uses `x_{−1} = x_0`, as in training, design §3). The system starts
 /// as `start`, the episode's seeded stream, lets it; `rng` drives the controller (its first
 /// start and ε). The learner sees frames only; the states recorded are for scoring.
-/// `on_step(t)` is told after each of the `steps` decisions (progress).
+/// `on_step(t)` is told after each of the `steps` decisions (progress); an error it returns
+/// (the caller wants to stop) ends the episode and is returned.
 #[allow(clippy::too_many_arguments)]
 pub fn controlled_episode(
     env: &mut dyn Env,
@@ -71,7 +73,7 @@ pub fn controlled_episode(
     steps: usize,
     rng: &mut rand_chacha::ChaCha8Rng,
     start: &mut dyn RngCore,
-    mut on_step: impl FnMut(usize),
+    mut on_step: impl FnMut(usize) -> Result<()>,
 ) -> Result<ControlledEpisode> {
     controller.reset();
     let frame_len = env.image_side() * env.image_side();
@@ -81,17 +83,15 @@ pub fn controlled_episode(
     let mut iterations = Vec::with_capacity(steps);
     let mut evaluations = Vec::with_capacity(steps);
     let episode = record_episode(env, steps, start, |t, frames| {
-        let z_now = ddm.encode(&frames[t * frame_len..(t + 1) * frame_len]);
-        let previous = z_prev.take().unwrap_or_else(|| z_now.clone());
-        let action = controller.act(&previous, &z_now, rng)?;
+        let frame = &frames[t * frame_len..(t + 1) * frame_len];
+        let action = decide(ddm, controller, &mut z_prev, frame, rng)?;
         control_ms.push(action.elapsed.as_secs_f64() * 1e3);
         if let Some(solve) = &action.solve {
             costs.push(solve.cost);
             iterations.push(solve.iterations as f64);
             evaluations.push(solve.evaluations as f64);
         }
-        z_prev = Some(z_now);
-        on_step(t + 1);
+        on_step(t + 1)?;
         Ok(action.torques)
     })?;
     Ok(ControlledEpisode {
@@ -101,6 +101,94 @@ pub fn controlled_episode(
         iterations,
         evaluations,
     })
+}
+
+/// One decision from a camera frame: its feature paired with the previous frame's, which
+/// `z_prev` keeps between calls (`x_{−1} = x_0` at an episode's first frame, as in training,
+/// design §3).
+fn decide<R: Rng + ?Sized>(
+    ddm: &Ddm,
+    controller: &mut NmpcController,
+    z_prev: &mut Option<Vec<f32>>,
+    frame: &[f32],
+    rng: &mut R,
+) -> Result<Action> {
+    let z_now = ddm.encode(frame);
+    let previous = z_prev.take().unwrap_or_else(|| z_now.clone());
+    let action = controller.act(&previous, &z_now, rng)?;
+    *z_prev = Some(z_now);
+    Ok(action)
+}
+
+/// A learned model's greedy controller driven one camera frame at a time, for a loop of
+/// one's own (a rig, another simulator): give it each new frame, apply the torques it
+/// returns for one control period. It keeps what the learning loop's episodes keep between
+/// frames — the previous frame's feature and the last torques, the plan to warm-start from —
+/// so a frame sequence gets the decisions a test episode of `p2t learn` would make.
+pub struct PixelController {
+    ddm: Ddm,
+    controller: NmpcController,
+    z_prev: Option<Vec<f32>>,
+    rng: ChaCha8Rng,
+}
+
+impl PixelController {
+    /// The greedy (ε = 0) NMPC of `ddm` with the settings `nmpc`, toward `target`, the frame
+    /// of the goal (`side²` values in `[0, 1]`). `seed` draws each episode's first initial
+    /// plan (design §6).
+    pub fn new(ddm: Ddm, nmpc: &NmpcConfig, target: &[f32], seed: u64) -> Result<Self> {
+        check_frame(&ddm, target, "the target frame")?;
+        let controller = super::greedy_controller(nmpc, &ddm, ddm.encode(target))?;
+        Ok(PixelController {
+            ddm,
+            controller,
+            z_prev: None,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+        })
+    }
+
+    /// The decision for the newest frame (`side²` values in `[0, 1]`): the torques to hold
+    /// over the next control period, with the solver's report.
+    pub fn act(&mut self, frame: &[f32]) -> Result<Action> {
+        check_frame(&self.ddm, frame, "a frame")?;
+        decide(
+            &self.ddm,
+            &mut self.controller,
+            &mut self.z_prev,
+            frame,
+            &mut self.rng,
+        )
+    }
+
+    /// Starts a new episode: forgets the previous frame, the last torques and the plan, as
+    /// for a system at rest.
+    pub fn reset(&mut self) {
+        self.z_prev = None;
+        self.controller.reset();
+    }
+
+    /// The model it plans with.
+    pub fn model(&self) -> &Ddm {
+        &self.ddm
+    }
+}
+
+/// Rejects a frame of the wrong size or with values outside `[0, 1]` before the model reads it.
+fn check_frame(ddm: &Ddm, frame: &[f32], what: &str) -> Result<()> {
+    let side = ddm.image_side();
+    if frame.len() != side * side {
+        return Err(Error::invalid(format!(
+            "{what} has {} values, the model reads {side}×{side} = {}",
+            frame.len(),
+            side * side
+        )));
+    }
+    if let Some(bad) = frame.iter().find(|v| !(0.0..=1.0).contains(*v)) {
+        return Err(Error::invalid(format!(
+            "{what} holds {bad}, outside [0, 1]"
+        )));
+    }
+    Ok(())
 }
 
 /// The median of `values` (the mean of the middle two of an even count; 0 if empty).

@@ -25,13 +25,13 @@ mod warm_start;
 pub use aggregate::{parse_seeds, Aggregate, TrialStats};
 pub use config::LearnConfig;
 pub(crate) use episode::median;
-pub use episode::{controlled_episode, ControlledEpisode};
+pub use episode::{controlled_episode, ControlledEpisode, PixelController};
 pub use figures::{write_learning_curve, write_learning_curves, write_run_figures};
-pub use progress::{Display, Event, Observer, Quiet, RunProgress};
+pub use progress::{Display, Event, LineSink, Observer, Quiet, RunProgress};
 pub use records::{summary_table, trials_csv, Summary, TrialRecord, TrialSummary};
 pub use run_dir::{timestamp_utc, write_atomic, RunDir};
 pub use score::{score_episodes, EpisodeScore};
-pub use state::{RunState, Stream};
+pub use state::{latest_checkpoint, ModelSource, RunState, Stream};
 pub use warm_start::carry_across_pca;
 
 use records::TrialTimes;
@@ -77,11 +77,14 @@ pub fn learn(
     let mut last_test = None;
 
     for trial in state.completed_trials + 1..=config.trials {
-        observer.on(Event::TrialStarted {
-            trial,
-            trials: config.trials,
-            frames: data.len(),
-        });
+        tell(
+            observer,
+            Event::TrialStarted {
+                trial,
+                trials: config.trials,
+                frames: data.len(),
+            },
+        )?;
         // Update the DDM with all data collected so far.
         let (ddm, report, fit_times) =
             fit_model(config, &data, &target, model.take(), trial, observer)?;
@@ -136,10 +139,13 @@ pub fn learn(
         );
         data.extend(fresh)?;
         state.commit_trial(run, config, &data, &ddm, &test, record.clone(), started)?;
-        observer.on(Event::TrialDone {
-            record: &record,
-            measure: &config.system.measure,
-        });
+        tell(
+            observer,
+            Event::TrialDone {
+                record: &record,
+                measure: &config.system.measure,
+            },
+        )?;
         model = Some(ddm);
         last_test = Some(test);
     }
@@ -259,8 +265,19 @@ fn first(tests: Vec<ControlledEpisode>) -> Result<ControlledEpisode> {
         .ok_or_else(|| Error::invalid("test_episodes must be at least 1, got 0"))
 }
 
-fn episode_progress(observer: &mut dyn Observer, label: &str, step: usize, steps: usize) {
-    observer.on(Event::Episode { label, step, steps });
+fn episode_progress(
+    observer: &mut dyn Observer,
+    label: &str,
+    step: usize,
+    steps: usize,
+) -> Result<()> {
+    tell(observer, Event::Episode { label, step, steps })
+}
+
+/// Tells `observer` of `event`, then asks whether to go on.
+fn tell(observer: &mut dyn Observer, event: Event<'_>) -> Result<()> {
+    observer.on(event);
+    observer.proceed()
 }
 
 /// Trial 0: `episodes_per_trial` episodes of uniform random torques.
@@ -281,9 +298,12 @@ fn random_trial(
         &mut start,
     )?;
     data.extend(episodes)?;
-    observer.on(Event::Note {
-        message: &format!("trial 0: {} frames under random torques", data.len()),
-    });
+    tell(
+        observer,
+        Event::Note {
+            message: &format!("trial 0: {} frames under random torques", data.len()),
+        },
+    )?;
     Ok(data)
 }
 
@@ -326,15 +346,18 @@ fn fit_model(
     let mut rng = state::stream_rng(seed, Stream::Train, trial, 0);
     let alpha = train_config.alpha as f64;
     let mut report_progress = |progress: ColdStartProgress<'_>| {
-        observer.on(Event::Training {
-            step: progress.done,
-            max_steps: progress.budget,
-            probing: progress.epoch.is_none(),
-            val_loss: progress
-                .epoch
-                .and_then(|e| e.validation)
-                .map(|v| v.total(alpha)),
-        })
+        tell(
+            observer,
+            Event::Training {
+                step: progress.done,
+                max_steps: progress.budget,
+                probing: progress.epoch.is_none(),
+                val_loss: progress
+                    .epoch
+                    .and_then(|e| e.validation)
+                    .map(|v| v.total(alpha)),
+            },
+        )
     };
     let report = if warm {
         let budget = train_config.max_steps;

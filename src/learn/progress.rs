@@ -41,9 +41,17 @@ pub enum Event<'a> {
     Note { message: &'a str },
 }
 
-/// Receives the loop's progress events.
+/// Receives the loop's progress events, and may stop the run.
 pub trait Observer: Send {
     fn on(&mut self, event: Event<'_>);
+
+    /// Asked after every event (each training epoch, each decision of an episode): an error
+    /// stops the run there and `learn` returns it, e.g. when the user pressed Ctrl-C in a
+    /// host program that checks for it. The run folder keeps every committed trial, so the
+    /// run resumes as after a kill. The default never stops.
+    fn proceed(&mut self) -> crate::Result<()> {
+        Ok(())
+    }
 }
 
 /// Discards every event (for tests and library use).
@@ -58,8 +66,27 @@ impl Observer for Quiet {
 pub enum Display {
     /// Bars that redraw in place (a terminal).
     Bars(MultiProgress),
-    /// One line per milestone (a log file or a pipe).
+    /// One line per milestone (a log file or a pipe), on standard error.
     Lines,
+    /// The same lines, handed to a function instead: a host program's own stream (Python's
+    /// `sys.stderr`, which a notebook shows and the process's standard error is not).
+    LinesTo(LineSink),
+}
+
+/// Where [`Display::LinesTo`] sends each line (without its newline).
+#[derive(Clone)]
+pub struct LineSink(std::sync::Arc<dyn Fn(&str) + Send + Sync>);
+
+impl LineSink {
+    pub fn new(write: impl Fn(&str) + Send + Sync + 'static) -> Self {
+        LineSink(std::sync::Arc::new(write))
+    }
+}
+
+impl std::fmt::Debug for LineSink {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("LineSink")
+    }
 }
 
 impl Display {
@@ -106,12 +133,13 @@ impl RunProgress {
                 let _ = multi.println(format!("{stamp} {text}"));
             }
             Display::Lines => eprintln!("{stamp} {text}"),
+            Display::LinesTo(sink) => (sink.0)(&format!("{stamp} {text}")),
         }
     }
 
     /// Plain lines for long work at most every 10 s, so logs stay readable.
     fn throttled_line(&mut self, text: &str) {
-        if matches!(self.display, Display::Lines) {
+        if matches!(self.display, Display::Lines | Display::LinesTo(_)) {
             let due = self
                 .last_line
                 .is_none_or(|t| t.elapsed().as_secs_f64() >= 10.0);

@@ -2,7 +2,7 @@
 //! the random streams every draw of a run comes from.
 
 use std::fs;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use rand::SeedableRng;
@@ -263,6 +263,74 @@ fn first_episodes(data: &Dataset, n: usize) -> Result<Dataset> {
 /// Folder of trial `trial`'s checkpoint.
 pub fn checkpoint_dir(run: &RunDir, trial: usize) -> std::path::PathBuf {
     run.join(format!("checkpoints/trial-{trial}"))
+}
+
+/// Where a learned model is: a run folder (its latest checkpoint, with the run's
+/// configuration: its system and NMPC settings) or a checkpoint folder itself
+/// (`RUN/checkpoints/trial-K`, or `p2t train --out`).
+#[derive(Debug, Clone)]
+pub struct ModelSource {
+    /// The checkpoint folder ([`Ddm::load`] reads it).
+    pub checkpoint: PathBuf,
+    /// The run's configuration, when `path` was a run folder.
+    pub run_config: Option<LearnConfig>,
+}
+
+impl ModelSource {
+    /// The model at `path`: a run folder (it holds `config.toml`) or a checkpoint folder.
+    pub fn find(path: &Path) -> Result<Self> {
+        if !path.is_dir() {
+            return Err(Error::invalid(format!(
+                "{}: no such folder",
+                path.display()
+            )));
+        }
+        let config = path.join(CONFIG_FILE);
+        if !config.is_file() {
+            return Ok(ModelSource {
+                checkpoint: path.to_path_buf(),
+                run_config: None,
+            });
+        }
+        let run_config: LearnConfig = crate::config::read_toml(&config)?;
+        Ok(ModelSource {
+            checkpoint: latest_checkpoint(path)?,
+            run_config: Some(run_config),
+        })
+    }
+}
+
+/// The checkpoint of the last completed trial of the run in `root` (the `trial-K` folder
+/// with the largest K).
+pub fn latest_checkpoint(root: &Path) -> Result<PathBuf> {
+    let dir = root.join("checkpoints");
+    let none_yet = || {
+        Error::invalid(format!(
+            "{} has no checkpoint yet (no trial completed)",
+            root.display()
+        ))
+    };
+    let entries = match fs::read_dir(&dir) {
+        Ok(entries) => entries,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Err(none_yet()),
+        Err(e) => return Err(Error::io(&dir, e)),
+    };
+    let mut best: Option<(usize, PathBuf)> = None;
+    for entry in entries {
+        let entry = entry.map_err(|e| Error::io(&dir, e))?;
+        let name = entry.file_name();
+        let Some(k) = name
+            .to_str()
+            .and_then(|n| n.strip_prefix("trial-"))
+            .and_then(|k| k.parse::<usize>().ok())
+        else {
+            continue;
+        };
+        if best.as_ref().is_none_or(|(b, _)| k > *b) {
+            best = Some((k, entry.path()));
+        }
+    }
+    best.map(|(_, p)| p).ok_or_else(none_yet)
 }
 
 /// Saves a checkpoint into a temporary folder and renames it into place, so a checkpoint
