@@ -1,0 +1,138 @@
+"""``python -m p2t``: the command line of the Python package."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Optional, Sequence
+
+from .known import KNOWN
+
+DESCRIPTION = """\
+Learn a feedback controller for a Gymnasium environment from its rendered frames alone:
+a random trial, then controlled trials, each retraining p2t's deep dynamical model on all
+frames so far and scoring its NMPC by the mean return of evaluation episodes from the
+environment's random starts. The run folder gets config.toml, trials.csv (with the
+environment steps of experience), summary.json, figures and checkpoints."""
+
+EPILOG = f"""\
+environments p2t knows the goal of: {", ".join(sorted(KNOWN))}; for others use the Python
+function p2t.learn(env, target=...).
+
+examples:
+  python -m p2t learn --env Pendulum-v1 --seed 1 --trials 3 --out runs/pendulum-v1
+  python -m p2t learn --resume runs/pendulum-v1 --trials 5
+  python -m p2t learn --env Pendulum-v1 --set train.max_steps=5000 --set nmpc.horizon=20"""
+
+
+def parser() -> argparse.ArgumentParser:
+    """The argument parser of ``python -m p2t``."""
+    top = argparse.ArgumentParser(prog="python -m p2t", description=DESCRIPTION.splitlines()[0])
+    commands = top.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    learn = commands.add_parser(
+        "learn",
+        help="learn an environment from its frames",
+        description=DESCRIPTION,
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    learn.add_argument("--env", metavar="ID", help="Gymnasium environment id, e.g. Pendulum-v1")
+    learn.add_argument(
+        "--seed", type=int, help="seed of every random stream of the run (default 1)"
+    )
+    learn.add_argument(
+        "--trials", type=int, help="controlled trials after the random one (default 10)"
+    )
+    learn.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        help="run folder (new or empty; the same arguments on it again continue the run); "
+        "default runs/<env>-seed<N>-<time>",
+    )
+    learn.add_argument(
+        "--frame-skip",
+        type=int,
+        metavar="N",
+        help="environment steps each decision is held for (default 4 for Pendulum-v1, else 1)",
+    )
+    learn.add_argument(
+        "--success-at",
+        type=float,
+        metavar="RETURN",
+        help="mean evaluation return that counts as success (default -200 for Pendulum-v1)",
+    )
+    learn.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override one configuration value, e.g. --set train.max_steps=5000 or "
+        "--set test_episodes=5 (keys as in a run's config.toml; repeatable)",
+    )
+    learn.add_argument(
+        "--resume",
+        type=Path,
+        metavar="DIR",
+        help="continue the run in DIR with its own configuration (with --trials, up to that "
+        "many trials)",
+    )
+    learn.add_argument("--quiet", action="store_true", help="no progress on standard error")
+    return top
+
+
+def run_learn(args: argparse.Namespace) -> int:
+    """``python -m p2t learn``."""
+    from .learning import learn
+
+    if args.resume is not None:
+        given = [
+            flag
+            for flag, value in [
+                ("--env", args.env),
+                ("--seed", args.seed),
+                ("--out", args.out),
+                ("--frame-skip", args.frame_skip),
+                ("--success-at", args.success_at),
+            ]
+            if value is not None
+        ] + (["--set"] if args.overrides else [])
+        if given:
+            print(f"error: --resume takes the run's own settings; drop {', '.join(given)}",
+                  file=sys.stderr)
+            return 2
+        run = learn(None, out=args.resume, trials=args.trials, quiet=args.quiet)
+    else:
+        if args.env is None:
+            print("error: pass --env ID (or --resume DIR)", file=sys.stderr)
+            return 2
+        run = learn(
+            args.env,
+            out=args.out,
+            seed=1 if args.seed is None else args.seed,
+            trials=args.trials,
+            frame_skip=args.frame_skip,
+            success_at=args.success_at,
+            overrides=args.overrides,
+            quiet=args.quiet,
+        )
+    print(f"{run.table}; results in {run.out}")
+    return 0
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Runs the command line; returns the exit status. Bad input gets one line on standard
+    error (status 1), Ctrl-C status 130."""
+    args = parser().parse_args(argv)
+    try:
+        if args.command == "learn":
+            return run_learn(args)
+    except KeyboardInterrupt:
+        print("interrupted; the run folder keeps every completed trial", file=sys.stderr)
+        return 130
+    except (ValueError, TypeError, OSError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+    return 2

@@ -1,0 +1,173 @@
+"""Learning a Gymnasium environment from its frames: :func:`learn`."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Optional, Sequence, Union
+
+import gymnasium
+import numpy as np
+
+from . import _p2t
+from .known import known
+
+Target = Union[np.ndarray, Callable[[gymnasium.Env], np.ndarray]]
+"""The goal: an image as ``env.render()`` returns it, or a function that puts the environment
+into its goal state and returns its frame."""
+
+
+@dataclass(frozen=True)
+class Run:
+    """A finished (or continued) run: where it is and what it scored."""
+
+    out: Path
+    """The run folder: ``config.toml``, ``trials.csv``, ``summary.json``, figures,
+    checkpoints."""
+    summary: dict[str, Any]
+    """``summary.json``: per trial its score (the mean evaluation return), frames and
+    environment steps; the first success; wall time."""
+    table: str
+    """The table the command line prints: one line per trial."""
+
+    def __str__(self) -> str:
+        return self.table
+
+
+def learn(
+    env: Union[gymnasium.Env, str, None] = None,
+    *,
+    out: Union[str, Path, None] = None,
+    seed: int = 1,
+    trials: Optional[int] = None,
+    frame_skip: Optional[int] = None,
+    target: Optional[Target] = None,
+    dt: Optional[float] = None,
+    success_at: Optional[float] = None,
+    overrides: Sequence[str] = (),
+    quiet: bool = False,
+) -> Run:
+    """Learns a feedback controller for ``env`` from its rendered frames alone.
+
+    The loop of p2t (design §7): a trial of random inputs, then ``trials`` controlled trials,
+    each fitting PCA and the deep dynamical model to all frames so far, scoring the model's
+    greedy NMPC by the environment's mean return over 10 evaluation episodes from the
+    environment's own random starts, and adding ε-greedy episodes to the data. Episodes start
+    with ``env.reset(seed=…)``, the seeds drawn from the run's ``seed``: the same call gives
+    the same numbers. Everything lands in ``out``; calling again with the same arguments and
+    ``out`` continues the run (with a larger ``trials``, extends it).
+
+    Args:
+        env: a Gymnasium environment made with ``render_mode="rgb_array"`` and a continuous,
+            symmetric ``Box`` action space, or its id (made here). ``None`` continues the run
+            in ``out``, recreating its environment from the id it records.
+        out: the run folder (new or empty, or a run to continue); default
+            ``runs/<env>-seed<seed>-<time>``.
+        seed: seed of every random stream of the run.
+        trials: controlled trials after the random one (default 10).
+        frame_skip: environment steps each decision is held for; only decision frames are
+            rendered (default: 4 for Pendulum-v1, whose steps are 0.05 s, else 1).
+        target: the goal's image, or a function that puts the environment into the goal and
+            returns its frame (default: p2t's own for well-known environments, see
+            :mod:`p2t.known`).
+        dt: seconds per environment step, if the environment does not say (``unwrapped.dt``).
+        success_at: mean return that counts as success (default: p2t's for well-known
+            environments, else none).
+        overrides: ``"key=value"`` settings of the run's configuration, as ``--set`` of the
+            command line, e.g. ``"train.max_steps=5000"``, ``"system.image_side=32"``.
+        quiet: no progress on standard error.
+
+    Returns:
+        The run: its folder, ``summary.json`` and table.
+
+    Raises:
+        TypeError: a discrete (or otherwise non-``Box``) action space.
+        ValueError: no ``rgb_array`` rendering, an asymmetric action space, a target image of
+            another shape than the frames, episodes longer than the time limit, a bad
+            override, or an ``out`` holding another run. Nothing is written to ``out`` then.
+        KeyboardInterrupt: Ctrl-C; the run keeps its completed trials and continues when
+            called again.
+    """
+    if env is None:
+        return _continue(out, trials=trials, target=target, quiet=quiet)
+    if isinstance(env, str):
+        env = gymnasium.make(env, render_mode="rgb_array")
+    env_id = env.spec.id if env.spec is not None else None
+    defaults = known(env_id)
+    if frame_skip is None:
+        frame_skip = defaults.frame_skip if defaults else 1
+    if success_at is None and defaults is not None:
+        success_at = defaults.success_at
+    if out is None:
+        name = (env_id or type(env.unwrapped).__name__).replace("/", "-")
+        stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
+        out = Path("runs") / f"{name}-seed{seed}-{stamp}"
+    summary, table = _p2t.learn(
+        env,
+        out=str(out),
+        target=_target(target, env_id),
+        frame_skip=frame_skip,
+        seed=seed,
+        trials=trials,
+        dt=dt,
+        success_at=success_at,
+        overrides=list(overrides),
+        quiet=quiet,
+    )
+    return Run(out=Path(out), summary=summary, table=table)
+
+
+def _continue(
+    out: Union[str, Path, None],
+    *,
+    trials: Optional[int],
+    target: Optional[Target],
+    quiet: bool,
+) -> Run:
+    """Continues the run in ``out`` with the configuration it was started with, its
+    environment made again from the id it records."""
+    if out is None:
+        raise ValueError("pass an environment, or the out folder of a run to continue")
+    env, env_id = recreate(Path(out))
+    summary, table = _p2t.resume(
+        env, out=str(out), target=_target(target, env_id), trials=trials, quiet=quiet
+    )
+    return Run(out=Path(out), summary=summary, table=table)
+
+
+def _target(target: Optional[Target], env_id: Optional[str]) -> Target:
+    """The goal: the caller's, else p2t's own for a well-known environment."""
+    if target is not None:
+        return target
+    defaults = known(env_id)
+    if defaults is None:
+        raise ValueError(
+            f"p2t does not know what the goal of {env_id or 'this environment'} looks like: "
+            "pass target=, an image as env.render() returns it, or a function that puts "
+            "the environment into its goal and returns env.render()"
+        )
+    return defaults.target
+
+
+def recreate(out: Path) -> tuple[gymnasium.Env, str]:
+    """The environment of the run in ``out``, made again from the id its configuration
+    records."""
+    system = _p2t.saved_system(str(out))
+    if system is None:
+        raise ValueError(f"{out} holds no run (no config.toml) to continue")
+    params = system.get("params", {})
+    if system.get("maker") != _p2t.GYMNASIUM_MAKER or "id" not in params:
+        raise ValueError(
+            f"the run in {out} is of {system.get('name')!r}, made by {system.get('maker')!r}: "
+            "only runs of registered Gymnasium environments can be recreated from their id; "
+            "pass the environment itself"
+        )
+    kwargs = dict(params.get("kwargs", {}))
+    unrecorded = kwargs.pop("_unrecorded", [])
+    if unrecorded:
+        raise ValueError(
+            f"{params['id']} was made with keyword arguments that a run cannot record "
+            f"({', '.join(unrecorded)}): pass the environment itself to continue the run"
+        )
+    return gymnasium.make(params["id"], render_mode="rgb_array", **kwargs), params["id"]

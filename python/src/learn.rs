@@ -1,0 +1,294 @@
+//! `p2t.learn` on a Gymnasium environment: the configuration of a run, its folder (a new one,
+//! or the same run continued), and the loop itself, with the interpreter released while Rust
+//! works.
+
+use std::path::{Path, PathBuf};
+
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+
+use p2t::env::{Env, SystemSpec};
+use p2t::learn::{summary_table, LearnConfig, RunDir, RunState};
+
+use crate::errors::{to_py, to_py_in, ErrorSlot};
+use crate::gym_env::{GymEnv, Target, View};
+use crate::observer::{write_line, PyObserver};
+
+/// Side of the learner's frames unless a configuration says otherwise (the pendulum's, §2.3).
+const DEFAULT_SIDE: usize = 40;
+
+/// Evaluation episodes per trial for an environment with random starts, as the RL Zoo
+/// evaluates (10 episodes, the mean return).
+const TEST_EPISODES: usize = 10;
+
+/// The configuration file of a run folder (its presence marks a run to continue).
+const CONFIG_FILE: &str = "config.toml";
+
+/// Learns `env` from its frames: see the Python `p2t.learn` for the arguments. Returns the
+/// run's summary (as `summary.json` holds it) and its table.
+#[pyfunction]
+#[pyo3(signature = (env, *, out, target, frame_skip, seed, trials=None, dt=None, success_at=None, overrides=Vec::new(), quiet=false))]
+#[allow(clippy::too_many_arguments)]
+pub fn learn(
+    py: Python<'_>,
+    env: &Bound<'_, PyAny>,
+    out: PathBuf,
+    target: &Bound<'_, PyAny>,
+    frame_skip: usize,
+    seed: u64,
+    trials: Option<usize>,
+    dt: Option<f64>,
+    success_at: Option<f64>,
+    overrides: Vec<String>,
+    quiet: bool,
+) -> PyResult<(Py<PyAny>, String)> {
+    let errors = ErrorSlot::default();
+    let view = View {
+        frame_skip,
+        image_side: DEFAULT_SIDE,
+        dt,
+        decision_dt: None,
+        success_at,
+    };
+    let mut gym = GymEnv::new(env, target_of(target), &view, errors.clone())?;
+    let fresh = fresh_config(&gym, seed, trials, &overrides)?;
+    gym.set_view(fresh.system.image_side, fresh.system.measure.clone())?;
+    check_time_limit(&fresh, gym.max_episode_steps())?;
+    // Everything is checked: only now is the folder created or opened.
+    let (run, config, resumed) = open_run(&out, fresh, trials.is_some())?;
+    run_loop(py, gym, &run, &config, resumed, quiet, errors)
+}
+
+/// Continues the run in `out` on `env`, the environment it records, made again, with the
+/// configuration it was started with (`trials` may raise its number of trials).
+#[pyfunction]
+#[pyo3(signature = (env, *, out, target, trials=None, quiet=false))]
+pub fn resume(
+    py: Python<'_>,
+    env: &Bound<'_, PyAny>,
+    out: PathBuf,
+    target: &Bound<'_, PyAny>,
+    trials: Option<usize>,
+    quiet: bool,
+) -> PyResult<(Py<PyAny>, String)> {
+    let errors = ErrorSlot::default();
+    let run = RunDir::open(&out, CONFIG_FILE).map_err(to_py)?;
+    let mut config =
+        RunState::saved_config(&run).map_err(|e| to_py_in(&out.display().to_string(), e))?;
+    if let Some(trials) = trials {
+        config.trials = trials;
+        config.validate().map_err(to_py)?;
+    }
+    let system = &config.system;
+    let frame_skip = system.steps_per_decision;
+    let view = View {
+        frame_skip,
+        image_side: system.image_side,
+        dt: None,
+        decision_dt: Some(system.dt),
+        success_at: system.measure.threshold(),
+    };
+    let gym = GymEnv::new(env, target_of(target), &view, errors.clone())?;
+    check_time_limit(&config, gym.max_episode_steps())?;
+    run_loop(py, gym, &run, &config, true, quiet, errors)
+}
+
+/// An image, or a function that makes one.
+fn target_of<'py>(target: &Bound<'py, PyAny>) -> Target<'py> {
+    if target.is_callable() {
+        Target::Function(target.clone())
+    } else {
+        Target::Image(target.clone())
+    }
+}
+
+/// Runs the loop with the interpreter released (Rust works alone, and calls back into Python
+/// for the environment and for Ctrl-C), and returns the summary and its table.
+fn run_loop(
+    py: Python<'_>,
+    mut gym: GymEnv,
+    run: &RunDir,
+    config: &LearnConfig,
+    resumed: bool,
+    quiet: bool,
+    errors: ErrorSlot,
+) -> PyResult<(Py<PyAny>, String)> {
+    let out = run.root().display().to_string();
+    let mut observer = PyObserver::new(format!("seed {}", config.seed), quiet, errors.clone())?;
+    if !quiet {
+        let verb = if resumed { "continuing" } else { "learning" };
+        write_line(&format!(
+            "p2t: {verb} {} seed {} -> {out}",
+            config.system, config.seed
+        ));
+    }
+    let result = py.detach(|| p2t::learn::learn(config, run, &mut gym, &mut observer));
+    drop(observer);
+    let summary = errors.finish(&format!("run {out}"), result)?;
+    let json = serde_json::to_string(&summary)
+        .map_err(|e| PyValueError::new_err(format!("cannot read the summary: {e}")))?;
+    let summary_dict = py.import("json")?.call_method1("loads", (json,))?;
+    Ok((summary_dict.unbind(), summary_table(&summary)))
+}
+
+/// The system a run folder records (its spec, as `config.toml`'s `[system]` holds it), or
+/// `None` for a folder that holds no run: how a run is recreated to be continued.
+#[pyfunction]
+pub fn saved_system(py: Python<'_>, out: PathBuf) -> PyResult<Option<Py<PyAny>>> {
+    if !out.join(CONFIG_FILE).is_file() {
+        return Ok(None);
+    }
+    let run = RunDir::open(&out, CONFIG_FILE).map_err(to_py)?;
+    let config =
+        RunState::saved_config(&run).map_err(|e| to_py_in(&out.display().to_string(), e))?;
+    let json = serde_json::to_string(&config.system)
+        .map_err(|e| PyValueError::new_err(format!("cannot read the system: {e}")))?;
+    Ok(Some(
+        py.import("json")?.call_method1("loads", (json,))?.unbind(),
+    ))
+}
+
+/// The learner's defaults for a Gymnasium environment, then `overrides`, then `trials`.
+///
+/// Beyond the pendulum's learner ([`LearnConfig::for_system`]): episodes as long as the
+/// environment's own (its time limit over the frame skip), for data and evaluation alike,
+/// and 10 evaluation episodes, whose mean return is a trial's score.
+fn fresh_config(
+    gym: &GymEnv,
+    seed: u64,
+    trials: Option<usize>,
+    overrides: &[String],
+) -> PyResult<LearnConfig> {
+    let spec = gym.spec();
+    let mut config = LearnConfig::for_system(spec.clone());
+    config.seed = seed;
+    config.test_episodes = TEST_EPISODES;
+    if let Some(limit) = gym.max_episode_steps() {
+        let decisions = limit / spec.steps_per_decision;
+        if decisions == 0 {
+            return Err(PyValueError::new_err(format!(
+                "frame_skip {} exceeds {}'s whole episode of {limit} steps",
+                spec.steps_per_decision, spec.name
+            )));
+        }
+        config.episode_steps = decisions;
+        config.test_steps = decisions;
+        config.score_steps = config.score_steps.min(decisions);
+    }
+    let mut config = p2t::config::apply_overrides(&config, overrides).map_err(to_py)?;
+    if let Some(trials) = trials {
+        config.trials = trials;
+    }
+    config.validate().map_err(to_py)?;
+    check_system_fields(spec, &config.system)?;
+    Ok(config)
+}
+
+/// A Gymnasium environment's spec follows from the environment: only the frame side and the
+/// measure may be configured.
+fn check_system_fields(spec: &SystemSpec, configured: &SystemSpec) -> PyResult<()> {
+    let expected = SystemSpec {
+        image_side: configured.image_side,
+        measure: configured.measure.clone(),
+        ..spec.clone()
+    };
+    match expected.first_difference(configured) {
+        None => Ok(()),
+        Some(field) => Err(PyValueError::new_err(format!(
+            "system.{field} follows from the environment and cannot be set; of the system only \
+             image_side and measure can"
+        ))),
+    }
+}
+
+/// Refuses episodes longer than the environment's time limit, before anything is run.
+fn check_time_limit(config: &LearnConfig, limit: Option<usize>) -> PyResult<()> {
+    let Some(limit) = limit else {
+        return Ok(());
+    };
+    let skip = config.system.steps_per_decision;
+    for (key, decisions) in [
+        ("episode_steps", config.episode_steps),
+        ("test_steps", config.test_steps),
+    ] {
+        if decisions * skip > limit {
+            return Err(PyValueError::new_err(format!(
+                "{key} = {decisions} decisions × frame_skip {skip} = {} steps exceed {}'s time \
+                 limit of {limit} steps (max_episode_steps): set {key} to at most {}",
+                decisions * skip,
+                config.system.name,
+                limit / skip
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// The run folder: a new one for a folder without a run, or the run in it continued, if
+/// `fresh` is the configuration it was started with (up to the number of trials, which a
+/// continuation may raise when `trials_given`).
+fn open_run(
+    out: &Path,
+    mut fresh: LearnConfig,
+    trials_given: bool,
+) -> PyResult<(RunDir, LearnConfig, bool)> {
+    let in_out = |e: p2t::Error| to_py_in(&out.display().to_string(), e);
+    if !out.join(CONFIG_FILE).is_file() {
+        return Ok((RunDir::create(out).map_err(to_py)?, fresh, false));
+    }
+    let run = RunDir::open(out, CONFIG_FILE).map_err(to_py)?;
+    let mut saved = RunState::saved_config(&run).map_err(in_out)?;
+    if trials_given {
+        saved.trials = fresh.trials;
+    } else {
+        fresh.trials = saved.trials;
+    }
+    let as_tree = |c: &LearnConfig| {
+        toml::Value::try_from(c).map_err(|e| PyValueError::new_err(format!("configuration: {e}")))
+    };
+    if let Some((key, there, here)) = first_difference(&as_tree(&saved)?, &as_tree(&fresh)?, "") {
+        return Err(PyValueError::new_err(format!(
+            "{} holds a run whose {key} is {there}, not {here}: call again with the arguments it \
+             was started with to continue it, or choose another out",
+            out.display()
+        )));
+    }
+    Ok((run, saved, true))
+}
+
+/// The first dotted key whose values differ between two TOML trees, with both values.
+fn first_difference(
+    a: &toml::Value,
+    b: &toml::Value,
+    prefix: &str,
+) -> Option<(String, String, String)> {
+    let key = |k: &str| {
+        if prefix.is_empty() {
+            k.to_string()
+        } else {
+            format!("{prefix}.{k}")
+        }
+    };
+    match (a, b) {
+        (toml::Value::Table(ta), toml::Value::Table(tb)) => {
+            let keys = ta.keys().chain(tb.keys().filter(|k| !ta.contains_key(*k)));
+            for k in keys {
+                match (ta.get(k), tb.get(k)) {
+                    (Some(va), Some(vb)) => {
+                        if let Some(found) = first_difference(va, vb, &key(k)) {
+                            return Some(found);
+                        }
+                    }
+                    (va, vb) => {
+                        let text =
+                            |v: Option<&toml::Value>| v.map_or("unset".into(), |v| v.to_string());
+                        return Some((key(k), text(va), text(vb)));
+                    }
+                }
+            }
+            None
+        }
+        _ if a == b => None,
+        _ => Some((prefix.to_string(), a.to_string(), b.to_string())),
+    }
+}

@@ -1,0 +1,72 @@
+//! Progress for a Python user: the loop's own progress display, on the terminal when Python's
+//! standard error is one and as lines through `sys.stderr` otherwise (a notebook shows those,
+//! not the process's standard error), and Ctrl-C checked at every progress point.
+
+use pyo3::prelude::*;
+
+use p2t::learn::{Display, Event, LineSink, Observer, Quiet, RunProgress};
+
+use crate::errors::ErrorSlot;
+
+/// The observer of a run started from Python.
+pub struct PyObserver {
+    inner: Box<dyn Observer>,
+    errors: ErrorSlot,
+}
+
+impl PyObserver {
+    /// Progress labelled `label` (shown unless `quiet`), interrupts kept in `errors`.
+    pub fn new(label: String, quiet: bool, errors: ErrorSlot) -> PyResult<Self> {
+        let inner: Box<dyn Observer> = if quiet {
+            Box::new(Quiet)
+        } else {
+            Box::new(RunProgress::new(label, display()?))
+        };
+        Ok(PyObserver { inner, errors })
+    }
+}
+
+impl Observer for PyObserver {
+    fn on(&mut self, event: Event<'_>) {
+        self.inner.on(event);
+    }
+
+    /// Python's signal handlers run here: Ctrl-C becomes a `KeyboardInterrupt`, kept and
+    /// raised when the loop returns.
+    fn proceed(&mut self) -> p2t::Result<()> {
+        Python::attach(|py| py.check_signals()).map_err(|e| self.errors.keep(e))
+    }
+}
+
+/// Bars when Python writes to a terminal, lines through `sys.stderr` otherwise.
+pub fn display() -> PyResult<Display> {
+    Python::attach(|py| {
+        let stderr = py.import("sys")?.getattr("stderr")?;
+        let terminal = !stderr.is_none()
+            && stderr
+                .call_method0("isatty")
+                .and_then(|t| t.extract::<bool>())
+                .unwrap_or(false);
+        Ok(if terminal {
+            Display::auto()
+        } else {
+            Display::LinesTo(LineSink::new(write_line))
+        })
+    })
+}
+
+/// Writes `line` to Python's `sys.stderr`; a line that cannot be written is dropped, as a
+/// progress line on a closed stream would be.
+pub fn write_line(line: &str) {
+    Python::attach(|py| {
+        let written = py.import("sys").and_then(|sys| {
+            let stderr = sys.getattr("stderr")?;
+            if !stderr.is_none() {
+                stderr.call_method1("write", (format!("{line}\n"),))?;
+                stderr.call_method0("flush")?;
+            }
+            Ok(())
+        });
+        drop(written);
+    });
+}
