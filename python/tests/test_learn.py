@@ -1,0 +1,160 @@
+"""p2t.learn on Gymnasium's Pendulum-v1, on a tiny budget: the run folder, the counts of
+experience, the evaluation return, reproducibility by seed, and continuing a run."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import p2t
+
+from conftest import TINY, result_columns
+
+
+def test_a_run_writes_the_folder_of_the_rust_presets(tiny_run: p2t.Run) -> None:
+    out = tiny_run.out
+    for name in [
+        "config.toml",
+        "trials.csv",
+        "summary.json",
+        "learning_curve.png",
+        "prediction.png",
+        "test_trial.gif",
+        "tests/trial-2.csv",
+        "dataset/frames.npy",
+        "checkpoints/trial-2/model.json",
+    ]:
+        assert (out / name).is_file(), name
+    assert not (out / "latent.png").exists(), "Pendulum-v1 has no link angles to sweep"
+    frames = np.load(out / "dataset" / "frames.npy")
+    assert frames.shape[1] == 40 * 40 and 0.0 <= frames.min() and frames.max() <= 1.0
+    config = (out / "config.toml").read_text()
+    assert 'maker = "gymnasium"' in config and 'id = "Pendulum-v1"' in config
+    assert "steps_per_decision = 4" in config and "frame_skip = 4" in config
+
+
+def test_trials_count_environment_steps_of_the_data_episodes(tiny_run: p2t.Run) -> None:
+    rows = list(csv.DictReader((tiny_run.out / "trials.csv").open()))
+    # Trial k trains on k trials of 2 episodes × 15 decisions × 4 steps; tests do not count.
+    assert [r["env_steps"] for r in rows] == ["120", "240"]
+    assert [r["frames"] for r in rows] == ["32", "64"]
+    assert [t["env_steps"] for t in tiny_run.summary["trials"]] == [120, 240]
+
+
+def test_the_score_is_the_return_of_whole_evaluation_episodes(tmp_path: Path) -> None:
+    run = p2t.learn("Pendulum-v1", out=tmp_path / "one", seed=3, trials=1,
+                    overrides=[*TINY, "test_episodes=1"], quiet=True)
+    config = (run.out / "config.toml").read_text()
+    # Pendulum-v1's 200 steps are 50 decisions of 4 steps.
+    assert "\ntest_steps = 50\n" in config and "\ntest_episodes = 1\n" in config
+    rows = list(csv.DictReader((run.out / "tests" / "trial-1.csv").open()))
+    assert len(rows) == 51
+    rewards = np.array([float(r["reward"]) for r in rows])
+    # Each decision sums 4 steps of Pendulum-v1's reward, each in [-16.28, 0].
+    assert rewards[0] == 0.0 and np.all(rewards <= 0.0) and np.all(rewards >= -4 * 16.28)
+    assert run.summary["measure"] == {"kind": "return", "success_at": -200.0}
+    assert run.summary["trials"][0]["score"] == pytest.approx(rewards.sum(), rel=1e-12)
+
+
+def test_the_score_is_the_mean_over_the_evaluation_episodes(tiny_run: p2t.Run) -> None:
+    # Two evaluation episodes from two random starts; the CSV holds the first one only.
+    rows = list(csv.DictReader((tiny_run.out / "tests" / "trial-2.csv").open()))
+    first = sum(float(r["reward"]) for r in rows)
+    score = tiny_run.summary["trials"][1]["score"]
+    assert -16.28 * 200 <= score <= 0.0
+    assert score != pytest.approx(first, rel=1e-9), "the second episode starts elsewhere"
+
+
+def test_the_same_seed_gives_the_same_run(tiny_run: p2t.Run, tmp_path: Path) -> None:
+    again = p2t.learn("Pendulum-v1", out=tmp_path / "again", seed=3, trials=2, overrides=TINY,
+                      quiet=True)
+    assert result_columns((again.out / "trials.csv").read_text()) == result_columns(
+        (tiny_run.out / "trials.csv").read_text()
+    )
+    for name in ["dataset/frames.npy", "dataset/controls.npy", "tests/trial-2.csv"]:
+        assert (again.out / name).read_bytes() == (tiny_run.out / name).read_bytes(), name
+    other = p2t.learn("Pendulum-v1", out=tmp_path / "other", seed=4, trials=1, overrides=TINY,
+                      quiet=True)
+    assert (other.out / "dataset/controls.npy").read_bytes() != (
+        tiny_run.out / "dataset/controls.npy"
+    ).read_bytes()
+
+
+def test_the_same_call_on_the_same_folder_continues_the_run(
+    tiny_run: p2t.Run, tmp_path: Path
+) -> None:
+    out = tmp_path / "grown"
+    first = p2t.learn("Pendulum-v1", out=out, seed=3, trials=1, overrides=TINY, quiet=True)
+    assert len(first.summary["trials"]) == 1
+    grown = p2t.learn("Pendulum-v1", out=out, seed=3, trials=2, overrides=TINY, quiet=True)
+    assert result_columns((grown.out / "trials.csv").read_text()) == result_columns(
+        (tiny_run.out / "trials.csv").read_text()
+    )
+    with pytest.raises(ValueError, match="seed is 3, not 5"):
+        p2t.learn("Pendulum-v1", out=out, seed=5, trials=2, overrides=TINY, quiet=True)
+    # Without an environment, the run is continued from the id it records.
+    more = p2t.learn(out=out, trials=3, quiet=True)
+    assert [t["trial"] for t in more.summary["trials"]] == [1, 2, 3]
+
+
+def test_progress_reaches_pythons_standard_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    p2t.learn("Pendulum-v1", out=tmp_path / "loud", seed=3, trials=1, overrides=TINY)
+    err = capsys.readouterr().err
+    assert "p2t: learning Pendulum-v1 (gymnasium) seed 3" in err
+    assert "trial 1/1: training on 32 frames" in err
+    assert "trial 1: test return" in err
+
+
+def test_the_command_line_learns_and_explains_itself(tmp_path: Path) -> None:
+    out = tmp_path / "cli"
+    sets = [arg for item in TINY for arg in ("--set", item)]
+    done = subprocess.run(
+        [sys.executable, "-m", "p2t", "learn", "--env", "Pendulum-v1", "--seed", "3",
+         "--trials", "1", "--out", str(out), "--quiet", *sets],
+        capture_output=True, text=True, check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "test return" in done.stdout and str(out) in done.stdout
+    assert (out / "checkpoints" / "trial-1" / "model.json").is_file()
+    usage = subprocess.run([sys.executable, "-m", "p2t", "learn", "--help"],
+                           capture_output=True, text=True, check=True).stdout
+    for flag in ["--env", "--seed", "--trials", "--out", "--frame-skip", "--set", "--resume"]:
+        assert flag in usage, flag
+    bad = subprocess.run([sys.executable, "-m", "p2t", "learn", "--env", "CartPole-v1",
+                          "--out", str(tmp_path / "cart")],
+                         capture_output=True, text=True, check=False)
+    assert bad.returncode == 1 and bad.stderr.startswith("error: ")
+    assert len(bad.stderr.strip().splitlines()) == 1, bad.stderr
+
+
+def test_ctrl_c_stops_a_run_at_once_keeping_what_it_committed(tmp_path: Path) -> None:
+    out = tmp_path / "interrupted"
+    long = [*TINY, "train.max_steps=1000000", "train.patience=0"]
+    sets = [arg for item in long for arg in ("--set", item)]
+    child = subprocess.Popen(
+        [sys.executable, "-m", "p2t", "learn", "--env", "Pendulum-v1", "--seed", "3",
+         "--trials", "1", "--out", str(out), *sets],
+        stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+    )
+    assert child.stderr is not None
+    for line in child.stderr:
+        if "training on" in line:
+            break
+    time.sleep(1.0)  # inside the training proper, past the initial probes
+    sent = time.monotonic()
+    child.send_signal(2)  # SIGINT, as Ctrl-C sends
+    child.wait(timeout=30)
+    stopped_after = time.monotonic() - sent
+    assert child.returncode == 130, child.stderr.read()
+    assert stopped_after < 2.0, f"took {stopped_after:.1f} s to stop"
+    state = json.loads((out / "state.json").read_text())
+    assert state["completed_trials"] == 0 and state["dataset_rows"] == 32
