@@ -62,6 +62,14 @@ impl ErrorSlot {
         p2t::Error::External(format!("raised in Python: {message}"))
     }
 
+    /// Whether an exception is kept.
+    pub fn is_set(&self) -> bool {
+        self.0
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .is_some()
+    }
+
     /// The kept exception, if any.
     pub fn take(&self) -> Option<PyErr> {
         self.0.lock().unwrap_or_else(PoisonError::into_inner).take()

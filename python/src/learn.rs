@@ -117,10 +117,13 @@ fn run_loop(
     let mut observer = PyObserver::new(format!("seed {}", config.seed), quiet, errors.clone())?;
     if !quiet {
         let verb = if resumed { "continuing" } else { "learning" };
-        write_line(&format!(
-            "p2t: {verb} {} seed {} -> {out}",
-            config.system, config.seed
-        ));
+        write_line(
+            &errors,
+            &format!(
+                "p2t: {verb} {} seed {} -> {out}",
+                config.system, config.seed
+            ),
+        );
     }
     let result = py.detach(|| p2t::learn::learn(config, run, &mut gym, &mut observer));
     drop(observer);

@@ -4,6 +4,7 @@ experience, the evaluation return, reproducibility by seed, and continuing a run
 from __future__ import annotations
 
 import csv
+import io
 import json
 import subprocess
 import sys
@@ -152,9 +153,35 @@ def test_ctrl_c_stops_a_run_at_once_keeping_what_it_committed(tmp_path: Path) ->
     time.sleep(1.0)  # inside the training proper, past the initial probes
     sent = time.monotonic()
     child.send_signal(2)  # SIGINT, as Ctrl-C sends
-    child.wait(timeout=30)
+    try:
+        child.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        child.kill()
+        child.wait()
+        pytest.fail("Ctrl-C did not stop the run within 10 s")
     stopped_after = time.monotonic() - sent
     assert child.returncode == 130, child.stderr.read()
     assert stopped_after < 2.0, f"took {stopped_after:.1f} s to stop"
     state = json.loads((out / "state.json").read_text())
     assert state["completed_trials"] == 0 and state["dataset_rows"] == 32
+
+
+class InterruptedStream(io.StringIO):
+    """A non-terminal ``sys.stderr`` whose write of the first trial's line raises
+    ``KeyboardInterrupt``, as Python's own stream does when Ctrl-C arrives during a flush."""
+
+    def write(self, text: str) -> int:
+        if "training on" in text:
+            raise KeyboardInterrupt
+        return super().write(text)
+
+
+def test_an_interrupt_raised_while_progress_is_written_stops_the_run(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(sys, "stderr", InterruptedStream())
+    out = tmp_path / "run"
+    with pytest.raises(KeyboardInterrupt):
+        p2t.learn("Pendulum-v1", out=out, seed=3, trials=2, overrides=TINY)
+    state = json.loads((out / "state.json").read_text())
+    assert state["completed_trials"] == 0, "the run stopped before its first trial"
