@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import signal
 import subprocess
 import sys
 import time
@@ -141,10 +142,14 @@ def test_ctrl_c_stops_a_run_at_once_keeping_what_it_committed(tmp_path: Path) ->
     out = tmp_path / "interrupted"
     long = [*TINY, "train.max_steps=1000000", "train.patience=0"]
     sets = [arg for item in long for arg in ("--set", item)]
+    # A program started in the background by a non-interactive shell (as CI may start the
+    # suite) inherits SIGINT ignored, and Python then keeps ignoring it; a terminal's Ctrl-C
+    # reaches a program whose SIGINT is at its default, so the child starts with that.
     child = subprocess.Popen(
         [sys.executable, "-m", "p2t", "learn", "--env", "Pendulum-v1", "--seed", "3",
          "--trials", "1", "--out", str(out), *sets],
         stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     assert child.stderr is not None
     for line in child.stderr:
@@ -152,7 +157,7 @@ def test_ctrl_c_stops_a_run_at_once_keeping_what_it_committed(tmp_path: Path) ->
             break
     time.sleep(1.0)  # inside the training proper, past the initial probes
     sent = time.monotonic()
-    child.send_signal(2)  # SIGINT, as Ctrl-C sends
+    child.send_signal(signal.SIGINT)  # as Ctrl-C sends
     try:
         child.wait(timeout=10)
     except subprocess.TimeoutExpired:
