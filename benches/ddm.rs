@@ -108,7 +108,7 @@ fn epoch_bench(c: &mut Criterion, system: &str, ddm: &Ddm, data: &Dataset) {
             b.iter(|| {
                 let mut ddm = ddm.clone();
                 let mut rng = ChaCha8Rng::seed_from_u64(1);
-                train(&mut ddm, data, &one_epoch(parallel), &mut rng, |_| {}).unwrap()
+                train(&mut ddm, data, &one_epoch(parallel), &mut rng, |_| Ok(())).unwrap()
             })
         });
     }
