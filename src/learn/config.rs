@@ -17,7 +17,7 @@ fn one() -> usize {
 /// At 2e-3, 5 000 steps reach the validation loss 1e-3 reaches in 10 000 (`p2t train` on
 /// `pendulum`, 505 and 5 050 frames: 9.6 against 10.1, 4.6 against 4.3); 4 000 steps after
 /// 250-step probes cost 10–15 % of that loss (11.1 and 4.9) and kept `pendulum`'s first
-/// successes (seeds 1–5: trials 2, 1, 1, 1, 1) in a 10-trial run of 27 s instead of 125 s.
+/// successes (seeds 1–5: trials 2, 1, 1, 1, 1) in a 10-trial run of 25.6 s instead of 112 s.
 fn fast_training(preset: Preset) -> TrainConfig {
     TrainConfig {
         lr: 2e-3,
