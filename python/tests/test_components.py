@@ -35,7 +35,8 @@ def test_encode_predict_and_decode_have_the_models_shapes(model: p2t.Model) -> N
     frames.append(env.render())
     z = model.encode_batch(frames)
     assert z.shape == (2, model.latent_dim) and np.all(np.isfinite(z))
-    np.testing.assert_allclose(z[1], model.encode(frames[1]), rtol=1e-6)
+    # The matrix kernels are chosen by shape, so a frame alone and in a batch agree to rounding.
+    np.testing.assert_allclose(z[1], model.encode(frames[1]), rtol=1e-5, atol=1e-6)
     z_next = model.predict(z[0], z[1], [2.0])
     assert z_next.shape == (model.latent_dim,)
     assert not np.allclose(z_next, model.predict(z[0], z[1], [-2.0])), "the input matters"
