@@ -215,8 +215,10 @@ fn mean_loss(
 }
 
 /// A cold start: tries `config.init_candidates` orthogonal initialisations (the current
-/// weights of `ddm` first), trains each for `config.init_probe_steps` with the same validation
-/// split and minibatch order, keeps the one with the lowest validation loss, and trains it
+/// weights of `ddm` first), trains each for `config.init_probe_steps` (as many at a time as
+/// there are threads, each from the stream as it stood after its own initialisation was drawn,
+/// so the choice does not depend on the threads), keeps the one with the lowest validation
+/// loss, and trains it
 /// with `config` ([`train`]). Returns the report of that final training. `progress` is told
 /// after each round of probes and each epoch of the final training; an error it returns
 /// (the caller wants to stop, e.g. on an interrupt) ends training and is returned.
