@@ -225,32 +225,46 @@ fn top_eigenvectors(symmetric: &Mat<f32>, k: usize) -> Result<(Vec<f64>, Vec<f64
         return top_eigenvectors_f64(&wide, k);
     };
     let (vectors, values) = (eigen.U(), eigen.S().column_vector());
-    // faer sorts eigenvalues ascending: take them from the end.
-    let order: Vec<usize> = (0..k).map(|c| size - 1 - c).collect();
-    let mut rows = vec![0.0f64; k * size];
-    for (c, &col) in order.iter().enumerate() {
-        for i in 0..size {
-            rows[c * size + i] = vectors[(i, col)] as f64;
-        }
-    }
-    Ok((rows, order.iter().map(|&c| values[c] as f64).collect()))
+    Ok(leading(
+        size,
+        k,
+        |i, col| vectors[(i, col)] as f64,
+        |c| values[c] as f64,
+    ))
 }
 
 /// [`top_eigenvectors`] in f64.
 fn top_eigenvectors_f64(symmetric: &Mat<f64>, k: usize) -> Result<(Vec<f64>, Vec<f64>)> {
-    let size = symmetric.nrows();
     let eigen = symmetric
         .self_adjoint_eigen(Side::Lower)
         .map_err(|e| Error::invalid(format!("pca: eigendecomposition failed: {e:?}")))?;
     let (vectors, values) = (eigen.U(), eigen.S().column_vector());
+    Ok(leading(
+        symmetric.nrows(),
+        k,
+        |i, col| vectors[(i, col)],
+        |c| values[c],
+    ))
+}
+
+/// The `k` eigenvectors of largest eigenvalue, as rows of a row-major `k × size` vector, and
+/// those eigenvalues, descending, from a decomposition of `size` pairs that faer sorts
+/// ascending (so they are taken from the end). `vector(i, col)` is entry `i` of eigenvector
+/// `col`, `value(col)` its eigenvalue.
+fn leading(
+    size: usize,
+    k: usize,
+    vector: impl Fn(usize, usize) -> f64,
+    value: impl Fn(usize) -> f64,
+) -> (Vec<f64>, Vec<f64>) {
+    let order: Vec<usize> = (0..k).map(|c| size - 1 - c).collect();
     let mut rows = vec![0.0f64; k * size];
-    for c in 0..k {
-        let col = size - 1 - c;
+    for (c, &col) in order.iter().enumerate() {
         for i in 0..size {
-            rows[c * size + i] = vectors[(i, col)];
+            rows[c * size + i] = vector(i, col);
         }
     }
-    Ok((rows, (0..k).map(|c| values[size - 1 - c]).collect()))
+    (rows, order.iter().map(|&col| value(col)).collect())
 }
 
 /// The right singular vectors `v_c = Xᵀu_c / ‖Xᵀu_c‖` of the centred `n × d` data `X` from its
