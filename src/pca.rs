@@ -75,9 +75,9 @@ impl Pca {
                 .for_each(|(m, &v)| *m += v as f64);
         }
         mean.iter_mut().for_each(|m| *m /= n as f64);
-        // f32 halves the time of the product and the eigendecomposition (a third of a
-        // 10-trial run's PCA time went there); the leading eigenpairs of real frames agree with
-        // f64 to 1e-6, and the f64 orthonormalisation below keeps the basis exact.
+        // f32 halves the time of the product and the eigendecomposition (5 050 frames of 1 600
+        // pixels: 0.66 s against 1.29 s); the leading eigenpairs of real frames agree with f64
+        // to 6e-6 (relative), and the f64 orthonormalisation below keeps the basis orthonormal.
         let centred = Mat::<f32>::from_fn(n, d, |i, j| (row(i)[j] as f64 - mean[j]) as f32);
         let denominator = (n.max(2) - 1) as f64;
         let (mut components, variances) = if n >= d {
