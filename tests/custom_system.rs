@@ -6,7 +6,7 @@
 mod run_support;
 
 use assert_cmd::Command;
-use run_support::{assert_success, json, read, result_columns};
+use run_support::{assert_same_files, assert_success, json, read, result_columns};
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
@@ -120,17 +120,16 @@ fn a_killed_run_of_the_system_resumes_to_the_same_numbers() {
         result_columns(&read(&whole.join("trials.csv"))),
         result_columns(&read(&killed.join("trials.csv")))
     );
-    for file in [
-        "dataset/frames.npy",
-        "dataset/rewards.npy",
-        "tests/trial-3.csv",
-        "checkpoints/trial-3/weights.safetensors",
-    ] {
-        assert!(
-            std::fs::read(whole.join(file)).unwrap() == std::fs::read(killed.join(file)).unwrap(),
-            "{file} differs"
-        );
-    }
+    assert_same_files(
+        &whole,
+        &killed,
+        &[
+            "dataset/frames.npy",
+            "dataset/rewards.npy",
+            "tests/trial-3.csv",
+            "checkpoints/trial-3/weights.safetensors",
+        ],
+    );
 }
 
 #[test]

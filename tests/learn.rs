@@ -4,7 +4,7 @@
 mod run_support;
 
 use assert_cmd::Command;
-use run_support::{assert_success, json, read, result_columns};
+use run_support::{assert_same_files, assert_success, json, read, result_columns};
 use std::path::Path;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
@@ -255,17 +255,16 @@ fn a_killed_run_resumes_to_the_same_numbers() {
         summary_results(&whole.join("summary.json")),
         summary_results(&killed.join("summary.json"))
     );
-    for file in [
-        "dataset/frames.npy",
-        "dataset/controls.npy",
-        "tests/trial-3.csv",
-        "checkpoints/trial-3/weights.safetensors",
-    ] {
-        assert!(
-            std::fs::read(whole.join(file)).unwrap() == std::fs::read(killed.join(file)).unwrap(),
-            "{file} differs"
-        );
-    }
+    assert_same_files(
+        &whole,
+        &killed,
+        &[
+            "dataset/frames.npy",
+            "dataset/controls.npy",
+            "tests/trial-3.csv",
+            "checkpoints/trial-3/weights.safetensors",
+        ],
+    );
 }
 
 #[test]

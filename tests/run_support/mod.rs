@@ -42,3 +42,14 @@ pub fn result_columns(csv: &str) -> Vec<Vec<String>> {
         })
         .collect()
 }
+
+/// Asserts that each of `files` (paths relative to both run folders) is byte-identical in run
+/// folders `a` and `b`, naming the first that differs.
+pub fn assert_same_files(a: &Path, b: &Path, files: &[&str]) {
+    for file in files {
+        assert!(
+            std::fs::read(a.join(file)).unwrap() == std::fs::read(b.join(file)).unwrap(),
+            "{file} differs"
+        );
+    }
+}
