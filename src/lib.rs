@@ -40,5 +40,6 @@ pub mod learn;
 pub mod nn;
 pub mod pca;
 pub mod report;
+pub mod study;
 
 pub use error::{Error, Result};

@@ -7,6 +7,8 @@ Rust; this package gives it to Python:
 
 - :func:`learn`: learn any Gymnasium environment from its rendered frames
   (``python -m p2t learn --env Pendulum-v1`` from the command line);
+- :func:`study`: a grid of settings × seeds, on this machine's cores or on a Ray cluster,
+  as one table (``python -m p2t study STUDY.toml --out DIR [--ray ADDRESS]``);
 - p2t's own systems as Gymnasium environments, ``gymnasium.make("p2t/Pendulum-v0")`` and
   ``"p2t/DoublePendulum-v0"``, ``"p2t/PendulumGravity-v0"`` (see :mod:`p2t.envs`);
 - the pieces for a loop of one's own: :class:`Model` (load a run's model, ``encode``,
@@ -14,20 +16,31 @@ Rust; this package gives it to Python:
   and :func:`frame` (an image as the learner sees it).
 """
 
-from ._p2t import Controller, Model, System, frame
-from .envs import register as _register
-from .known import KNOWN, pendulum_upright
-from .learning import Run, learn
+import os as _os
+
+# Gymnasium's classic-control environments render through pygame, whose SDL looks for a
+# display and, on a headless machine, prints "XDG_RUNTIME_DIR is invalid" once per process.
+# Frames for rgb_array rendering are drawn off screen either way.
+if not (_os.environ.get("DISPLAY") or _os.environ.get("WAYLAND_DISPLAY")):
+    _os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+
+from ._p2t import Controller, Model, System, frame  # noqa: E402
+from .envs import register as _register  # noqa: E402
+from .known import KNOWN, pendulum_upright  # noqa: E402
+from .learning import Run, learn  # noqa: E402
+from .studying import StudyResult, study  # noqa: E402
 
 __all__ = [
     "KNOWN",
     "Controller",
     "Model",
     "Run",
+    "StudyResult",
     "System",
     "frame",
     "learn",
     "pendulum_upright",
+    "study",
 ]
 
 _register()

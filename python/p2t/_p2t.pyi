@@ -24,7 +24,9 @@ def learn(
     success_at: Optional[float] = None,
     overrides: Sequence[str] = ...,
     quiet: bool = False,
-) -> tuple[dict[str, Any], str]: ...
+    label: Optional[str] = None,
+    dry_run: bool = False,
+) -> Optional[tuple[dict[str, Any], str]]: ...
 def resume(
     env: Any,
     *,

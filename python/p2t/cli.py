@@ -80,7 +80,91 @@ def parser() -> argparse.ArgumentParser:
         "many trials)",
     )
     learn.add_argument("--quiet", action="store_true", help="no progress on standard error")
+    add_study(commands)
     return top
+
+
+STUDY_DESCRIPTION = """\
+Run a study: every named setting (and grid combination) of configuration overrides, over
+every seed, each run an ordinary run folder OUT/<setting>/seed-<N>, then one report:
+study.csv (one row per setting × seed), summary.md (one row per setting) and study.png.
+Running it again skips finished runs and continues unfinished ones."""
+
+STUDY_EPILOG = """\
+a study file:
+  description = "Does the previous torque help the predictor?"
+  env = "pendulum"                # a p2t preset; or gymnasium = "Pendulum-v1"
+  seeds = "1..5"                  # or "1,4,7", or [1, 4, 7]
+  trials = 3                      # controlled trials per run (default: the base's)
+  set = ["train.max_steps=3000"]  # overrides of every run (optional)
+  [[setting]]
+  name = "previous-torque"
+  [[setting]]
+  name = "paper"
+  set = ["ddm.previous_torque=false"]
+  [grid]                          # optional: every value crossed with every setting
+  "nmpc.horizon" = [8, 15]
+
+examples:
+  python -m p2t study studies/previous_torque.toml --out runs/previous-torque
+  python -m p2t study STUDY.toml --out /shared/study --ray auto       # on a Ray cluster node
+  python -m p2t study STUDY.toml --out /shared/study --ray 10.0.0.5:6379"""
+
+
+def add_study(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
+    """``python -m p2t study``."""
+    study = commands.add_parser(
+        "study",
+        help="run a grid of settings × seeds, locally or on Ray, as one table",
+        description=STUDY_DESCRIPTION,
+        epilog=STUDY_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    study.add_argument("study", type=Path, metavar="STUDY.toml", help="the study file")
+    study.add_argument(
+        "--out",
+        type=Path,
+        required=True,
+        metavar="DIR",
+        help="the study folder (new or empty, or this study's, to continue it); with --ray on "
+        "storage every node shares",
+    )
+    study.add_argument(
+        "--ray",
+        nargs="?",
+        const=True,
+        default=None,
+        metavar="ADDRESS",
+        help="run each run as a Ray task: alone, ray.init()'s defaults; with ADDRESS a running "
+        "cluster ('auto' on one of its nodes, or HEAD_IP:6379)",
+    )
+    study.add_argument(
+        "--workers",
+        type=int,
+        metavar="N",
+        help="runs at a time on this machine (default: its cores; not with --ray)",
+    )
+    study.add_argument("--quiet", action="store_true", help="no progress on standard error")
+
+
+def run_study(args: argparse.Namespace) -> int:
+    """``python -m p2t study``."""
+    from .studying import study
+
+    if args.ray is not None and args.workers is not None:
+        print("error: --workers is for this machine; Ray schedules the runs itself",
+              file=sys.stderr)
+        return 2
+    result = study(args.study, args.out, ray=args.ray, workers=args.workers, quiet=args.quiet)
+    if args.quiet:
+        print(result.summary)
+    if result.failures:
+        for setting, seed, error in result.failures:
+            print(f"{setting} seed {seed} failed: {error}", file=sys.stderr)
+        print(f"error: {len(result.failures)} runs failed; run the same command again to retry "
+              "them", file=sys.stderr)
+        return 1
+    return 0
 
 
 def run_learn(args: argparse.Namespace) -> int:
@@ -129,6 +213,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     try:
         if args.command == "learn":
             return run_learn(args)
+        if args.command == "study":
+            return run_study(args)
     except KeyboardInterrupt:
         print("interrupted; the run folder keeps every completed trial", file=sys.stderr)
         return 130

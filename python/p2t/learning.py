@@ -47,7 +47,9 @@ def learn(
     success_at: Optional[float] = None,
     overrides: Sequence[str] = (),
     quiet: bool = False,
-) -> Run:
+    label: Optional[str] = None,
+    dry_run: bool = False,
+) -> Optional[Run]:
     """Learns a feedback controller for ``env`` from its rendered frames alone.
 
     The loop of p2t (design §7): a trial of random inputs, then ``trials`` controlled trials,
@@ -77,9 +79,12 @@ def learn(
         overrides: ``"key=value"`` settings of the run's configuration, as ``--set`` of the
             command line, e.g. ``"train.max_steps=5000"``, ``"system.image_side=32"``.
         quiet: no progress on standard error.
+        label: what progress lines call the run (default ``seed N``).
+        dry_run: check every argument as a run would, write nothing and return ``None``
+            (a study checks its settings so before any run starts).
 
     Returns:
-        The run: its folder, ``summary.json`` and table.
+        The run: its folder, ``summary.json`` and table (``None`` for a dry run).
 
     Raises:
         TypeError: a discrete (or otherwise non-``Box``) action space.
@@ -103,7 +108,7 @@ def learn(
         name = (env_id or type(env.unwrapped).__name__).replace("/", "-")
         stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
         out = Path("runs") / f"{name}-seed{seed}-{stamp}"
-    summary, table = _p2t.learn(
+    result = _p2t.learn(
         env,
         out=str(out),
         target=_target(target, env_id),
@@ -114,7 +119,12 @@ def learn(
         success_at=success_at,
         overrides=list(overrides),
         quiet=quiet,
+        label=label,
+        dry_run=dry_run,
     )
+    if result is None:
+        return None
+    summary, table = result
     return Run(out=Path(out), summary=summary, table=table)
 
 

@@ -25,9 +25,11 @@ const TEST_EPISODES: usize = 10;
 const CONFIG_FILE: &str = "config.toml";
 
 /// Learns `env` from its frames: see the Python `p2t.learn` for the arguments. Returns the
-/// run's summary (as `summary.json` holds it) and its table.
+/// run's summary (as `summary.json` holds it) and its table; with `dry_run`, checks every
+/// argument, writes nothing and returns `None` (how a study checks its settings before any
+/// run starts). `label` names the run in progress lines (default `seed N`).
 #[pyfunction]
-#[pyo3(signature = (env, *, out, target, frame_skip, seed, trials=None, dt=None, success_at=None, overrides=Vec::new(), quiet=false))]
+#[pyo3(signature = (env, *, out, target, frame_skip, seed, trials=None, dt=None, success_at=None, overrides=Vec::new(), quiet=false, label=None, dry_run=false))]
 #[allow(clippy::too_many_arguments)]
 pub fn learn(
     py: Python<'_>,
@@ -41,7 +43,9 @@ pub fn learn(
     success_at: Option<f64>,
     overrides: Vec<String>,
     quiet: bool,
-) -> PyResult<(Py<PyAny>, String)> {
+    label: Option<String>,
+    dry_run: bool,
+) -> PyResult<Option<(Py<PyAny>, String)>> {
     let errors = ErrorSlot::default();
     let view = View {
         frame_skip,
@@ -54,9 +58,13 @@ pub fn learn(
     let fresh = fresh_config(&gym, seed, trials, &overrides)?;
     gym.set_view(fresh.system.image_side, fresh.system.measure.clone())?;
     check_time_limit(&fresh, gym.max_episode_steps())?;
+    if dry_run {
+        return Ok(None);
+    }
     // Everything is checked: only now is the folder created or opened.
     let (run, config, resumed) = open_run(&out, fresh, trials.is_some())?;
-    run_loop(py, gym, &run, &config, resumed, quiet, errors)
+    let label = label.unwrap_or_else(|| format!("seed {seed}"));
+    run_loop(py, gym, &run, &config, resumed, (quiet, label), errors).map(Some)
 }
 
 /// Continues the run in `out` on `env`, the environment it records, made again, with the
@@ -90,7 +98,8 @@ pub fn resume(
     };
     let gym = GymEnv::new(env, target_of(target), &view, errors.clone())?;
     check_time_limit(&config, gym.max_episode_steps())?;
-    run_loop(py, gym, &run, &config, true, quiet, errors)
+    let label = format!("seed {}", config.seed);
+    run_loop(py, gym, &run, &config, true, (quiet, label), errors)
 }
 
 /// An image, or a function that makes one.
@@ -110,11 +119,11 @@ fn run_loop(
     run: &RunDir,
     config: &LearnConfig,
     resumed: bool,
-    quiet: bool,
+    (quiet, label): (bool, String),
     errors: ErrorSlot,
 ) -> PyResult<(Py<PyAny>, String)> {
     let out = run.root().display().to_string();
-    let mut observer = PyObserver::new(format!("seed {}", config.seed), quiet, errors.clone())?;
+    let mut observer = PyObserver::new(label, quiet, errors.clone())?;
     if !quiet {
         let verb = if resumed { "continuing" } else { "learning" };
         write_line(

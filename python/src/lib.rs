@@ -13,6 +13,7 @@ mod images;
 mod learn;
 mod model;
 mod observer;
+mod study;
 mod system;
 
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
@@ -37,6 +38,10 @@ fn _p2t(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(learn::learn, m)?)?;
     m.add_function(wrap_pyfunction!(learn::resume, m)?)?;
     m.add_function(wrap_pyfunction!(learn::saved_system, m)?)?;
+    m.add_function(wrap_pyfunction!(study::study_plan, m)?)?;
+    m.add_function(wrap_pyfunction!(study::study_prepare, m)?)?;
+    m.add_function(wrap_pyfunction!(study::study_run_preset, m)?)?;
+    m.add_function(wrap_pyfunction!(study::study_report, m)?)?;
     m.add_class::<model::PyModel>()?;
     m.add_class::<model::PyController>()?;
     m.add_class::<system::PySystem>()?;

@@ -80,18 +80,17 @@ fn resolve_config(args: &Args) -> Result<LearnConfig> {
         (None, Some(path)) => preset_of_file(path)?.unwrap_or(Preset::Pendulum),
         (None, None) => Preset::Pendulum,
     };
-    let defaults = LearnConfig::for_preset(preset);
-    let mut config = defaults.clone();
+    let mut sets = Vec::new();
     if let Some(path) = &args.config {
         let mut table: toml::Table = crate::config::read_toml(path)?;
         table.remove("preset");
-        let sets = flatten("", &toml::Value::Table(table));
-        config = crate::config::apply_overrides(&config, &sets)
+        sets = flatten("", &toml::Value::Table(table));
+        // The file's own errors name the file.
+        LearnConfig::for_preset_with(preset, &sets)
             .with_context(|| format!("{}", path.display()))?;
     }
-    config = crate::config::apply_overrides(&config, &args.overrides)?;
-    // A preset's summary fields follow its (possibly overridden) physics.
-    config.system = config.system.rederived(&defaults.system)?;
+    sets.extend(args.overrides.iter().cloned());
+    let mut config = LearnConfig::for_preset_with(preset, &sets)?;
     if let Some(seed) = args.seed {
         config.seed = seed;
     }

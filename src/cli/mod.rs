@@ -9,6 +9,7 @@ mod learn;
 mod predict;
 mod render;
 mod simulate;
+mod study;
 mod train;
 
 use anyhow::Result;
@@ -39,6 +40,9 @@ pub enum Command {
     /// own system". Its run folders are the same; `--resume` on one says that p2t cannot
     /// recreate a system made elsewhere.
     Learn(learn::Args),
+    /// Run a study: named settings (and a grid) of overrides × seeds, one run folder each, and
+    /// one report (study.csv, summary.md, study.png); on this machine's cores or on Ray.
+    Study(study::Args),
     /// Simulate a system under a given torque sequence and write its trajectory as CSV.
     Simulate(simulate::Args),
     /// Render a pose as PNG, or a simulated trajectory as an animated GIF.
@@ -62,6 +66,7 @@ pub fn run() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Command::Learn(args) => learn::run(args),
+        Command::Study(args) => study::run(args),
         Command::Simulate(args) => simulate::run(args),
         Command::Render(args) => render::run(args),
         Command::Info(args) => info::run(args),

@@ -4,6 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use super::records::Summary;
 use crate::env::Measure;
+use crate::report::CurveBand;
 use crate::{Error, Result};
 
 /// Parses a seed list: `1..10` (inclusive, as a person reads it), `1..=10`, or `1,4,7`.
@@ -111,8 +112,25 @@ impl Aggregate {
     }
 }
 
+impl Aggregate {
+    /// The per-trial statistics as the figures draw them.
+    pub fn bands(&self) -> Vec<CurveBand> {
+        self.per_trial
+            .iter()
+            .map(|t| CurveBand {
+                trial: t.trial,
+                frames: t.frames,
+                median: t.median_score,
+                q1: t.q1_score,
+                q3: t.q3_score,
+                success_rate: t.success_rate,
+            })
+            .collect()
+    }
+}
+
 /// Linear-interpolation quantile of sorted values.
-fn quantile(sorted: &[f64], q: f64) -> f64 {
+pub(crate) fn quantile(sorted: &[f64], q: f64) -> f64 {
     let pos = q * (sorted.len() - 1) as f64;
     let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
     sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64)

@@ -96,6 +96,16 @@ impl LearnConfig {
         }
     }
 
+    /// A preset's defaults under `key=value` overrides, with the system's summary fields
+    /// derived again from its (possibly overridden) physics: the configuration `p2t learn
+    /// --env PRESET --set …` runs, and each run of a study over that preset.
+    pub fn for_preset_with(preset: Preset, overrides: &[String]) -> Result<Self> {
+        let defaults = Self::for_preset(preset);
+        let mut config = crate::config::apply_overrides(&defaults, overrides)?;
+        config.system = config.system.rederived(&defaults.system)?;
+        Ok(config)
+    }
+
     /// The defaults of a preset.
     pub fn for_preset(preset: Preset) -> Self {
         let (trials, episodes_per_trial) = match preset {

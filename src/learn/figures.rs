@@ -8,7 +8,7 @@ use super::records::{Summary, TrialRecord};
 use crate::data::Dataset;
 use crate::ddm::Ddm;
 use crate::env::{Env, Measure};
-use crate::report::{CurveBand, CurvePoint};
+use crate::report::CurvePoint;
 use crate::Result;
 use std::path::Path;
 
@@ -55,18 +55,7 @@ pub fn write_learning_curves(
                 .collect()
         })
         .collect();
-    let band: Vec<CurveBand> = aggregate
-        .per_trial
-        .iter()
-        .map(|t| CurveBand {
-            trial: t.trial,
-            frames: t.frames,
-            median: t.median_score,
-            q1: t.q1_score,
-            q3: t.q3_score,
-            success_rate: t.success_rate,
-        })
-        .collect();
+    let band = aggregate.bands();
     let title = format!(
         "{}: {} over {} seeds",
         aggregate.system,

@@ -22,6 +22,7 @@ mod score;
 mod state;
 mod warm_start;
 
+pub(crate) use aggregate::quantile;
 pub use aggregate::{parse_seeds, Aggregate, TrialStats};
 pub use config::LearnConfig;
 pub(crate) use episode::median;

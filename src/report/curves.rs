@@ -42,13 +42,13 @@ pub struct CurveBand {
 
 /// The value axis of a measure: log from `floor` for errors and costs, linear for returns.
 #[derive(Debug, Clone, Copy)]
-enum Axis {
+pub(super) enum Axis {
     Log { floor: f64, top: f64 },
     Linear { bottom: f64, top: f64 },
 }
 
 impl Axis {
-    fn for_values(measure: &Measure, values: impl Iterator<Item = f64> + Clone) -> Axis {
+    pub(super) fn for_values(measure: &Measure, values: impl Iterator<Item = f64> + Clone) -> Axis {
         let finite = values.filter(|v| v.is_finite());
         let threshold = measure.threshold();
         match measure {
@@ -88,7 +88,7 @@ impl Axis {
     }
 
     /// A value as drawn: on a log axis, clamped into its range.
-    fn clamp(self, v: f64) -> f64 {
+    pub(super) fn clamp(self, v: f64) -> f64 {
         match self {
             Axis::Log { floor, top } => v.clamp(floor, top),
             Axis::Linear { .. } => v,
@@ -129,7 +129,7 @@ pub fn write_learning_curve(
 }
 
 /// A value axis label as a person writes it: `0.01`, `1`, `100`, `-250`.
-fn value_label(v: &f64) -> String {
+pub(super) fn value_label(v: &f64) -> String {
     if *v != 0.0 && v.abs() < 0.001 {
         return format!("{v:.0e}");
     }
@@ -218,7 +218,7 @@ where
 }
 
 /// The measure's success threshold as a dashed line across the trials, with its legend entry.
-fn draw_success_line<'a, DB: DrawingBackend + 'a, Y: Ranged<ValueType = f64>>(
+pub(super) fn draw_success_line<'a, DB: DrawingBackend + 'a, Y: Ranged<ValueType = f64>>(
     chart: &mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, Y>>,
     measure: &Measure,
     trials: f64,
@@ -238,7 +238,7 @@ fn draw_success_line<'a, DB: DrawingBackend + 'a, Y: Ranged<ValueType = f64>>(
 }
 
 /// The legend box of a curve chart, in its upper right corner.
-fn draw_legend<'a, DB: DrawingBackend + 'a, Y: Ranged<ValueType = f64>>(
+pub(super) fn draw_legend<'a, DB: DrawingBackend + 'a, Y: Ranged<ValueType = f64>>(
     chart: &mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, Y>>,
 ) -> std::result::Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
     chart

@@ -1,0 +1,171 @@
+//! Running a study's runs: the study folder, the state of each run folder in it, one preset
+//! run, and the local executor (as many runs at a time as there are cores).
+
+use std::path::Path;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+
+use super::spec::{PlannedRun, Study, STUDY_FILE};
+use crate::learn::{learn, Observer, RunDir, RunState, Summary};
+use crate::{Error, Result};
+
+/// Where a run of the study stands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunStatus {
+    /// No run folder yet.
+    New,
+    /// Started; `completed` controlled trials of `trials` are committed.
+    Partial { completed: usize },
+    /// Every trial is done: the study skips it.
+    Done,
+}
+
+/// The state of the run folder `dir` of a run of `trials` controlled trials.
+pub fn run_status(dir: &Path, trials: usize) -> Result<RunStatus> {
+    if !dir.join("config.toml").is_file() {
+        return Ok(RunStatus::New);
+    }
+    let completed = read_summary(dir)?.map_or(0, |s| s.trials.len());
+    Ok(if completed >= trials {
+        RunStatus::Done
+    } else {
+        RunStatus::Partial { completed }
+    })
+}
+
+/// A run folder's `summary.json`, if it has one yet.
+pub fn read_summary(dir: &Path) -> Result<Option<Summary>> {
+    let path = dir.join("summary.json");
+    if !path.is_file() {
+        return Ok(None);
+    }
+    let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+    serde_json::from_str(&text)
+        .map(Some)
+        .map_err(|e| Error::Corrupt {
+            path,
+            message: format!("not a run summary: {e}"),
+        })
+}
+
+/// Makes (or reopens) the study folder `out`: a new or empty folder gets a copy of the study
+/// file; a folder holding this same study is continued; one holding another study, or
+/// anything else, is refused.
+pub fn prepare_folder(study_text: &str, study: &Study, out: &Path) -> Result<()> {
+    let saved = out.join(STUDY_FILE);
+    if saved.is_file() {
+        let text = std::fs::read_to_string(&saved).map_err(|e| Error::io(&saved, e))?;
+        let earlier = Study::parse(&text).map_err(|e| Error::Corrupt {
+            path: saved.clone(),
+            message: e.to_string(),
+        })?;
+        if earlier.file != study.file {
+            return Err(Error::invalid(format!(
+                "{} holds another study (its {STUDY_FILE} differs from this one): choose a new \
+                 --out, or run that study's own file",
+                out.display()
+            )));
+        }
+        return Ok(());
+    }
+    RunDir::create(out)
+        .map_err(|_| {
+            Error::invalid(format!(
+                "{} is not empty and holds no study: choose a new --out",
+                out.display()
+            ))
+        })?
+        .write(STUDY_FILE, study_text.as_bytes())
+}
+
+/// The study kept in a study folder.
+pub fn saved_study(out: &Path) -> Result<Study> {
+    let path = out.join(STUDY_FILE);
+    if !path.is_file() {
+        return Err(Error::invalid(format!(
+            "{} holds no study (no {STUDY_FILE})",
+            out.display()
+        )));
+    }
+    Study::read(&path)
+}
+
+/// Runs (or continues) one run of a preset study in its folder, as `p2t learn` would: a new
+/// folder is created, a started one continues after its last committed trial. A folder
+/// holding a run of another configuration is refused.
+pub fn run_preset(study: &Study, run: &PlannedRun, observer: &mut dyn Observer) -> Result<Summary> {
+    let setting = study.setting(&run.setting)?;
+    let config = study.preset_config(setting, run.seed)?;
+    let dir = if run.dir.join("config.toml").is_file() {
+        let dir = RunDir::open(&run.dir, "config.toml")?;
+        if RunState::saved_config(&dir)? != config {
+            return Err(Error::invalid(format!(
+                "{} holds a run of another configuration than setting '{}' seed {}",
+                run.dir.display(),
+                run.setting,
+                run.seed
+            )));
+        }
+        dir
+    } else {
+        RunDir::create(&run.dir)?
+    };
+    let mut env = crate::env::make(&config.system)?;
+    learn(&config, &dir, env.as_mut(), observer)
+}
+
+/// What the local executor did: the runs it skipped as done, and the failures.
+#[derive(Debug, Default)]
+pub struct LocalOutcome {
+    pub skipped: usize,
+    pub ran: usize,
+    pub failures: Vec<(PlannedRun, String)>,
+}
+
+/// Runs every unfinished run of a preset study, `workers` at a time, each on its own thread
+/// (the training's parallel parts share one pool, so results are the same as alone).
+/// `observer_for` makes each run's progress display; `finished` hears of each run that ends.
+pub fn run_local(
+    study: &Study,
+    out: &Path,
+    workers: usize,
+    observer_for: &(dyn Fn(&PlannedRun) -> Box<dyn Observer> + Sync),
+    finished: &(dyn Fn(&PlannedRun, &Result<Summary>, f64) + Sync),
+) -> Result<LocalOutcome> {
+    let mut pending = Vec::new();
+    let mut skipped = 0;
+    for run in study.runs(out) {
+        let trials = study.run_trials(study.setting(&run.setting)?, run.seed)?;
+        match run_status(&run.dir, trials)? {
+            RunStatus::Done => skipped += 1,
+            _ => pending.push(run),
+        }
+    }
+    let next = AtomicUsize::new(0);
+    let failures = Mutex::new(Vec::new());
+    let workers = workers.clamp(1, pending.len().max(1));
+    std::thread::scope(|scope| {
+        for _ in 0..workers {
+            scope.spawn(|| {
+                while let Some(run) = pending.get(next.fetch_add(1, Ordering::SeqCst)) {
+                    let mut observer = observer_for(run);
+                    let started = Instant::now();
+                    let result = run_preset(study, run, observer.as_mut());
+                    drop(observer);
+                    finished(run, &result, started.elapsed().as_secs_f64());
+                    if let Err(e) = result {
+                        if let Ok(mut f) = failures.lock() {
+                            f.push((run.clone(), e.to_string()));
+                        }
+                    }
+                }
+            });
+        }
+    });
+    Ok(LocalOutcome {
+        skipped,
+        ran: pending.len(),
+        failures: failures.into_inner().unwrap_or_default(),
+    })
+}
