@@ -4,7 +4,7 @@
 mod run_support;
 
 use assert_cmd::Command;
-use run_support::{assert_same_files, assert_success, json, read, result_columns};
+use run_support::{assert_same_files, assert_success, json, one_line_error, read, result_columns};
 use std::path::Path;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
@@ -320,18 +320,6 @@ fn many_seeds_write_an_aggregate() {
         summary_results(&alone.join("summary.json")),
         summary_results(&out.join("seed-2/summary.json"))
     );
-}
-
-fn one_line_error(output: std::process::Output) -> String {
-    assert!(!output.status.success(), "expected a failure");
-    let stderr = String::from_utf8(output.stderr).unwrap();
-    assert!(!stderr.contains("panicked"), "{stderr}");
-    assert_eq!(
-        stderr.trim_end().lines().count(),
-        1,
-        "not one line: {stderr}"
-    );
-    stderr
 }
 
 #[test]

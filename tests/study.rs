@@ -4,7 +4,7 @@
 mod run_support;
 
 use assert_cmd::Command;
-use run_support::{assert_success, json, read, result_columns};
+use run_support::{assert_success, json, one_line_error, read, result_columns};
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
@@ -181,18 +181,6 @@ fn a_killed_study_continues_to_the_same_numbers() {
     assert_success(&resumed);
     assert!(String::from_utf8_lossy(&resumed.stderr).contains("1 of 4 runs were already finished"));
     assert_eq!(study_numbers(&whole), study_numbers(&out));
-}
-
-fn one_line_error(output: std::process::Output) -> String {
-    assert!(!output.status.success(), "expected a failure");
-    let stderr = String::from_utf8(output.stderr).unwrap();
-    assert!(!stderr.contains("panicked"), "{stderr}");
-    assert_eq!(
-        stderr.trim_end().lines().count(),
-        1,
-        "not one line: {stderr}"
-    );
-    stderr
 }
 
 #[test]

@@ -259,22 +259,44 @@ pub fn write_learning_curves(
     measure: &Measure,
     title: &str,
 ) -> Result<()> {
-    ensure_font()?;
     let values = seeds.iter().flatten().map(|p| p.score);
     let axis = Axis::for_values(measure, values);
-    let mut canvas = Canvas::new(900, 760);
+    let curves = Curves {
+        seeds,
+        band,
+        measure,
+        title,
+        axis,
+    };
+    write_value_chart(path, (900, 760), axis, &curves)
+}
+
+/// A figure whose value axis is an [`Axis`]: drawn once for whichever kind the axis is.
+pub(super) trait ValueChart {
+    fn draw<DB: DrawingBackend, Y>(
+        &self,
+        root: &DrawingArea<DB, plotters::coord::Shift>,
+        y: Y,
+    ) -> std::result::Result<(), DrawingAreaErrorKind<DB::ErrorType>>
+    where
+        Y: AsRangedCoord<Value = f64>,
+        Y::CoordDescType: ValueFormatter<f64>;
+}
+
+/// Draws `chart` on a canvas of `size` with the value axis `axis`, and writes it as PNG.
+pub(super) fn write_value_chart(
+    path: &Path,
+    (width, height): (u32, u32),
+    axis: Axis,
+    chart: &impl ValueChart,
+) -> Result<()> {
+    ensure_font()?;
+    let mut canvas = Canvas::new(width, height);
     {
         let root = canvas.backend().into_drawing_area();
-        let curves = Curves {
-            seeds,
-            band,
-            measure,
-            title,
-            axis,
-        };
         match axis {
-            Axis::Log { floor, top } => curves.draw(&root, (floor..top).log_scale()),
-            Axis::Linear { bottom, top } => curves.draw(&root, bottom..top),
+            Axis::Log { floor, top } => chart.draw(&root, (floor..top).log_scale()),
+            Axis::Linear { bottom, top } => chart.draw(&root, bottom..top),
         }
         .map_err(|e| drawing_error(path, e))?;
         root.present().map_err(|e| drawing_error(path, e))?;
@@ -291,7 +313,7 @@ struct Curves<'a> {
     axis: Axis,
 }
 
-impl Curves<'_> {
+impl ValueChart for Curves<'_> {
     fn draw<DB: DrawingBackend, Y>(
         &self,
         root: &DrawingArea<DB, plotters::coord::Shift>,

@@ -7,8 +7,10 @@ use std::path::Path;
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
 use plotters::prelude::*;
 
-use super::curves::{draw_legend, draw_success_line, value_label, Axis, CurveBand};
-use super::plot::{drawing_error, ensure_font, Canvas, FONT_FAMILY};
+use super::curves::{
+    draw_legend, draw_success_line, value_label, write_value_chart, Axis, CurveBand, ValueChart,
+};
+use super::plot::FONT_FAMILY;
 use crate::env::Measure;
 use crate::Result;
 
@@ -41,28 +43,17 @@ pub fn write_study_figure(
     measure: &Measure,
     title: &str,
 ) -> Result<()> {
-    ensure_font()?;
     let values = settings
         .iter()
         .flat_map(|s| s.bands.iter().flat_map(|b| [b.q1, b.median, b.q3]));
     let axis = Axis::for_values(measure, values);
-    let mut canvas = Canvas::new(960, 800);
-    {
-        let root = canvas.backend().into_drawing_area();
-        let figure = StudyFigure {
-            settings,
-            measure,
-            title,
-            axis,
-        };
-        match axis {
-            Axis::Log { floor, top } => figure.draw(&root, (floor..top).log_scale()),
-            Axis::Linear { bottom, top } => figure.draw(&root, bottom..top),
-        }
-        .map_err(|e| drawing_error(path, e))?;
-        root.present().map_err(|e| drawing_error(path, e))?;
-    }
-    canvas.write_png(path)
+    let figure = StudyFigure {
+        settings,
+        measure,
+        title,
+        axis,
+    };
+    write_value_chart(path, (960, 800), axis, &figure)
 }
 
 struct StudyFigure<'a> {
@@ -72,7 +63,7 @@ struct StudyFigure<'a> {
     axis: Axis,
 }
 
-impl StudyFigure<'_> {
+impl ValueChart for StudyFigure<'_> {
     fn draw<DB: DrawingBackend, Y>(
         &self,
         root: &DrawingArea<DB, plotters::coord::Shift>,
