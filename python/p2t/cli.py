@@ -28,7 +28,11 @@ examples:
 
 def parser() -> argparse.ArgumentParser:
     """The argument parser of ``python -m p2t``."""
-    top = argparse.ArgumentParser(prog="python -m p2t", description=DESCRIPTION.splitlines()[0])
+    top = argparse.ArgumentParser(
+        prog="python -m p2t",
+        description="p2t, pixels to torques: learn a feedback controller from rendered frames "
+        "alone (learn), and compare settings over many seeds (study).",
+    )
     commands = top.add_subparsers(dest="command", required=True, metavar="COMMAND")
     learn = commands.add_parser(
         "learn",
