@@ -483,3 +483,40 @@ fn a_learned_model_controls_again_from_its_run_or_checkpoint_folder() {
     assert!(bad_value.contains("max_iter"), "{bad_value}");
     assert!(!csv.exists());
 }
+
+#[test]
+fn keeping_the_better_model_compares_both_on_the_newest_episodes() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("keep");
+    assert_success(&learn(&out, &["--set", "keep_better_model=true"]));
+    let csv = read(&out.join("trials.csv"));
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let column = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (retrained, previous, kept) = (
+        column("retrained_open_loop_mse"),
+        column("previous_open_loop_mse"),
+        column("kept_previous_model"),
+    );
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 3);
+    // The first controlled trial has no previous model to compare with.
+    assert_eq!(
+        [rows[0][retrained], rows[0][previous], rows[0][kept]],
+        ["", "", ""]
+    );
+    for row in &rows[1..] {
+        let r: f64 = row[retrained].parse().unwrap();
+        let p: f64 = row[previous].parse().unwrap();
+        assert!(
+            r.is_finite() && p.is_finite() && r > 0.0 && p > 0.0,
+            "{row:?}"
+        );
+        assert_eq!(row[kept], (p < r).to_string(), "{row:?}");
+    }
+    // Off, the columns stay empty.
+    let plain = dir.path().join("plain");
+    assert_success(&learn(&plain, &[]));
+    let csv = read(&plain.join("trials.csv"));
+    assert!(csv.lines().skip(1).all(|l| l.ends_with(",,,")), "{csv}");
+}

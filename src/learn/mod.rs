@@ -15,6 +15,7 @@ mod aggregate;
 mod config;
 mod episode;
 mod figures;
+mod model_choice;
 mod progress;
 mod records;
 mod run_dir;
@@ -28,6 +29,7 @@ pub use config::LearnConfig;
 pub(crate) use episode::median;
 pub use episode::{controlled_episode, ControlledEpisode, PixelController};
 pub use figures::{write_learning_curve, write_learning_curves, write_run_figures};
+pub use model_choice::{choose_model, newest_episodes, open_loop_error, ModelChoice};
 pub use progress::{Display, Event, LineSink, Observer, Quiet, RunProgress};
 pub use records::{summary_table, trials_csv, Summary, TrialRecord, TrialSummary};
 pub use run_dir::{timestamp_utc, write_atomic, RunDir};
@@ -87,8 +89,20 @@ pub fn learn(
             },
         )?;
         // Update the DDM with all data collected so far.
-        let (ddm, report, fit_times) =
+        let previous = if config.keep_better_model {
+            model.clone()
+        } else {
+            None
+        };
+        let (retrained, report, fit_times) =
             fit_model(config, &data, &target, model.take(), trial, observer)?;
+        let (ddm, model_choice) = choose_model(
+            retrained,
+            previous,
+            &data,
+            config.episodes_per_trial,
+            config.nmpc.horizon,
+        );
         let controlled = Instant::now();
 
         // Greedy test episodes (ε = 0, not added to the data): the trial's score.
@@ -137,6 +151,7 @@ pub fn learn(
             &test,
             &score,
             &config.system.measure,
+            model_choice,
         );
         data.extend(fresh)?;
         state.commit_trial(run, config, &data, &ddm, &test, record.clone(), started)?;

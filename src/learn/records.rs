@@ -4,6 +4,7 @@ use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 
 use super::episode::ControlledEpisode;
+use super::model_choice::ModelChoice;
 use super::score::{max_angles_deg, EpisodeScore};
 use crate::data::Dataset;
 use crate::ddm::{Ddm, LossTerms, TrainReport};
@@ -61,6 +62,10 @@ pub struct TrialRecord {
     pub target_feature_gap: f64,
     /// Mean final NMPC cost in the test episode (eq. 7).
     pub control_cost_mean: f64,
+    /// With `keep_better_model`: both models' open-loop errors on the newest episodes, and
+    /// which was kept (none in the first controlled trial, or with the option off).
+    #[serde(default)]
+    pub model_choice: Option<ModelChoice>,
 }
 
 /// Header of `trials.csv` for a system scored by `measure` with `links` link angles.
@@ -96,6 +101,14 @@ pub fn trials_csv_header(measure: &Measure, links: usize) -> String {
     cols.extend((1..=links).map(|k| format!("data_max_angle{k}_deg")));
     cols.push("target_feature_gap".into());
     cols.push("control_cost_mean".into());
+    cols.extend(
+        [
+            "retrained_open_loop_mse",
+            "previous_open_loop_mse",
+            "kept_previous_model",
+        ]
+        .map(String::from),
+    );
     cols.join(",")
 }
 
@@ -140,6 +153,16 @@ pub fn trials_csv(records: &[TrialRecord], measure: &Measure, links: usize) -> S
             ",{:.4},{:.6}",
             r.target_feature_gap, r.control_cost_mean
         );
+        match &r.model_choice {
+            Some(c) => {
+                let _ = write!(
+                    row,
+                    ",{:.6},{:.6},{}",
+                    c.retrained_error, c.previous_error, c.kept_previous
+                );
+            }
+            None => row.push_str(",,,"),
+        }
         out.push_str(&row);
         out.push('\n');
     }
@@ -292,6 +315,7 @@ pub(crate) fn trial_record(
     test: &ControlledEpisode,
     score: &EpisodeScore,
     measure: &Measure,
+    model_choice: Option<ModelChoice>,
 ) -> TrialRecord {
     let (iterations, evaluations) = test.solver_effort_median();
     TrialRecord {
@@ -315,6 +339,7 @@ pub(crate) fn trial_record(
         data_max_angle_deg: max_angles_deg(data.angles(), data.n_links()),
         target_feature_gap: target_feature_gap(&ddm.encode_batch(data.frames()), z_ref),
         control_cost_mean: test.mean_cost(),
+        model_choice,
     }
 }
 
