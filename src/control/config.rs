@@ -66,8 +66,9 @@ impl Default for NmpcConfig {
 }
 
 impl NmpcConfig {
-    /// The controller for a preset: the paper's (the default) everywhere except on
-    /// `pendulum-swingup`, which plans over K = 8 periods (1.6 s) instead of 15 (3 s).
+    /// The controller for a preset: the paper's (the default) everywhere except under
+    /// gravity, `pendulum-swingup` and `pendulum-gravity`, which plan over K = 8 periods
+    /// (1.6 s) instead of 15 (3 s).
     ///
     /// Why shorter there: the rod must arrive at "up" slowly enough to be caught, and near
     /// that unstable equilibrium a prediction error grows about 2.1-fold per period
@@ -79,15 +80,18 @@ impl NmpcConfig {
     /// pump the rod up as K = 15 does, two learned models that fail at K = 15 hold it within
     /// 0.6° at K = 7–8, and in `p2t learn` seeds 1–4 first succeed at trials 4, 3, 4, 3,
     /// where with K = 15 seeds 1–2 never did in 10 trials (design §8.2).
+    ///
+    /// `pendulum-gravity` plans over 8 periods too: its rod is as unstable at the top, and
+    /// with K = 8 seeds 1–5 first succeed at trials 2, 3, 2, 5, 2 and all 36 later trials stay
+    /// below 1.2°, where with K = 15 they first succeed at 4, 4, 4, 8, 3 and 4 of 27 later
+    /// trials lose the top (`studies/gravity_horizon.toml`).
     pub fn for_preset(preset: Preset) -> Self {
         match preset {
-            Preset::PendulumSwingup => NmpcConfig {
+            Preset::PendulumSwingup | Preset::PendulumGravity => NmpcConfig {
                 horizon: 8,
                 ..NmpcConfig::default()
             },
-            Preset::Pendulum | Preset::DoublePendulum | Preset::PendulumGravity => {
-                NmpcConfig::default()
-            }
+            Preset::Pendulum | Preset::DoublePendulum => NmpcConfig::default(),
         }
     }
 
