@@ -139,7 +139,7 @@ fn info_shows_the_preset() {
     let text = String::from_utf8(out.stdout).unwrap();
     assert!(text.contains("9.81"), "{text}");
     assert!(text.contains("40×40"), "{text}");
-    assert!(text.contains("K = 15 periods (3 s)"), "{text}");
+    assert!(text.contains("K = 8 periods (1.6 s)"), "{text}");
 }
 
 #[test]
