@@ -484,39 +484,89 @@ fn a_learned_model_controls_again_from_its_run_or_checkpoint_folder() {
     assert!(!csv.exists());
 }
 
-#[test]
-fn keeping_the_better_model_compares_both_on_the_newest_episodes() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("keep");
-    assert_success(&learn(&out, &["--set", "keep_better_model=true"]));
+/// The model-choice columns of a run's `trials.csv`: retrained and previous error, and the
+/// choice, per trial.
+fn choice_columns(out: &Path) -> Vec<[String; 3]> {
     let csv = read(&out.join("trials.csv"));
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     let column = |name: &str| header.iter().position(|h| *h == name).unwrap();
-    let (retrained, previous, kept) = (
-        column("retrained_open_loop_mse"),
-        column("previous_open_loop_mse"),
+    let at = [
+        column("retrained_model_error"),
+        column("previous_model_error"),
         column("kept_previous_model"),
-    );
-    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
-    assert_eq!(rows.len(), 3);
-    // The first controlled trial has no previous model to compare with.
-    assert_eq!(
-        [rows[0][retrained], rows[0][previous], rows[0][kept]],
-        ["", "", ""]
-    );
-    for row in &rows[1..] {
-        let r: f64 = row[retrained].parse().unwrap();
-        let p: f64 = row[previous].parse().unwrap();
-        assert!(
-            r.is_finite() && p.is_finite() && r > 0.0 && p > 0.0,
-            "{row:?}"
+    ];
+    lines
+        .map(|l| {
+            let row: Vec<&str> = l.split(',').collect();
+            at.map(|i| row[i].to_string())
+        })
+        .collect()
+}
+
+#[test]
+fn a_model_choice_compares_both_models_and_keeps_the_lower_error() {
+    let dir = tempfile::tempdir().unwrap();
+    for rule in ["better-prediction", "better-episodes"] {
+        let out = dir.path().join(rule);
+        assert_success(&learn(&out, &["--set", &format!("model_choice={rule}")]));
+        let rows = choice_columns(&out);
+        assert_eq!(rows.len(), 3);
+        // The first controlled trial has no previous model to compare with.
+        assert_eq!(rows[0][1], "", "{rule}: {rows:?}");
+        assert_eq!(
+            rows[0][2],
+            if rule == "better-episodes" {
+                "false"
+            } else {
+                ""
+            }
         );
-        assert_eq!(row[kept], (p < r).to_string(), "{row:?}");
+        for row in &rows[1..] {
+            let r: f64 = row[0].parse().unwrap();
+            let p: f64 = row[1].parse().unwrap();
+            assert!(
+                r.is_finite() && p.is_finite() && r > 0.0 && p > 0.0,
+                "{row:?}"
+            );
+            assert_eq!(row[2], (p < r).to_string(), "{rule}: {row:?}");
+        }
     }
-    // Off, the columns stay empty.
+    // Under the default rule the columns stay empty.
     let plain = dir.path().join("plain");
     assert_success(&learn(&plain, &[]));
-    let csv = read(&plain.join("trials.csv"));
-    assert!(csv.lines().skip(1).all(|l| l.ends_with(",,,")), "{csv}");
+    assert!(choice_columns(&plain)
+        .iter()
+        .all(|r| r.iter().all(String::is_empty)));
+}
+
+#[test]
+fn a_killed_run_under_a_model_choice_resumes_to_the_same_numbers() {
+    let dir = tempfile::tempdir().unwrap();
+    let set = ["--set", "model_choice=better-episodes"];
+    let whole = dir.path().join("whole");
+    assert_success(&learn(&whole, &set));
+    let part = dir.path().join("part");
+    assert_success(
+        &p2t()
+            .args(["learn", "--trials", "2", "--seed", "5"])
+            .args(TINY)
+            .args(set)
+            .arg("--out")
+            .arg(&part)
+            .output()
+            .unwrap(),
+    );
+    assert_success(
+        &p2t()
+            .args(["learn", "--resume"])
+            .arg(&part)
+            .args(["--trials", "3"])
+            .output()
+            .unwrap(),
+    );
+    assert_eq!(
+        result_columns(&read(&whole.join("trials.csv"))),
+        result_columns(&read(&part.join("trials.csv")))
+    );
 }

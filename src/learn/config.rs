@@ -2,6 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::model_choice::ModelChoiceRule;
 use crate::control::NmpcConfig;
 use crate::ddm::{DdmConfig, TrainConfig};
 use crate::env::{Preset, SystemSpec};
@@ -73,11 +74,12 @@ pub struct LearnConfig {
     /// Start each trial's training from the previous trial's weights (carried across the PCA
     /// refit) instead of a fresh orthogonal initialisation.
     pub warm_start: bool,
-    /// From the second controlled trial on, keep the previous trial's model when it predicts
-    /// the newest episodes (open loop, over the NMPC horizon, in pixels) better than the
-    /// retrained one (design §7): a guard against a retrained model that is worse.
+    /// Which model each trial uses (design §7): `retrained` (the paper), `better-prediction`
+    /// (the previous trial's model where it predicts the newest episodes better) or
+    /// `better-episodes` (the previous model where its data episodes ended nearer the target
+    /// frame than the retrained model's): guards against a retrained model that is worse.
     #[serde(default)]
-    pub keep_better_model: bool,
+    pub model_choice: ModelChoiceRule,
     /// Adam-step cap of warm-started trials (the first trial always uses `train.max_steps`).
     pub warm_max_steps: usize,
     /// The system and its camera: what recreates it, and its task measure. For a preset,
@@ -134,7 +136,7 @@ impl LearnConfig {
             explore_hold: if under_gravity { 5 } else { 1 },
             pca_include_target: under_gravity,
             warm_start: false,
-            keep_better_model: false,
+            model_choice: ModelChoiceRule::Retrained,
             warm_max_steps: 10_000,
             system: SystemSpec::preset(preset, &env)
                 .expect("every preset's physics are valid (tests/env.rs)"),

@@ -29,7 +29,9 @@ pub use config::LearnConfig;
 pub(crate) use episode::median;
 pub use episode::{controlled_episode, ControlledEpisode, PixelController};
 pub use figures::{write_learning_curve, write_learning_curves, write_run_figures};
-pub use model_choice::{choose_model, newest_episodes, open_loop_error, ModelChoice};
+pub use model_choice::{
+    distance_to_target, newest_episodes, open_loop_error, ModelChoice, ModelChoiceRule,
+};
 pub use progress::{Display, Event, LineSink, Observer, Quiet, RunProgress};
 pub use records::{summary_table, trials_csv, Summary, TrialRecord, TrialSummary};
 pub use run_dir::{timestamp_utc, write_atomic, RunDir};
@@ -89,21 +91,54 @@ pub fn learn(
             },
         )?;
         // Update the DDM with all data collected so far.
-        let previous = if config.keep_better_model {
-            model.clone()
-        } else {
-            None
+        let previous = match config.model_choice {
+            ModelChoiceRule::Retrained => None,
+            _ => model.clone(),
         };
         let (retrained, report, fit_times) =
             fit_model(config, &data, &target, model.take(), trial, observer)?;
-        let (ddm, model_choice) = choose_model(
-            retrained,
-            previous,
-            &data,
-            config.episodes_per_trial,
-            config.nmpc.horizon,
-        );
         let controlled = Instant::now();
+        let (ddm, explored, model_choice) = match config.model_choice {
+            ModelChoiceRule::Retrained => (retrained, None, None),
+            ModelChoiceRule::BetterPrediction => {
+                let (ddm, choice) = model_choice::choose_by_prediction(
+                    retrained,
+                    previous,
+                    &data,
+                    config.episodes_per_trial,
+                    config.nmpc.horizon,
+                );
+                (ddm, None, choice)
+            }
+            ModelChoiceRule::BetterEpisodes => {
+                // The retrained model explores first; its episodes are the evidence.
+                let mut explorer =
+                    greedy_controller(&config.nmpc, &retrained, retrained.encode(&target))?;
+                explorer.set_epsilon(config.nmpc.epsilon)?;
+                let fresh = data_episodes(
+                    config,
+                    &state,
+                    &retrained,
+                    &mut explorer,
+                    env,
+                    trial,
+                    observer,
+                )?;
+                let used_before = state
+                    .records
+                    .last()
+                    .and_then(|r| r.model_choice)
+                    .and_then(|c| c.used_error());
+                let (ddm, choice) = model_choice::choose_by_episodes(
+                    retrained,
+                    previous.map(|p| (p, used_before)),
+                    &fresh,
+                    &target,
+                    config.score_steps,
+                );
+                (ddm, Some(fresh), choice)
+            }
+        };
 
         // Greedy test episodes (ε = 0, not added to the data): the trial's score.
         let z_ref = ddm.encode(&target);
@@ -121,20 +156,13 @@ pub fn learn(
         let score = score_tests(config, env, &tests)?;
 
         // ε-greedy NMPC trial, appended to the data.
-        controller.set_epsilon(config.nmpc.epsilon)?;
-        let mut fresh = Vec::with_capacity(config.episodes_per_trial);
-        for e in 0..config.episodes_per_trial {
-            let run_e = controlled_episode(
-                env,
-                &ddm,
-                &mut controller,
-                config.episode_steps,
-                &mut state.rng(Stream::Explore, trial, e as u64),
-                &mut state.rng(Stream::Start, trial, e as u64),
-                |step| episode_progress(observer, "ε-greedy", step, config.episode_steps),
-            )?;
-            fresh.push(run_e.episode);
-        }
+        let fresh = match explored {
+            Some(fresh) => fresh,
+            None => {
+                controller.set_epsilon(config.nmpc.epsilon)?;
+                data_episodes(config, &state, &ddm, &mut controller, env, trial, observer)?
+            }
+        };
 
         let test = first(tests)?;
         let record = records::trial_record(
@@ -216,6 +244,33 @@ fn target_frame(env: &dyn Env) -> Result<Vec<f32>> {
         )));
     }
     Ok(target)
+}
+
+/// The trial's `episodes_per_trial` ε-greedy episodes under `controller`, each from its own
+/// seeded streams: the data the next trial trains on.
+fn data_episodes(
+    config: &LearnConfig,
+    state: &RunState,
+    ddm: &Ddm,
+    controller: &mut NmpcController,
+    env: &mut dyn Env,
+    trial: usize,
+    observer: &mut dyn Observer,
+) -> Result<Vec<Episode>> {
+    let mut fresh = Vec::with_capacity(config.episodes_per_trial);
+    for e in 0..config.episodes_per_trial {
+        let run_e = controlled_episode(
+            env,
+            ddm,
+            controller,
+            config.episode_steps,
+            &mut state.rng(Stream::Explore, trial, e as u64),
+            &mut state.rng(Stream::Start, trial, e as u64),
+            |step| episode_progress(observer, "ε-greedy", step, config.episode_steps),
+        )?;
+        fresh.push(run_e.episode);
+    }
+    Ok(fresh)
 }
 
 /// The greedy (ε = 0) controller of a model with the settings `nmpc`: latent NMPC toward

@@ -62,8 +62,8 @@ pub struct TrialRecord {
     pub target_feature_gap: f64,
     /// Mean final NMPC cost in the test episode (eq. 7).
     pub control_cost_mean: f64,
-    /// With `keep_better_model`: both models' open-loop errors on the newest episodes, and
-    /// which was kept (none in the first controlled trial, or with the option off).
+    /// Under a `model_choice` rule other than `retrained`: both models' errors under the
+    /// rule, and which the trial used (none where there was nothing to compare).
     #[serde(default)]
     pub model_choice: Option<ModelChoice>,
 }
@@ -103,8 +103,8 @@ pub fn trials_csv_header(measure: &Measure, links: usize) -> String {
     cols.push("control_cost_mean".into());
     cols.extend(
         [
-            "retrained_open_loop_mse",
-            "previous_open_loop_mse",
+            "retrained_model_error",
+            "previous_model_error",
             "kept_previous_model",
         ]
         .map(String::from),
@@ -155,10 +155,13 @@ pub fn trials_csv(records: &[TrialRecord], measure: &Measure, links: usize) -> S
         );
         match &r.model_choice {
             Some(c) => {
+                let previous = c
+                    .previous_error
+                    .map_or(String::new(), |e| format!("{e:.6}"));
                 let _ = write!(
                     row,
-                    ",{:.6},{:.6},{}",
-                    c.retrained_error, c.previous_error, c.kept_previous
+                    ",{:.6},{previous},{}",
+                    c.retrained_error, c.kept_previous
                 );
             }
             None => row.push_str(",,,"),
