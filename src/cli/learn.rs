@@ -7,8 +7,7 @@ use anyhow::{bail, Context, Result};
 
 use crate::env::Preset;
 use crate::learn::{
-    learn, parse_seeds, timestamp_utc, Aggregate, Display, LearnConfig, RunDir, RunProgress,
-    RunState, Summary,
+    learn, parse_seeds, timestamp_utc, Display, LearnConfig, RunDir, RunProgress, RunState, Summary,
 };
 
 #[derive(Debug, clap::Args)]
@@ -239,16 +238,7 @@ fn run_seeds(config: LearnConfig, seeds: &[u64], out: Option<&Path>) -> Result<(
     if summaries.is_empty() {
         bail!("every seed failed");
     }
-    let aggregate = Aggregate::from_summaries(&summaries);
-    parent.write(
-        "aggregate.json",
-        serde_json::to_string_pretty(&aggregate)?.as_bytes(),
-    )?;
-    crate::learn::write_learning_curves(
-        &parent.join("learning_curves.png"),
-        &summaries,
-        &aggregate,
-    )?;
+    crate::learn::write_seeds_report(parent.root(), &summaries, &[])?;
     print_seed_table(&summaries, &out);
     if summaries.len() < seeds.len() {
         bail!(

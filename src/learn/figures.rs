@@ -8,7 +8,7 @@ use super::records::{Summary, TrialRecord};
 use crate::data::Dataset;
 use crate::ddm::Ddm;
 use crate::env::{Env, Measure};
-use crate::report::{CurveBand, CurvePoint};
+use crate::report::{CurveBand, CurvePoint, StepCurve};
 use crate::Result;
 use std::path::Path;
 
@@ -74,6 +74,56 @@ pub fn write_learning_curves(
         summaries.len()
     );
     crate::report::write_learning_curves(path, &seeds, &band, &aggregate.measure, &title)
+}
+
+/// The multi-seed figure against environment steps (`returns.png` of a Gymnasium
+/// environment's seeds): one curve per seed, with dashed lines at the measure's success
+/// threshold and at each of `extra_lines`.
+pub fn write_step_curves(path: &Path, summaries: &[Summary], extra_lines: &[f64]) -> Result<()> {
+    let measure = summaries
+        .first()
+        .map_or(Measure::AngleError, |s| s.measure.clone());
+    let seeds: Vec<StepCurve> = summaries
+        .iter()
+        .map(|s| StepCurve {
+            seed: s.seed,
+            points: s.trials.iter().map(|t| (t.env_steps, t.score)).collect(),
+        })
+        .collect();
+    let mut lines: Vec<f64> = measure.threshold().into_iter().collect();
+    for &line in extra_lines {
+        if !lines.contains(&line) {
+            lines.push(line);
+        }
+    }
+    let title = format!(
+        "{}: {} over {} seed{}",
+        summaries.first().map_or("", |s| s.system.as_str()),
+        measure.label(),
+        summaries.len(),
+        if summaries.len() == 1 { "" } else { "s" }
+    );
+    crate::report::write_step_curves(path, &seeds, &measure, &lines, &title)
+}
+
+/// What a multi-seed run writes in its parent folder, from its seeds' summaries:
+/// `aggregate.json` and `learning_curves.png`, and where the scores are returns, `returns.png`
+/// (every seed against the environment steps behind each model, with the success line and a
+/// dashed line at each of `extra_lines`). Returns the aggregate.
+pub fn write_seeds_report(
+    parent: &Path,
+    summaries: &[Summary],
+    extra_lines: &[f64],
+) -> Result<Aggregate> {
+    let aggregate = Aggregate::from_summaries(summaries);
+    let json = serde_json::to_string_pretty(&aggregate)
+        .map_err(|e| crate::Error::invalid(format!("cannot write aggregate.json: {e}")))?;
+    super::write_atomic(&parent.join("aggregate.json"), json.as_bytes())?;
+    write_learning_curves(&parent.join("learning_curves.png"), summaries, &aggregate)?;
+    if matches!(aggregate.measure, Measure::Return { .. }) {
+        write_step_curves(&parent.join("returns.png"), summaries, extra_lines)?;
+    }
+    Ok(aggregate)
 }
 
 /// Every figure of a finished run, from its last model: `learning_curve.png`,

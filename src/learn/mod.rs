@@ -26,7 +26,10 @@ pub use aggregate::{parse_seeds, Aggregate, TrialStats};
 pub use config::LearnConfig;
 pub(crate) use episode::median;
 pub use episode::{controlled_episode, ControlledEpisode, PixelController};
-pub use figures::{write_learning_curve, write_learning_curves, write_run_figures};
+pub use figures::{
+    write_learning_curve, write_learning_curves, write_run_figures, write_seeds_report,
+    write_step_curves,
+};
 pub use progress::{Display, Event, LineSink, Observer, Quiet, RunProgress};
 pub use records::{summary_table, trials_csv, Summary, TrialRecord, TrialSummary};
 pub use run_dir::{timestamp_utc, write_atomic, RunDir};

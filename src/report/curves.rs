@@ -393,6 +393,158 @@ impl Curves<'_> {
     }
 }
 
+/// One seed's curve against the environment steps of experience behind each trial's model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepCurve {
+    pub seed: u64,
+    /// `(environment steps, score)` per trial, in trial order.
+    pub points: Vec<(usize, f64)>,
+}
+
+/// Seed colours of [`write_step_curves`]: distinct hues, readable on white.
+const SEED_COLOURS: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(23, 190, 207),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+];
+
+/// The multi-seed figure against environment steps (e.g. `returns.png`): one coloured curve
+/// per seed, a dot per trial (filled where it is a success), and a dashed horizontal line at
+/// each of `lines`: black for the measure's success threshold, grey for any other (e.g. a
+/// looser bar), labelled with its value.
+pub fn write_step_curves(
+    path: &Path,
+    seeds: &[StepCurve],
+    measure: &Measure,
+    lines: &[f64],
+    title: &str,
+) -> Result<()> {
+    ensure_font()?;
+    let values = seeds
+        .iter()
+        .flat_map(|s| s.points.iter().map(|p| p.1))
+        .chain(lines.iter().copied());
+    let axis = Axis::for_values(measure, values.collect::<Vec<_>>().into_iter());
+    let mut canvas = Canvas::new(900, 560);
+    {
+        let root = canvas.backend().into_drawing_area();
+        let curves = StepCurves {
+            seeds,
+            measure,
+            lines,
+            title,
+            axis,
+        };
+        match axis {
+            Axis::Log { floor, top } => curves.draw(&root, (floor..top).log_scale()),
+            Axis::Linear { bottom, top } => curves.draw(&root, bottom..top),
+        }
+        .map_err(|e| drawing_error(path, e))?;
+        root.present().map_err(|e| drawing_error(path, e))?;
+    }
+    canvas.write_png(path)
+}
+
+/// What the figure against environment steps draws.
+struct StepCurves<'a> {
+    seeds: &'a [StepCurve],
+    measure: &'a Measure,
+    lines: &'a [f64],
+    title: &'a str,
+    axis: Axis,
+}
+
+impl StepCurves<'_> {
+    fn draw<DB: DrawingBackend, Y>(
+        &self,
+        root: &DrawingArea<DB, plotters::coord::Shift>,
+        y: Y,
+    ) -> std::result::Result<(), DrawingAreaErrorKind<DB::ErrorType>>
+    where
+        Y: AsRangedCoord<Value = f64>,
+        Y::CoordDescType: ValueFormatter<f64>,
+    {
+        root.fill(&WHITE)?;
+        let last = self
+            .seeds
+            .iter()
+            .flat_map(|s| s.points.iter().map(|p| p.0))
+            .max()
+            .unwrap_or(1)
+            .max(1) as f64;
+        let x_range: Range<f64> = 0.0..last * 1.04;
+        let axis = self.axis;
+        let mut chart = ChartBuilder::on(root)
+            .caption(self.title, (FONT_FAMILY, 22))
+            .margin(18)
+            .x_label_area_size(50)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x_range.clone(), y)?;
+        chart
+            .configure_mesh()
+            .x_labels(12)
+            .x_label_formatter(&|x| format!("{}", x.round()))
+            .x_desc("environment steps of experience behind the model")
+            .y_desc(self.measure.label())
+            .y_label_formatter(&value_label)
+            .label_style((FONT_FAMILY, 15))
+            .axis_desc_style((FONT_FAMILY, 17))
+            .draw()?;
+        let grey = RGBColor(120, 120, 120);
+        for &line in self.lines {
+            let success = self.measure.threshold() == Some(line);
+            let (colour, label) = if success {
+                (BLACK, format!("{} (success)", self.measure.success_rule()))
+            } else {
+                (grey, value_label(&line))
+            };
+            chart
+                .draw_series(DashedLineSeries::new(
+                    [(x_range.start, line), (x_range.end, line)],
+                    if success { 8 } else { 3 },
+                    if success { 6 } else { 4 },
+                    colour.stroke_width(1),
+                ))?
+                .label(label)
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour));
+        }
+        for (i, seed) in self.seeds.iter().enumerate() {
+            let colour = SEED_COLOURS[i % SEED_COLOURS.len()];
+            let points: Vec<(f64, f64)> = seed
+                .points
+                .iter()
+                .map(|&(x, v)| (x as f64, axis.clamp(v)))
+                .collect();
+            chart
+                .draw_series(LineSeries::new(points.clone(), colour.stroke_width(2)))?
+                .label(format!("seed {}", seed.seed))
+                .legend(move |(x, y)| {
+                    PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2))
+                });
+            chart.draw_series(seed.points.iter().zip(&points).map(|(&(_, v), &xy)| {
+                let style = if self.measure.is_success(v) {
+                    colour.filled()
+                } else {
+                    colour.stroke_width(2)
+                };
+                Circle::new(xy, 4, style)
+            }))?;
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.9))
+            .border_style(BLACK)
+            .label_font((FONT_FAMILY, 15))
+            .position(SeriesLabelPosition::LowerRight)
+            .draw()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::value_label;

@@ -8,7 +8,10 @@ mod image;
 mod plot;
 mod prediction;
 
-pub use curves::{write_learning_curve, write_learning_curves, CurveBand, CurvePoint};
+pub use curves::{
+    write_learning_curve, write_learning_curves, write_step_curves, CurveBand, CurvePoint,
+    StepCurve,
+};
 pub use episode_gif::write_test_gif;
 pub use figures::{write_latent_figure, write_prediction_strip, PredictionStrip};
 pub use image::{write_gif, write_gray_png, GifFrame};
