@@ -6,7 +6,8 @@ model predictive control in its feature space, improved trial by trial. All of i
 Rust; this package gives it to Python:
 
 - :func:`learn`: learn any Gymnasium environment from its rendered frames
-  (``python -m p2t learn --env Pendulum-v1`` from the command line);
+  (``python -m p2t learn --env Pendulum-v1`` from the command line), and
+  :func:`learn_seeds` several seeds of it, with a figure over them (``--seeds 1..5``);
 - p2t's own systems as Gymnasium environments, ``gymnasium.make("p2t/Pendulum-v0")`` and
   ``"p2t/DoublePendulum-v0"``, ``"p2t/PendulumGravity-v0"`` (see :mod:`p2t.envs`);
 - the pieces for a loop of one's own: :class:`Model` (load a run's model, ``encode``,
@@ -17,16 +18,18 @@ Rust; this package gives it to Python:
 from ._p2t import Controller, Model, System, frame
 from .envs import register as _register
 from .known import KNOWN, pendulum_upright
-from .learning import Run, learn
+from .learning import Run, Seeds, learn, learn_seeds
 
 __all__ = [
     "KNOWN",
     "Controller",
     "Model",
     "Run",
+    "Seeds",
     "System",
     "frame",
     "learn",
+    "learn_seeds",
     "pendulum_upright",
 ]
 

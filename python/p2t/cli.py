@@ -5,9 +5,12 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import TYPE_CHECKING, Optional, Sequence
 
 from .known import KNOWN
+
+if TYPE_CHECKING:
+    from .learning import Run
 
 DESCRIPTION = """\
 Learn a feedback controller for a Gymnasium environment from its rendered frames alone:
@@ -23,6 +26,7 @@ function p2t.learn(env, target=...).
 examples:
   python -m p2t learn --env Pendulum-v1 --seed 1 --trials 3 --out runs/pendulum-v1
   python -m p2t learn --resume runs/pendulum-v1 --trials 5
+  python -m p2t learn --env Pendulum-v1 --seeds 1..5 --out runs/pendulum-v1-seeds
   python -m p2t learn --env Pendulum-v1 --set train.max_steps=5000 --set nmpc.horizon=20"""
 
 
@@ -40,6 +44,14 @@ def parser() -> argparse.ArgumentParser:
     learn.add_argument("--env", metavar="ID", help="Gymnasium environment id, e.g. Pendulum-v1")
     learn.add_argument(
         "--seed", type=int, help="seed of every random stream of the run (default 1)"
+    )
+    learn.add_argument(
+        "--seeds",
+        metavar="A..B",
+        help="run each of these seeds (1..5 or 1,3,5) into OUT/seed-N, one after another, "
+        "then write aggregate.json, learning_curves.png and returns.png (return against "
+        "environment steps, a curve per seed) in OUT; a seed whose folder holds its run "
+        "already is continued, not repeated",
     )
     learn.add_argument(
         "--trials", type=int, help="controlled trials after the random one (default 10)"
@@ -93,6 +105,7 @@ def run_learn(args: argparse.Namespace) -> int:
             for flag, value in [
                 ("--env", args.env),
                 ("--seed", args.seed),
+                ("--seeds", args.seeds),
                 ("--out", args.out),
                 ("--frame-skip", args.frame_skip),
                 ("--success-at", args.success_at),
@@ -104,6 +117,14 @@ def run_learn(args: argparse.Namespace) -> int:
                   file=sys.stderr)
             return 2
         run = learn(None, out=args.resume, trials=args.trials, quiet=args.quiet)
+    elif args.seeds is not None:
+        if args.env is None:
+            print("error: pass --env ID", file=sys.stderr)
+            return 2
+        if args.seed is not None:
+            print("error: pass --seed or --seeds, not both", file=sys.stderr)
+            return 2
+        return run_seeds(args)
     else:
         if args.env is None:
             print("error: pass --env ID (or --resume DIR)", file=sys.stderr)
@@ -120,6 +141,57 @@ def run_learn(args: argparse.Namespace) -> int:
         )
     print(f"{run.table}; results in {run.out}")
     return 0
+
+
+def run_seeds(args: argparse.Namespace) -> int:
+    """``python -m p2t learn --seeds A..B``: each seed in turn, then the report over them,
+    and a table per seed: the environment steps to the first trial at or above each line of
+    the figure, and the final return."""
+    from .learning import learn_seeds, parse_seeds
+
+    seeds = learn_seeds(
+        args.env,
+        seeds=parse_seeds(args.seeds),
+        out=args.out,
+        trials=args.trials,
+        frame_skip=args.frame_skip,
+        success_at=args.success_at,
+        overrides=args.overrides,
+        quiet=args.quiet,
+    )
+    for line in seed_table(seeds.runs, also_at=_also_at(args.env)):
+        print(line)
+    print(f"figure in {seeds.out / 'returns.png'}; aggregate in {seeds.out / 'aggregate.json'}")
+    return 0
+
+
+def _also_at(env_id: str) -> list[float]:
+    defaults = KNOWN.get(env_id)
+    return list(defaults.also_at) if defaults is not None else []
+
+
+def seed_table(runs: Sequence["Run"], also_at: Sequence[float] = ()) -> list[str]:
+    """Lines of a table, one per run: the environment steps behind the first trial whose
+    score is a success and, for returns, whose score reaches each of ``also_at``; the final
+    score; wall time."""
+    lines = [float(x) for x in also_at]
+    head = ["seed"] + [f"steps to >= {x:g}" for x in lines] + ["steps to success", "final", "wall (s)"]
+    rows = [head]
+    for run in runs:
+        s = run.summary
+        trials = s["trials"]
+        cells = [str(s["seed"])]
+        for x in lines:
+            hit = next((t["env_steps"] for t in trials if t["score"] >= x), None)
+            cells.append("-" if hit is None else str(hit))
+        steps = s.get("env_steps_to_success")
+        cells.append("-" if steps is None else str(steps))
+        final = s.get("final_score")
+        cells.append("-" if final is None else f"{final:.1f}")
+        cells.append(f"{s['wall_seconds']:.0f}")
+        rows.append(cells)
+    widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
+    return ["  ".join(c.rjust(w) for c, w in zip(r, widths)) for r in rows]
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:

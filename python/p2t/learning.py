@@ -75,7 +75,9 @@ def learn(
         success_at: mean return that counts as success (default: p2t's for well-known
             environments, else none).
         overrides: ``"key=value"`` settings of the run's configuration, as ``--set`` of the
-            command line, e.g. ``"train.max_steps=5000"``, ``"system.image_side=32"``.
+            command line, e.g. ``"train.max_steps=5000"``, ``"system.image_side=32"``;
+            applied after p2t's own for a well-known environment (:mod:`p2t.known`), so
+            they win.
         quiet: no progress on standard error.
 
     Returns:
@@ -99,6 +101,8 @@ def learn(
         frame_skip = defaults.frame_skip if defaults else 1
     if success_at is None and defaults is not None:
         success_at = defaults.success_at
+    if defaults is not None:
+        overrides = [*defaults.overrides, *overrides]
     if out is None:
         name = (env_id or type(env.unwrapped).__name__).replace("/", "-")
         stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
@@ -116,6 +120,105 @@ def learn(
         quiet=quiet,
     )
     return Run(out=Path(out), summary=summary, table=table)
+
+
+def parse_seeds(text: str) -> list[int]:
+    """A seed list as a person writes it: ``1..5`` (inclusive), ``1..=5`` or ``1,4,7``."""
+    bad = ValueError(f"--seeds expects a range like 1..5 or a list like 1,4,7, got {text!r}")
+    try:
+        if ".." in text:
+            a, b = text.split("..", 1)
+            first, last = int(a), int(b.lstrip("="))
+            if last < first:
+                raise ValueError(f"--seeds range {text} is empty (the end is below the start)")
+            seeds = list(range(first, last + 1))
+        else:
+            seeds = [int(part) for part in text.split(",")]
+    except ValueError as e:
+        raise (e if "empty" in str(e) else bad) from None
+    if len(set(seeds)) != len(seeds):
+        raise ValueError(f"--seeds lists a seed twice: {text!r}")
+    if not seeds or min(seeds) < 0:
+        raise bad
+    return seeds
+
+
+@dataclass(frozen=True)
+class Seeds:
+    """Several seeds of one configuration: each run in ``out/seed-N``, and the report over
+    them in ``out``."""
+
+    out: Path
+    """The parent folder: ``aggregate.json``, ``learning_curves.png``, ``returns.png`` and a
+    ``seed-N`` run folder per seed."""
+    runs: list[Run]
+    """The runs, in the order of the seeds."""
+    aggregate: dict[str, Any]
+    """``aggregate.json``: per trial the median and quartiles of the score across seeds and
+    the success rate; per seed its first success, final score and wall time."""
+
+
+def learn_seeds(
+    env: Union[str, Callable[[], gymnasium.Env]],
+    *,
+    seeds: Sequence[int],
+    out: Union[str, Path, None] = None,
+    trials: Optional[int] = None,
+    frame_skip: Optional[int] = None,
+    target: Optional[Target] = None,
+    dt: Optional[float] = None,
+    success_at: Optional[float] = None,
+    overrides: Sequence[str] = (),
+    quiet: bool = False,
+) -> Seeds:
+    """:func:`learn` for each of ``seeds``, one after another, into ``out/seed-N``, then the
+    report over them in ``out``: ``aggregate.json``, ``learning_curves.png`` (score per trial)
+    and ``returns.png`` (each seed's return against the environment steps of experience, with
+    the success line and, for a well-known environment, its further lines, see
+    :mod:`p2t.known`).
+
+    A seed whose folder already holds its run (the same arguments) is continued, not
+    started again, and left as it is once it has ``trials`` trials: seeds run elsewhere with
+    the same arguments, e.g. side by side as ``--seed N --out OUT/seed-N``, join the report
+    as they are; a folder holding a run of another configuration is an error.
+
+    Args:
+        env: an environment id, or a function that makes a fresh environment (one per seed).
+        seeds: the seeds, e.g. ``range(1, 6)``.
+        out: the parent folder (default ``runs/<env>-seeds<first>-<last>-<time>``).
+        The others: as :func:`learn`.
+    """
+    seeds = list(seeds)
+    if not seeds:
+        raise ValueError("no seeds to run")
+    make = (lambda: gymnasium.make(env, render_mode="rgb_array")) if isinstance(env, str) else env
+    first_env = make()
+    env_id = first_env.spec.id if first_env.spec is not None else None
+    if out is None:
+        name = (env_id or type(first_env.unwrapped).__name__).replace("/", "-")
+        stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
+        out = Path("runs") / f"{name}-seeds{seeds[0]}-{seeds[-1]}-{stamp}"
+    out = Path(out)
+    runs = []
+    for i, seed in enumerate(seeds):
+        runs.append(
+            learn(
+                first_env if i == 0 else make(),
+                out=out / f"seed-{seed}",
+                seed=seed,
+                trials=trials,
+                frame_skip=frame_skip,
+                target=target,
+                dt=dt,
+                success_at=success_at,
+                overrides=overrides,
+                quiet=quiet,
+            )
+        )
+    defaults = known(env_id)
+    lines = list(defaults.also_at) if defaults is not None else []
+    aggregate = _p2t.write_seeds_report(str(out), [str(r.out) for r in runs], lines=lines)
+    return Seeds(out=out, runs=runs, aggregate=aggregate)
 
 
 def _continue(

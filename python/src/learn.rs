@@ -295,3 +295,37 @@ fn first_difference(
         _ => Some((prefix.to_string(), a.to_string(), b.to_string())),
     }
 }
+
+/// Writes the multi-seed report of the runs in `runs` (each a finished run folder) into
+/// `out`: `aggregate.json`, `learning_curves.png` and, for returns, `returns.png` against the
+/// environment steps, with a dashed line at the success threshold and at each of `lines`.
+/// Returns the aggregate (as `aggregate.json` holds it).
+#[pyfunction]
+#[pyo3(signature = (out, runs, lines=Vec::new()))]
+pub fn write_seeds_report(
+    py: Python<'_>,
+    out: PathBuf,
+    runs: Vec<PathBuf>,
+    lines: Vec<f64>,
+) -> PyResult<Py<PyAny>> {
+    if runs.is_empty() {
+        return Err(PyValueError::new_err("no runs to report on"));
+    }
+    let mut summaries = Vec::with_capacity(runs.len());
+    for run in &runs {
+        let path = run.join("summary.json");
+        let text = std::fs::read_to_string(&path).map_err(|e| to_py(p2t::Error::io(&path, e)))?;
+        let summary: p2t::learn::Summary = serde_json::from_str(&text).map_err(|e| {
+            PyValueError::new_err(format!("{}: not a run's summary: {e}", path.display()))
+        })?;
+        summaries.push(summary);
+    }
+    summaries.sort_by_key(|s| s.seed);
+    std::fs::create_dir_all(&out).map_err(|e| to_py(p2t::Error::io(&out, e)))?;
+    let aggregate = py
+        .detach(|| p2t::learn::write_seeds_report(&out, &summaries, &lines))
+        .map_err(to_py)?;
+    let json = serde_json::to_string(&aggregate)
+        .map_err(|e| PyValueError::new_err(format!("cannot read the aggregate: {e}")))?;
+    Ok(py.import("json")?.call_method1("loads", (json,))?.unbind())
+}

@@ -37,6 +37,7 @@ fn _p2t(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(learn::learn, m)?)?;
     m.add_function(wrap_pyfunction!(learn::resume, m)?)?;
     m.add_function(wrap_pyfunction!(learn::saved_system, m)?)?;
+    m.add_function(wrap_pyfunction!(learn::write_seeds_report, m)?)?;
     m.add_class::<model::PyModel>()?;
     m.add_class::<model::PyController>()?;
     m.add_class::<system::PySystem>()?;
