@@ -8,7 +8,7 @@ An environment not listed here is learned all the same; its caller passes ``fram
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Optional
+from typing import Callable, Optional, Sequence
 
 import gymnasium
 import numpy as np
@@ -44,12 +44,44 @@ class Known:
     """The goal's frame."""
     success_at: Optional[float]
     """Mean evaluation return that counts as success, if any."""
+    overrides: Sequence[str] = ()
+    """Settings of the run's configuration (``"key=value"``, as ``--set``) that this
+    environment is learned with; the caller's own overrides come after them, so win."""
+    also_at: Sequence[float] = ()
+    """Further returns drawn as dashed lines in the figure of several seeds
+    (``returns.png``), beside the success line."""
 
+
+PENDULUM_V1_OVERRIDES: tuple[str, ...] = (
+    "explore_hold=5",
+    "pca_include_target=true",
+    "nmpc.horizon=6",
+    "train.lr=0.001",
+    "train.max_steps=10000",
+    "train.init_probe_steps=1000",
+)
+"""How p2t learns Pendulum-v1 (README, "Learn a Gymnasium environment from its pixels").
+
+The learner of p2t's own under-actuated swing-up (``pendulum-swingup``: ±2 N·m against 4.9
+N·m of peak gravity torque, as here ±2 against 5) — random torques held for 5 decisions, the
+target frame in the PCA, the paper's step size for 10 000 steps after probes of 1 000 — with a
+shorter plan still: 6 decisions (1.2 s) instead of 8. Seed 1, 10 trials: the paper's learner
+(K = 15, 4 000 steps) never came above -916 in 3 trials; the swing-up's learner with K = 8 came
+above -250 once (-236 at trial 8, -564 at trial 10), and that run's last model, replayed on 10
+other starts, scored -571 at K = 8 and -205 at K = 6. With K = 6 throughout, seeds 1-5 are
+measured in the README's table."""
 
 KNOWN: dict[str, Known] = {
     # 0.05 s steps, so 4 per 0.2 s decision; 200 steps (50 decisions) per episode. It names no
-    # reward_threshold of its own; p2t counts a mean return of -200 or more as success.
-    "Pendulum-v1": Known(frame_skip=4, target=pendulum_upright, success_at=-200.0),
+    # reward_threshold of its own; p2t counts a mean return of -200 or more as success, and
+    # draws -250, the looser bar, in the figure of several seeds.
+    "Pendulum-v1": Known(
+        frame_skip=4,
+        target=pendulum_upright,
+        success_at=-200.0,
+        overrides=PENDULUM_V1_OVERRIDES,
+        also_at=(-250.0,),
+    ),
 }
 
 

@@ -190,3 +190,56 @@ def test_an_interrupt_raised_while_progress_is_written_stops_the_run(
         p2t.learn("Pendulum-v1", out=out, seed=3, trials=2, overrides=TINY)
     state = json.loads((out / "state.json").read_text())
     assert state["completed_trials"] == 0, "the run stopped before its first trial"
+
+
+def test_pendulum_v1_is_learned_with_p2ts_settings_for_it(tiny_run: p2t.Run) -> None:
+    known = p2t.KNOWN["Pendulum-v1"]
+    assert known.overrides, "p2t has its own settings for Pendulum-v1"
+    config = (tiny_run.out / "config.toml").read_text()
+    # p2t's settings apply where the caller sets nothing ...
+    for line in ["explore_hold = 5", "pca_include_target = true", "horizon = 6", "lr = 0.00100"]:
+        assert f"\n{line}" in config, line
+    # ... and the caller's own overrides win (TINY sets both of these).
+    assert "\nmax_steps = 60\n" in config and "\ninit_probe_steps = 20\n" in config
+
+
+def test_several_seeds_run_into_their_folders_and_share_a_figure(tmp_path: Path) -> None:
+    out = tmp_path / "seeds"
+    seeds = p2t.learn_seeds("Pendulum-v1", seeds=[3, 4], out=out, trials=1,
+                            overrides=TINY, quiet=True)
+    assert [r.out for r in seeds.runs] == [out / "seed-3", out / "seed-4"]
+    for name in ["aggregate.json", "learning_curves.png", "returns.png"]:
+        assert (out / name).is_file(), name
+    aggregate = json.loads((out / "aggregate.json").read_text())
+    assert aggregate["seeds"] == [3, 4] and aggregate == seeds.aggregate
+    assert (out / "returns.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # A seed whose folder holds its run is kept as it is, not run again.
+    done = (out / "seed-3" / "trials.csv").stat().st_mtime_ns
+    again = p2t.learn_seeds("Pendulum-v1", seeds=[3, 4], out=out, trials=1,
+                            overrides=TINY, quiet=True)
+    assert (out / "seed-3" / "trials.csv").stat().st_mtime_ns == done
+    assert again.aggregate == seeds.aggregate
+
+
+def test_the_command_line_runs_several_seeds(tmp_path: Path) -> None:
+    out = tmp_path / "cli-seeds"
+    sets = [arg for item in TINY for arg in ("--set", item)]
+    done = subprocess.run(
+        [sys.executable, "-m", "p2t", "learn", "--env", "Pendulum-v1", "--seeds", "3..4",
+         "--trials", "1", "--out", str(out), "--quiet", *sets],
+        capture_output=True, text=True, check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "steps to >= -250" in done.stdout and "returns.png" in done.stdout
+    assert (out / "seed-3" / "summary.json").is_file() and (out / "returns.png").is_file()
+    both = subprocess.run(
+        [sys.executable, "-m", "p2t", "learn", "--env", "Pendulum-v1", "--seeds", "3..4",
+         "--seed", "2", "--out", str(tmp_path / "both")],
+        capture_output=True, text=True, check=False,
+    )
+    assert both.returncode == 2 and "not both" in both.stderr
+    assert p2t.learning.parse_seeds("1..3") == [1, 2, 3]
+    assert p2t.learning.parse_seeds("5,2") == [5, 2]
+    for bad in ["3..1", "1,1", "a..b", ""]:
+        with pytest.raises(ValueError):
+            p2t.learning.parse_seeds(bad)
