@@ -520,8 +520,24 @@ impl StepCurves<'_> {
                 .iter()
                 .map(|&(x, v)| (x as f64, axis.clamp(v)))
                 .collect();
+            // A 2-pixel curve as 1-pixel lines shifted by a pixel each way: plotters draws some
+            // segments of a wide line (stroke_width > 1) one pixel thin.
+            let mut strokes = Vec::new();
+            for pair in points.windows(2) {
+                let (x0, y0) = chart.backend_coord(&pair[0]);
+                let (x1, y1) = chart.backend_coord(&pair[1]);
+                for (dx, dy) in [(0, 0), (0, 1), (1, 0), (0, -1), (-1, 0)] {
+                    strokes.push(
+                        EmptyElement::at(pair[0])
+                            + PathElement::new(
+                                vec![(dx, dy), (x1 - x0 + dx, y1 - y0 + dy)],
+                                colour,
+                            ),
+                    );
+                }
+            }
             chart
-                .draw_series(LineSeries::new(points.clone(), colour.stroke_width(2)))?
+                .draw_series(strokes)?
                 .label(format!("seed {}", seed.seed))
                 .legend(move |(x, y)| {
                     PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2))
