@@ -563,7 +563,35 @@ impl StepCurves<'_> {
 
 #[cfg(test)]
 mod tests {
-    use super::value_label;
+    use super::{value_label, write_step_curves, StepCurve};
+    use crate::env::Measure;
+
+    #[test]
+    fn curves_against_environment_steps_are_written_with_their_lines() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("returns.png");
+        let seeds: Vec<StepCurve> = (1..=3)
+            .map(|seed| StepCurve {
+                seed,
+                points: (1..=4)
+                    .map(|k| (k * 1000, -1200.0 + 250.0 * k as f64 - 10.0 * seed as f64))
+                    .collect(),
+            })
+            .collect();
+        let measure = Measure::Return {
+            success_at: Some(-200.0),
+        };
+        write_step_curves(&path, &seeds, &measure, &[-200.0, -250.0], "returns").unwrap();
+        let png = std::fs::read(&path).unwrap();
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+        // One seed, one trial, no success threshold: still a figure.
+        let one = [StepCurve {
+            seed: 7,
+            points: vec![(200, -900.0)],
+        }];
+        let plain = Measure::Return { success_at: None };
+        write_step_curves(&path, &one, &plain, &[], "one").unwrap();
+    }
 
     #[test]
     fn axis_labels_are_written_as_a_person_writes_them() {
