@@ -56,6 +56,7 @@ PENDULUM_V1_OVERRIDES: tuple[str, ...] = (
     "explore_hold=5",
     "pca_include_target=true",
     "nmpc.horizon=6",
+    "nmpc.multi_start=true",
     "train.lr=0.001",
     "train.max_steps=10000",
     "train.init_probe_steps=1000",
@@ -65,11 +66,14 @@ PENDULUM_V1_OVERRIDES: tuple[str, ...] = (
 The learner of p2t's own under-actuated swing-up (``pendulum-swingup``: ±2 N·m against 4.9
 N·m of peak gravity torque, as here ±2 against 5) — random torques held for 5 decisions, the
 target frame in the PCA, the paper's step size for 10 000 steps after probes of 1 000 — with a
-shorter plan still: 6 decisions (1.2 s) instead of 8. Seed 1, 10 trials: the paper's learner
-(K = 15, 4 000 steps) never came above -916 in 3 trials; the swing-up's learner with K = 8 came
-above -250 once (-236 at trial 8, -564 at trial 10), and that run's last model, replayed on 10
-other starts, scored -571 at K = 8 and -205 at K = 6. With K = 6 throughout, seeds 1-5 are
-measured in the README's table."""
+shorter plan still, 6 decisions (1.2 s) instead of 8, solved from three starts (the last plan
+and both constant full torques). Measured over 10 trials, the score being the mean return of
+10 evaluation episodes: the paper's learner (K = 15, 4 000 steps, no held torques) reached
+-898 at best on seed 1, and the swing-up's (K = 8, one start) -236 once on seed 1 and -453 on
+seed 2; that seed-1 run's last model, replayed on 10 other starts, scored -571 at K = 8 and
+-205 at K = 6. With K = 6 and one start, seeds 1-5 came above -250 at 4 000-10 000 steps;
+with three starts at 3 000-8 000, and nearer it afterwards (mean return of trials 3-10, seeds
+1-5: -299, -317, -322, -283, -372 against -362, -513, -421, -492, -466)."""
 
 KNOWN: dict[str, Known] = {
     # 0.05 s steps, so 4 per 0.2 s decision; 200 steps (50 decisions) per episode. It names no
