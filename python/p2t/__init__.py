@@ -6,7 +6,8 @@ model predictive control in its feature space, improved trial by trial. All of i
 Rust; this package gives it to Python:
 
 - :func:`learn`: learn any Gymnasium environment from its rendered frames
-  (``python -m p2t learn --env Pendulum-v1`` from the command line);
+  (``python -m p2t learn --env Pendulum-v1`` from the command line), and
+  :func:`learn_seeds` several seeds of it, with a figure over them (``--seeds 1..5``);
 - :func:`study`: a grid of settings × seeds, on this machine's cores or on a Ray cluster,
   as one table (``python -m p2t study STUDY.toml --out DIR [--ray ADDRESS]``);
 - p2t's own systems as Gymnasium environments, ``gymnasium.make("p2t/Pendulum-v0")`` and
@@ -27,7 +28,7 @@ if not (_os.environ.get("DISPLAY") or _os.environ.get("WAYLAND_DISPLAY")):
 from ._p2t import Controller, Model, System, frame  # noqa: E402
 from .envs import register as _register  # noqa: E402
 from .known import KNOWN, pendulum_upright  # noqa: E402
-from .learning import Run, learn  # noqa: E402
+from .learning import Run, Seeds, learn, learn_seeds  # noqa: E402
 from .studying import StudyResult, study  # noqa: E402
 
 __all__ = [
@@ -35,10 +36,12 @@ __all__ = [
     "Controller",
     "Model",
     "Run",
+    "Seeds",
     "StudyResult",
     "System",
     "frame",
     "learn",
+    "learn_seeds",
     "pendulum_upright",
     "study",
 ]

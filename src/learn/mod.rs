@@ -28,7 +28,10 @@ pub use aggregate::{parse_seeds, Aggregate, TrialStats};
 pub use config::LearnConfig;
 pub(crate) use episode::median;
 pub use episode::{controlled_episode, ControlledEpisode, PixelController};
-pub use figures::{write_learning_curve, write_learning_curves, write_run_figures};
+pub use figures::{
+    write_learning_curve, write_learning_curves, write_run_figures, write_seeds_report,
+    write_step_curves,
+};
 pub use model_choice::{
     distance_to_target, newest_episodes, open_loop_error, ModelChoice, ModelChoiceRule,
 };
