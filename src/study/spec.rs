@@ -311,10 +311,15 @@ fn settings_of(file: &StudyFile) -> Result<Vec<Setting>> {
             .flat_map(|(name, sets)| {
                 values.iter().map(move |value| {
                     let item = format!("{key}={value}");
+                    // A string value is named as a person writes it, without its quotes.
+                    let shown = match value {
+                        toml::Value::String(text) => format!("{key}={text}"),
+                        _ => item.clone(),
+                    };
                     let name = if name.is_empty() {
-                        item.clone()
+                        shown
                     } else {
-                        format!("{name},{item}")
+                        format!("{name},{shown}")
                     };
                     let mut sets = sets.clone();
                     sets.push(item);
@@ -413,6 +418,12 @@ mod tests {
         let study = parse("[grid]\nexplore_hold = [1, 5]\n").unwrap();
         let names: Vec<_> = study.settings.iter().map(|s| s.name.as_str()).collect();
         assert_eq!(names, ["explore_hold=1", "explore_hold=5"]);
+        let study = parse("[grid]\nmodel_choice = [\"better-episodes\"]\n").unwrap();
+        assert_eq!(study.settings[0].name, "model_choice=better-episodes");
+        assert_eq!(
+            study.settings[0].overrides.last().unwrap(),
+            "model_choice=\"better-episodes\""
+        );
     }
 
     #[test]
