@@ -88,8 +88,8 @@ def study(
     say = _Say(quiet, len(runs))
     where = "on Ray" if ray not in (None, False) else f"on {_workers(workers, pending)} core(s)"
     say.line(
-        f"p2t study: {len(plan['settings'])} settings × {len(plan['seeds'])} seeds of "
-        f"{_base_name(plan)} {where} -> {out}"
+        f"p2t study: {_count(len(plan['settings']), 'setting')} × "
+        f"{_count(len(plan['seeds']), 'seed')} of {_base_name(plan)} {where} -> {out}"
     )
     if len(pending) < len(runs):
         say.line(f"p2t study: {len(runs) - len(pending)} of {len(runs)} runs already finished")
@@ -124,6 +124,10 @@ def run_one(base: dict[str, Any], out: str, run: dict[str, Any], quiet: bool) ->
         label=f"{run['setting']} seed {run['seed']}",
     )
     return run["dir"]
+
+
+def _count(n: int, thing: str) -> str:
+    return f"{n} {thing}{'' if n == 1 else 's'}"
 
 
 def _base_name(plan: dict[str, Any]) -> str:

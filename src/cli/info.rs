@@ -2,6 +2,8 @@
 
 use anyhow::Result;
 
+use crate::learn::ModelChoiceRule;
+
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Environment preset: pendulum, double-pendulum, pendulum-gravity or pendulum-swingup.
@@ -82,6 +84,17 @@ pub fn run(args: Args) -> Result<()> {
                 ""
             }
         );
+    }
+    match learn.model_choice {
+        ModelChoiceRule::Retrained => {}
+        ModelChoiceRule::BetterPrediction => println!(
+            "model choice  the previous trial's model where it predicts the newest episodes \
+             better (better-prediction)"
+        ),
+        ModelChoiceRule::BetterEpisodes => println!(
+            "model choice  the previous trial's model where its episodes ended nearer the \
+             target (better-episodes)"
+        ),
     }
     Ok(())
 }

@@ -80,9 +80,9 @@ pub fn run(args: Args) -> Result<()> {
             .min(runs.len())
     });
     eprintln!(
-        "p2t study: {} settings × {} seeds of {} on {workers} core(s) -> {}",
-        study.settings.len(),
-        study.seeds.len(),
+        "p2t study: {} × {} of {} on {workers} core(s) -> {}",
+        count(study.settings.len(), "setting"),
+        count(study.seeds.len(), "seed"),
         study.base_name(),
         args.out.display()
     );
@@ -122,6 +122,11 @@ pub fn run(args: Args) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// `n` things, in words: "1 seed", "5 seeds".
+fn count(n: usize, thing: &str) -> String {
+    format!("{n} {thing}{}", if n == 1 { "" } else { "s" })
 }
 
 /// One line per finished run, in the order they finish.

@@ -136,7 +136,14 @@ impl LearnConfig {
             explore_hold: if under_gravity { 5 } else { 1 },
             pca_include_target: under_gravity,
             warm_start: false,
-            model_choice: ModelChoiceRule::Retrained,
+            // On the swing-up a retrained model lost the top in 2 of the 29 trials after a
+            // first success (seeds 1–5); keeping the previous model where it predicts the
+            // newest episodes better lost it in 1 (`studies/swingup_model_choice.toml`).
+            model_choice: if preset == Preset::PendulumSwingup {
+                ModelChoiceRule::BetterPrediction
+            } else {
+                ModelChoiceRule::Retrained
+            },
             warm_max_steps: 10_000,
             system: SystemSpec::preset(preset, &env)
                 .expect("every preset's physics are valid (tests/env.rs)"),

@@ -250,7 +250,7 @@ fn summary_markdown(
         };
         let own = &setting.overrides[study.file.set.len()..];
         // A grid's settings are named by their overrides already.
-        let name = if own.is_empty() || own.join(",") == setting.name {
+        let name = if own.is_empty() || own.join(",").replace('"', "") == setting.name {
             setting.name.clone()
         } else {
             format!("{} (`{}`)", setting.name, own.join("`, `"))
