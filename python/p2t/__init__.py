@@ -24,6 +24,9 @@ import os as _os
 # Frames for rgb_array rendering are drawn off screen either way.
 if not (_os.environ.get("DISPLAY") or _os.environ.get("WAYLAND_DISPLAY")):
     _os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+# SDL also takes SIGTERM (to queue a quit event nobody reads here), so `kill` would not stop a
+# run; without its handlers the signal keeps its default action. Ctrl-C stays Python's.
+_os.environ.setdefault("SDL_NO_SIGNAL_HANDLERS", "1")
 
 from ._p2t import Controller, Model, System, frame  # noqa: E402
 from .envs import register as _register  # noqa: E402

@@ -244,3 +244,18 @@ def test_the_command_line_runs_several_seeds(tmp_path: Path) -> None:
     for bad in ["3..1", "1,1", "a..b", ""]:
         with pytest.raises(ValueError):
             p2t.learning.parse_seeds(bad)
+
+
+def test_a_run_stops_at_sigterm(tmp_path: Path) -> None:
+    """`kill` stops a run at once (pygame's SDL would otherwise swallow SIGTERM)."""
+    out = tmp_path / "killed"
+    args = ["learn", "--env", "Pendulum-v1", "--trials", "50", "--quiet", "--out", str(out)]
+    for item in TINY:
+        args += ["--set", item]
+    child = subprocess.Popen([sys.executable, "-m", "p2t", *args])
+    started = time.monotonic()
+    while not (out / "state.json").exists() and time.monotonic() - started < 60:
+        time.sleep(0.05)
+    assert child.poll() is None, "the run ended before it was signalled"
+    child.send_signal(signal.SIGTERM)
+    assert child.wait(timeout=5) == -signal.SIGTERM
