@@ -60,6 +60,7 @@ PENDULUM_V1_OVERRIDES: tuple[str, ...] = (
     "train.lr=0.001",
     "train.max_steps=10000",
     "train.init_probe_steps=1000",
+    "model_choice=better-episodes",
 )
 """How p2t learns Pendulum-v1 (README, "Learn a Gymnasium environment from its pixels").
 
@@ -73,7 +74,12 @@ and both constant full torques). Measured over 10 trials, the score being the me
 seed 2; that seed-1 run's last model, replayed on 10 other starts, scored -571 at K = 8 and
 -205 at K = 6. With K = 6 and one start, seeds 1-5 came above -250 at 4 000-10 000 steps;
 with three starts at 3 000-8 000, and nearer it afterwards (mean return of trials 3-10, seeds
-1-5: -299, -317, -322, -283, -372 against -362, -513, -421, -492, -466)."""
+1-5: -299, -317, -322, -283, -372 against -362, -513, -421, -492, -466). Each trial then
+keeps the previous model where its data episodes ended nearer the goal's frame
+(``model_choice=better-episodes``): every seed above -200 (at 3 000-8 000 steps, against four
+seeds), trials 3-10 at -289, -253, -239, -248, -277 and finals -205, -193, -251, -146, -354
+(against -571, -227, -261, -146, -513); ``better-prediction`` never kept the previous model
+here (``studies/pendulum_v1_model_choice.toml``)."""
 
 KNOWN: dict[str, Known] = {
     # 0.05 s steps, so 4 per 0.2 s decision; 200 steps (50 decisions) per episode. It names no
