@@ -12,7 +12,7 @@ use plotters::coord::ranged1d::{AsRangedCoord, Ranged, ValueFormatter};
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
-use super::plot::{drawing_error, ensure_font, Canvas, FONT_FAMILY};
+use super::plot::{drawing_error, ensure_font, Canvas, CATEGORY_COLOURS, FONT_FAMILY};
 use crate::env::Measure;
 use crate::Result;
 
@@ -423,18 +423,6 @@ pub struct StepCurve {
     pub points: Vec<(usize, f64)>,
 }
 
-/// Seed colours of [`write_step_curves`]: distinct hues, readable on white.
-const SEED_COLOURS: [RGBColor; 8] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(148, 103, 189),
-    RGBColor(255, 127, 14),
-    RGBColor(23, 190, 207),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-];
-
 /// The multi-seed figure against environment steps (e.g. `returns.png`): one coloured curve
 /// per seed, a dot per trial (filled where it is a success), and a dashed horizontal line at
 /// each of `lines`: black for the measure's success threshold, grey for any other (e.g. a
@@ -525,7 +513,7 @@ impl ValueChart for StepCurves<'_> {
                 .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour));
         }
         for (i, seed) in self.seeds.iter().enumerate() {
-            let colour = SEED_COLOURS[i % SEED_COLOURS.len()];
+            let colour = CATEGORY_COLOURS[i % CATEGORY_COLOURS.len()];
             let points: Vec<(f64, f64)> = seed
                 .points
                 .iter()

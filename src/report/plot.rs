@@ -21,6 +21,21 @@ static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
 /// The family name figures use for text.
 pub const FONT_FAMILY: &str = "sans-serif";
 
+/// Colours for curves told apart by colour alone (seeds, a study's settings): distinct hues,
+/// readable on white; they repeat after ten.
+pub const CATEGORY_COLOURS: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(23, 190, 207),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+];
+
 /// Registers the bundled font under [`FONT_FAMILY`] (once per process). Failure would mean a
 /// broken bundled file, which the tests would catch; it is reported, not panicked on.
 pub fn ensure_font() -> Result<()> {

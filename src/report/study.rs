@@ -10,7 +10,7 @@ use plotters::prelude::*;
 use super::curves::{
     draw_legend, draw_success_line, value_label, write_value_chart, Axis, CurveBand, ValueChart,
 };
-use super::plot::FONT_FAMILY;
+use super::plot::{CATEGORY_COLOURS, FONT_FAMILY};
 use crate::env::Measure;
 use crate::Result;
 
@@ -20,20 +20,6 @@ pub struct SettingBands {
     pub name: String,
     pub bands: Vec<CurveBand>,
 }
-
-/// Colours that stay apart for up to ten settings (then they repeat).
-const PALETTE: [RGBColor; 10] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(255, 127, 14),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(127, 127, 127),
-    RGBColor(188, 189, 34),
-    RGBColor(23, 190, 207),
-];
 
 /// Writes the study figure: median and inter-quartile band of the score per setting (upper),
 /// success rate per setting (lower), against the controlled trial.
@@ -104,7 +90,7 @@ impl ValueChart for StudyFigure<'_> {
             .axis_desc_style((FONT_FAMILY, 17))
             .draw()?;
         for (i, setting) in self.settings.iter().enumerate() {
-            let colour = PALETTE[i % PALETTE.len()];
+            let colour = CATEGORY_COLOURS[i % CATEGORY_COLOURS.len()];
             let dx = offset(i);
             chart.draw_series(setting.bands.iter().map(|b| {
                 let x = b.trial as f64 + dx;
@@ -144,7 +130,7 @@ impl ValueChart for StudyFigure<'_> {
             .axis_desc_style((FONT_FAMILY, 17))
             .draw()?;
         for (i, setting) in self.settings.iter().enumerate() {
-            let colour = PALETTE[i % PALETTE.len()];
+            let colour = CATEGORY_COLOURS[i % CATEGORY_COLOURS.len()];
             let dx = offset(i);
             rate.draw_series(setting.bands.iter().map(|b| {
                 let x = b.trial as f64 + dx;
