@@ -86,7 +86,8 @@ def study(
     runs = plan["runs"]
     pending = [r for r in runs if r["status"] != "done"]
     say = _Say(quiet, len(runs))
-    where = "on Ray" if ray not in (None, False) else f"on {_workers(workers, pending)} core(s)"
+    local_workers = _workers(workers, pending)
+    where = "on Ray" if ray not in (None, False) else f"on {local_workers} core(s)"
     say.line(
         f"p2t study: {_count(len(plan['settings']), 'setting')} × "
         f"{_count(len(plan['seeds']), 'seed')} of {_base_name(plan)} {where} -> {out}"
@@ -96,7 +97,7 @@ def study(
     if ray not in (None, False):
         failures = _run_on_ray(plan, pending, out, say)
     else:
-        failures = _run_locally(plan, pending, out, _workers(workers, pending), say)
+        failures = _run_locally(plan, pending, out, local_workers, say)
     summary = _p2t.study_report(str(out))
     if not quiet:
         print(summary, file=sys.stderr)

@@ -7,7 +7,6 @@ use std::path::{Path, PathBuf};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use p2t::learn::Quiet;
 use p2t::study::{
     prepare_folder, run_preset, run_status, saved_study, write_report, Base, RunStatus, Study,
 };
@@ -23,10 +22,7 @@ fn to_python(py: Python<'_>, value: &serde_json::Value) -> PyResult<Py<PyAny>> {
 }
 
 fn read_study(path: &Path) -> PyResult<(String, Study)> {
-    let text = std::fs::read_to_string(path).map_err(|e| to_py(p2t::Error::io(path, e)))?;
-    let study = Study::parse(&text)
-        .map_err(|e| PyValueError::new_err(format!("{}: {e}", path.display())))?;
-    Ok((text, study))
+    Study::read_with_text(path).map_err(to_py)
 }
 
 /// The plan of the study file `path` in the folder `out`, checked, with nothing written: its
@@ -106,15 +102,10 @@ pub fn study_run_preset(
             ))
         })?;
     let errors = ErrorSlot::default();
-    let summary = if quiet {
-        py.detach(|| run_preset(&study, &run, &mut Quiet))
-    } else {
-        let label = format!("{setting} seed {seed}");
-        let mut observer = PyObserver::new(label, false, errors.clone())?;
-        let result = py.detach(|| run_preset(&study, &run, &mut observer));
-        drop(observer);
-        result
-    };
+    let label = format!("{setting} seed {seed}");
+    let mut observer = PyObserver::new(label, quiet, errors.clone())?;
+    let summary = py.detach(|| run_preset(&study, &run, &mut observer));
+    drop(observer);
     let summary = errors.finish(&format!("run {}", run.dir.display()), summary)?;
     let value = serde_json::to_value(&summary)
         .map_err(|e| PyValueError::new_err(format!("cannot read the summary: {e}")))?;

@@ -190,41 +190,24 @@ fn run_seeds(config: LearnConfig, seeds: &[u64], out: Option<&Path>) -> Result<(
         out.display()
     );
     let display = Display::auto();
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let results: Vec<(u64, Result<Summary>)> = std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..workers)
-            .map(|_| {
-                scope.spawn(|| {
-                    let mut done = Vec::new();
-                    loop {
-                        let i = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
-                        let Some(&seed) = seeds.get(i) else { break };
-                        let mut seed_config = config.clone();
-                        seed_config.seed = seed;
-                        // One core per seed: splitting each minibatch as well would only
-                        // oversubscribe the cores (results are identical either way).
-                        seed_config.train.parallel = workers == 1 && config.train.parallel;
-                        let result = RunDir::create(&parent.join(format!("seed-{seed}")))
-                            .and_then(|run| {
-                                let mut env = crate::env::make(&seed_config.system)?;
-                                learn(
-                                    &seed_config,
-                                    &run,
-                                    env.as_mut(),
-                                    &mut RunProgress::new(format!("seed {seed}"), display.clone()),
-                                )
-                            })
-                            .map_err(anyhow::Error::from);
-                        done.push((seed, result));
-                    }
-                    done
-                })
+    let results = crate::study::on_workers(seeds, workers, |&seed| {
+        let mut seed_config = config.clone();
+        seed_config.seed = seed;
+        // One core per seed: splitting each minibatch as well would only
+        // oversubscribe the cores (results are identical either way).
+        seed_config.train.parallel = workers == 1 && config.train.parallel;
+        let result = RunDir::create(&parent.join(format!("seed-{seed}")))
+            .and_then(|run| {
+                let mut env = crate::env::make(&seed_config.system)?;
+                learn(
+                    &seed_config,
+                    &run,
+                    env.as_mut(),
+                    &mut RunProgress::new(format!("seed {seed}"), display.clone()),
+                )
             })
-            .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| h.join().unwrap_or_default())
-            .collect()
+            .map_err(anyhow::Error::from);
+        (seed, result)
     });
     let mut summaries = Vec::new();
     for (seed, result) in results {

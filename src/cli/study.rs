@@ -52,9 +52,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let text = std::fs::read_to_string(&args.study)
-        .with_context(|| format!("cannot read the study file {}", args.study.display()))?;
-    let study = Study::parse(&text).with_context(|| args.study.display().to_string())?;
+    let (text, study) = Study::read_with_text(&args.study)?;
     if args.workers == Some(0) {
         bail!("--workers must be at least 1");
     }

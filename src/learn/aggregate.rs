@@ -9,9 +9,14 @@ use crate::{Error, Result};
 
 /// Parses a seed list: `1..10` (inclusive, as a person reads it), `1..=10`, or `1,4,7`.
 pub fn parse_seeds(text: &str) -> Result<Vec<u64>> {
+    parse_seeds_named(text, "--seeds")
+}
+
+/// [`parse_seeds`], its errors naming the list `name` (an option, a key of a file).
+pub fn parse_seeds_named(text: &str, name: &str) -> Result<Vec<u64>> {
     let bad = || {
         Error::invalid(format!(
-            "--seeds expects a range like 1..10 or a list like 1,4,7, got '{text}'"
+            "{name} expects a range like 1..10 or a list like 1,4,7, got '{text}'"
         ))
     };
     let number = |s: &str| s.trim().parse::<u64>().map_err(|_| bad());
@@ -19,25 +24,31 @@ pub fn parse_seeds(text: &str) -> Result<Vec<u64>> {
         let (a, b) = (number(a)?, number(b.trim_start_matches('='))?);
         if b < a {
             return Err(Error::invalid(format!(
-                "--seeds range {text} is empty (the end is below the start)"
+                "{name} range {text} is empty (the end is below the start)"
             )));
         }
         (a..=b).collect()
     } else {
         text.split(',').map(number).collect::<Result<_>>()?
     };
-    let mut sorted = seeds.clone();
+    if seeds.is_empty() {
+        return Err(bad());
+    }
+    check_distinct_seeds(&seeds, name, text)?;
+    Ok(seeds)
+}
+
+/// Refuses a seed list that names a seed twice (`shown` is the list as the user wrote it).
+pub fn check_distinct_seeds(seeds: &[u64], name: &str, shown: &str) -> Result<()> {
+    let mut sorted = seeds.to_vec();
     sorted.sort_unstable();
     sorted.dedup();
     if sorted.len() != seeds.len() {
         return Err(Error::invalid(format!(
-            "--seeds lists a seed twice: '{text}'"
+            "{name} lists a seed twice: '{shown}'"
         )));
     }
-    if seeds.is_empty() {
-        return Err(bad());
-    }
-    Ok(seeds)
+    Ok(())
 }
 
 /// Score statistics of one trial index across seeds.

@@ -24,7 +24,7 @@ mod state;
 mod warm_start;
 
 pub(crate) use aggregate::quantile;
-pub use aggregate::{parse_seeds, Aggregate, TrialStats};
+pub use aggregate::{check_distinct_seeds, parse_seeds, parse_seeds_named, Aggregate, TrialStats};
 pub use config::LearnConfig;
 pub(crate) use episode::median;
 pub use episode::{controlled_episode, ControlledEpisode, PixelController};

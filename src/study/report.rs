@@ -82,17 +82,18 @@ pub fn write_report(study: &Study, out: &Path) -> Result<Report> {
         .collect();
     write_atomic(&out.join("study.csv"), study_csv(&rows).as_bytes())?;
     let measure = summaries.iter().flatten().map(|s| s.measure.clone()).next();
-    let per_setting: Vec<(String, Vec<&Summary>)> = study
+    // Each setting's statistics across its seeds, for the per-trial table and the figure.
+    let per_setting: Vec<(String, Aggregate)> = study
         .settings
         .iter()
         .map(|setting| {
-            let of_setting = runs
+            let of_setting: Vec<Summary> = runs
                 .iter()
                 .zip(&summaries)
                 .filter(|(run, _)| run.setting == setting.name)
-                .filter_map(|(_, s)| s.as_ref())
+                .filter_map(|(_, s)| s.clone())
                 .collect();
-            (setting.name.clone(), of_setting)
+            (setting.name.clone(), Aggregate::from_summaries(&of_setting))
         })
         .collect();
     let summary_md = summary_markdown(study, &rows, measure.as_ref(), &per_setting);
@@ -100,19 +101,14 @@ pub fn write_report(study: &Study, out: &Path) -> Result<Report> {
     if let Some(measure) = &measure {
         let bands: Vec<SettingBands> = per_setting
             .iter()
-            .map(|(name, summaries)| SettingBands {
+            .map(|(name, aggregate)| SettingBands {
                 name: name.clone(),
-                bands: aggregate(summaries).bands(),
+                bands: aggregate.bands(),
             })
             .collect();
         write_study_figure(&out.join("study.png"), &bands, measure, &title(study))?;
     }
     Ok(Report { rows, summary_md })
-}
-
-fn aggregate(summaries: &[&Summary]) -> Aggregate {
-    let owned: Vec<Summary> = summaries.iter().map(|s| (*s).clone()).collect();
-    Aggregate::from_summaries(&owned)
 }
 
 fn title(study: &Study) -> String {
@@ -162,7 +158,7 @@ fn summary_markdown(
     study: &Study,
     rows: &[StudyRow],
     measure: Option<&Measure>,
-    per_setting: &[(String, Vec<&Summary>)],
+    per_setting: &[(String, Aggregate)],
 ) -> String {
     let mut md = format!("# {}\n\n", title(study));
     let base = match &study.base {
@@ -271,7 +267,7 @@ fn summary_markdown(
     );
     let trials = per_setting
         .iter()
-        .map(|(_, s)| s.iter().map(|s| s.trials.len()).max().unwrap_or(0))
+        .map(|(_, a)| a.per_trial.len())
         .max()
         .unwrap_or(0);
     md.push_str("| setting |");
@@ -281,9 +277,9 @@ fn summary_markdown(
     md.push_str("\n|---|");
     md.push_str(&"---|".repeat(trials));
     md.push('\n');
-    for (name, summaries) in per_setting {
+    for (name, aggregate) in per_setting {
         let _ = write!(md, "| {name} |");
-        for t in aggregate(summaries).per_trial {
+        for t in &aggregate.per_trial {
             let successes = (t.success_rate * t.runs as f64).round() as usize;
             let _ = write!(
                 md,

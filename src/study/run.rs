@@ -142,30 +142,46 @@ pub fn run_local(
             _ => pending.push(run),
         }
     }
-    let next = AtomicUsize::new(0);
-    let failures = Mutex::new(Vec::new());
     let workers = workers.clamp(1, pending.len().max(1));
-    std::thread::scope(|scope| {
-        for _ in 0..workers {
-            scope.spawn(|| {
-                while let Some(run) = pending.get(next.fetch_add(1, Ordering::SeqCst)) {
-                    let mut observer = observer_for(run);
-                    let started = Instant::now();
-                    let result = run_preset(study, run, observer.as_mut());
-                    drop(observer);
-                    finished(run, &result, started.elapsed().as_secs_f64());
-                    if let Err(e) = result {
-                        if let Ok(mut f) = failures.lock() {
-                            f.push((run.clone(), e.to_string()));
-                        }
-                    }
-                }
-            });
-        }
+    let results = on_workers(&pending, workers, |run| {
+        let mut observer = observer_for(run);
+        let started = Instant::now();
+        let result = run_preset(study, run, observer.as_mut());
+        drop(observer);
+        finished(run, &result, started.elapsed().as_secs_f64());
+        result.err().map(|e| (run.clone(), e.to_string()))
     });
     Ok(LocalOutcome {
         skipped,
         ran: pending.len(),
-        failures: failures.into_inner().unwrap_or_default(),
+        failures: results.into_iter().flatten().collect(),
     })
+}
+
+/// `job` on every item, `workers` threads taking the next item as each finishes; the results
+/// in the items' order. How independent runs share the cores (a study's, `p2t learn --seeds`).
+pub fn on_workers<T: Sync, R: Send>(
+    items: &[T],
+    workers: usize,
+    job: impl Fn(&T) -> R + Sync,
+) -> Vec<R> {
+    let next = AtomicUsize::new(0);
+    let done = Mutex::new(Vec::with_capacity(items.len()));
+    std::thread::scope(|scope| {
+        for _ in 0..workers.max(1) {
+            scope.spawn(|| loop {
+                let i = next.fetch_add(1, Ordering::SeqCst);
+                if i >= items.len() {
+                    break;
+                }
+                let result = job(&items[i]);
+                if let Ok(mut done) = done.lock() {
+                    done.push((i, result));
+                }
+            });
+        }
+    });
+    let mut done = done.into_inner().unwrap_or_else(|e| e.into_inner());
+    done.sort_by_key(|(i, _)| *i);
+    done.into_iter().map(|(_, r)| r).collect()
 }

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::env::Preset;
-use crate::learn::{parse_seeds, LearnConfig};
+use crate::learn::{check_distinct_seeds, parse_seeds_named, LearnConfig};
 use crate::{Error, Result};
 
 /// The file as written. `[[setting]]` tables keep their order (the report's rows follow it);
@@ -126,8 +126,15 @@ pub const STUDY_FILE: &str = "study.toml";
 impl Study {
     /// Reads and checks a study file.
     pub fn read(path: &Path) -> Result<Study> {
+        Study::read_with_text(path).map(|(_, study)| study)
+    }
+
+    /// Reads and checks a study file, and returns its text too (what a study folder keeps).
+    pub fn read_with_text(path: &Path) -> Result<(String, Study)> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        Study::parse(&text).map_err(|e| Error::invalid(format!("{}: {e}", path.display())))
+        let study =
+            Study::parse(&text).map_err(|e| Error::invalid(format!("{}: {e}", path.display())))?;
+        Ok((text, study))
     }
 
     /// Parses and checks a study file's text. For a preset every setting's configuration is
@@ -259,8 +266,7 @@ fn base_of(file: &StudyFile) -> Result<Base> {
 
 fn seeds_of(seeds: &Seeds) -> Result<Vec<u64>> {
     match seeds {
-        Seeds::Text(text) => parse_seeds(text)
-            .map_err(|e| Error::invalid(format!("seeds: {e}").replace("--seeds ", ""))),
+        Seeds::Text(text) => parse_seeds_named(text, "seeds"),
         Seeds::List(list) => {
             if list.is_empty() {
                 return Err(Error::invalid("seeds: the list is empty"));
@@ -273,13 +279,8 @@ fn seeds_of(seeds: &Seeds) -> Result<Vec<u64>> {
                     })
                 })
                 .collect::<Result<Vec<u64>>>()?;
-            let text = seeds
-                .iter()
-                .map(u64::to_string)
-                .collect::<Vec<_>>()
-                .join(",");
-            parse_seeds(&text)
-                .map_err(|e| Error::invalid(format!("seeds: {e}").replace("--seeds ", "")))
+            check_distinct_seeds(&seeds, "seeds", &format!("{list:?}"))?;
+            Ok(seeds)
         }
     }
 }
