@@ -570,3 +570,77 @@ fn a_killed_run_under_a_model_choice_resumes_to_the_same_numbers() {
         result_columns(&read(&part.join("trials.csv")))
     );
 }
+
+/// A preset behind a wrapper that cannot be copied (`Env::replica` left at its default), like
+/// a rig or a Gymnasium process: its episodes run one after another.
+struct Uncopyable(Box<dyn p2t::env::Env>);
+
+impl p2t::env::Env for Uncopyable {
+    fn spec(&self) -> &p2t::env::SystemSpec {
+        self.0.spec()
+    }
+    fn reset(&mut self, rng: &mut dyn rand::RngCore) -> p2t::Result<()> {
+        self.0.reset(rng)
+    }
+    fn step(&mut self, inputs: &[f64]) -> p2t::Result<p2t::env::Step> {
+        self.0.step(inputs)
+    }
+    fn render(&self) -> Vec<f32> {
+        self.0.render()
+    }
+    fn target_frame(&self) -> Vec<f32> {
+        self.0.target_frame()
+    }
+    fn state(&self) -> Option<&[f64]> {
+        self.0.state()
+    }
+    fn link_angles(&self) -> Option<Vec<f64>> {
+        self.0.link_angles()
+    }
+}
+
+#[test]
+fn episodes_side_by_side_give_what_they_give_one_after_another() {
+    use p2t::learn::{learn, LearnConfig, Quiet, RunDir};
+    let overrides: Vec<String> = TINY
+        .chunks(2)
+        .map(|pair| pair[1].to_string())
+        .chain(["episodes_per_trial=5".to_string(), "trials=2".to_string()])
+        .collect();
+    let config = LearnConfig::for_preset_with(p2t::env::Preset::Pendulum, &overrides).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let run = |name: &str, copyable: bool| {
+        let env = p2t::env::make(&config.system).unwrap();
+        assert!(env.replica().is_some(), "a preset can be copied");
+        let mut env: Box<dyn p2t::env::Env> = if copyable {
+            env
+        } else {
+            Box::new(Uncopyable(env))
+        };
+        let out = dir.path().join(name);
+        // Three threads for five episodes: rounds of three and two.
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(3)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let run = RunDir::create(&out).unwrap();
+            learn(&config, &run, env.as_mut(), &mut Quiet).unwrap()
+        });
+        out
+    };
+    let (side_by_side, in_turn) = (run("side-by-side", true), run("in-turn", false));
+    assert_eq!(
+        result_columns(&read(&side_by_side.join("trials.csv"))),
+        result_columns(&read(&in_turn.join("trials.csv")))
+    );
+    assert_same_files(
+        &side_by_side,
+        &in_turn,
+        &[
+            "dataset/frames.npy",
+            "dataset/controls.npy",
+            "dataset/states.npy",
+        ],
+    );
+}

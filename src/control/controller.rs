@@ -68,6 +68,28 @@ pub struct NmpcController<M: LatentModel = MlpPredictor> {
     z_now: Vec<f64>,
 }
 
+/// A copy with its own plan and buffers: a trial's independent episodes run side by side,
+/// each under a copy of the one controller.
+impl<M: LatentModel + Clone> Clone for NmpcController<M>
+where
+    M::Tape: Clone,
+{
+    fn clone(&self) -> Self {
+        NmpcController {
+            problem: self.problem.clone(),
+            settings: self.settings,
+            multi_start: self.multi_start,
+            epsilon: self.epsilon,
+            lower: self.lower.clone(),
+            upper: self.upper.clone(),
+            plan: self.plan.clone(),
+            u_last: self.u_last.clone(),
+            z_prev: self.z_prev.clone(),
+            z_now: self.z_now.clone(),
+        }
+    }
+}
+
 impl NmpcController<MlpPredictor> {
     /// The controller the learning loop uses: the learned `predictor` (input
     /// `[z_prev, z_now, u/u_max]`, or `[z_prev, z_now, u_prev/u_max, u/u_max]`, see

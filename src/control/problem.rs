@@ -40,6 +40,27 @@ pub struct NmpcProblem<M: LatentModel> {
     tapes: Vec<M::Tape>,
 }
 
+/// A copy with its own buffers, for a second episode run beside the first.
+impl<M: LatentModel + Clone> Clone for NmpcProblem<M>
+where
+    M::Tape: Clone,
+{
+    fn clone(&self) -> Self {
+        NmpcProblem {
+            model: self.model.clone(),
+            horizon: self.horizon,
+            lambda: self.lambda,
+            u_max: self.u_max.clone(),
+            z_ref: self.z_ref.clone(),
+            z: self.z.clone(),
+            u_last: self.u_last.clone(),
+            adjoint: self.adjoint.clone(),
+            g_u_last: self.g_u_last.clone(),
+            tapes: self.tapes.clone(),
+        }
+    }
+}
+
 impl<M: LatentModel> NmpcProblem<M> {
     /// The problem for `model` with horizon `K`, torque weight `λ`, limits `u_max` (N·m, one
     /// per torque) and target feature `z_ref`; the initial features and the last torque are

@@ -153,6 +153,10 @@ impl Env for DoublePendulum {
         (angles.len() == 2).then(|| self.renderer.render(angles))
     }
 
+    fn replica(&self) -> Option<Box<dyn Env>> {
+        Some(Box::new(self.clone()))
+    }
+
     fn set_state(&mut self, state: &[f64]) -> Result<()> {
         if state.len() != 4 {
             return Err(Error::invalid(format!(

@@ -91,6 +91,15 @@ pub trait Env: Send {
         None
     }
 
+    /// Optional: an independent copy of this system, so that episodes which do not depend on
+    /// each other (a trial's ε-greedy episodes, each started by [`Env::reset`] from its own
+    /// stream) can run side by side on the cores, with the numbers they give one after
+    /// another. `None` (the default) for a system that cannot be copied — a rig with a
+    /// camera, a Gymnasium process — whose episodes then run one after another.
+    fn replica(&self) -> Option<Box<dyn Env>> {
+        None
+    }
+
     /// Optional: puts the system into `state` (as [`Env::state`] reports it), for simulation
     /// and the oracle. Systems without a settable state keep the default, an error.
     fn set_state(&mut self, state: &[f64]) -> Result<()> {

@@ -118,6 +118,10 @@ impl Env for Pendulum {
         (angles.len() == 1).then(|| self.renderer.render(angles))
     }
 
+    fn replica(&self) -> Option<Box<dyn Env>> {
+        Some(Box::new(self.clone()))
+    }
+
     fn set_state(&mut self, state: &[f64]) -> Result<()> {
         if state.len() != 2 {
             return Err(Error::invalid(format!(

@@ -250,7 +250,10 @@ fn target_frame(env: &dyn Env) -> Result<Vec<f32>> {
 }
 
 /// The trial's `episodes_per_trial` ε-greedy episodes under `controller`, each from its own
-/// seeded streams: the data the next trial trains on.
+/// seeded streams: the data the next trial trains on. Where the system can be copied
+/// ([`Env::replica`]) they run side by side, as many at a time as there are threads, each
+/// under its own copy of `controller`; since every episode starts from `reset` with its own
+/// streams and a reset controller, they give what they give one after another.
 fn data_episodes(
     config: &LearnConfig,
     state: &RunState,
@@ -260,20 +263,100 @@ fn data_episodes(
     trial: usize,
     observer: &mut dyn Observer,
 ) -> Result<Vec<Episode>> {
+    let width = rayon::current_num_threads().min(config.episodes_per_trial);
+    if width > 1 {
+        if let Some(mut replicas) = (0..width)
+            .map(|_| env.replica())
+            .collect::<Option<Vec<_>>>()
+        {
+            return data_episodes_side_by_side(
+                config,
+                state,
+                ddm,
+                controller,
+                &mut replicas,
+                trial,
+                observer,
+            );
+        }
+    }
     let mut fresh = Vec::with_capacity(config.episodes_per_trial);
     for e in 0..config.episodes_per_trial {
-        let run_e = controlled_episode(
-            env,
-            ddm,
-            controller,
-            config.episode_steps,
-            &mut state.rng(Stream::Explore, trial, e as u64),
-            &mut state.rng(Stream::Start, trial, e as u64),
-            |step| episode_progress(observer, "ε-greedy", step, config.episode_steps),
-        )?;
+        let run_e = data_episode(config, state, ddm, controller, env, trial, e, |step| {
+            episode_progress(observer, "ε-greedy", step, config.episode_steps)
+        })?;
         fresh.push(run_e.episode);
     }
     Ok(fresh)
+}
+
+/// [`data_episodes`] in rounds of one episode per replica, run on the cores at once; progress
+/// is told after each round, in steps of all the trial's episodes.
+fn data_episodes_side_by_side(
+    config: &LearnConfig,
+    state: &RunState,
+    ddm: &Ddm,
+    controller: &NmpcController,
+    replicas: &mut [Box<dyn Env>],
+    trial: usize,
+    observer: &mut dyn Observer,
+) -> Result<Vec<Episode>> {
+    use rayon::prelude::*;
+    let (n, steps) = (config.episodes_per_trial, config.episode_steps);
+    let mut fresh = Vec::with_capacity(n);
+    let indices: Vec<usize> = (0..n).collect();
+    for round in indices.chunks(replicas.len()) {
+        let done: Vec<Result<ControlledEpisode>> = round
+            .par_iter()
+            .zip(replicas.par_iter_mut())
+            .map(|(&e, env)| {
+                let mut controller = controller.clone();
+                data_episode(
+                    config,
+                    state,
+                    ddm,
+                    &mut controller,
+                    env.as_mut(),
+                    trial,
+                    e,
+                    |_| Ok(()),
+                )
+            })
+            .collect();
+        for run_e in done {
+            fresh.push(run_e?.episode);
+        }
+        episode_progress(
+            observer,
+            "ε-greedy episodes",
+            fresh.len() * steps,
+            n * steps,
+        )?;
+    }
+    Ok(fresh)
+}
+
+/// Episode `e` of `trial`'s ε-greedy episodes, from its own streams.
+#[allow(clippy::too_many_arguments)]
+fn data_episode(
+    config: &LearnConfig,
+    state: &RunState,
+    ddm: &Ddm,
+    controller: &mut NmpcController,
+    env: &mut dyn Env,
+    trial: usize,
+    e: usize,
+    on_step: impl FnMut(usize) -> Result<()>,
+) -> Result<ControlledEpisode> {
+    controlled_episode(
+        env,
+        ddm,
+        controller,
+        config.episode_steps,
+        &mut state.rng(Stream::Explore, trial, e as u64),
+        &mut state.rng(Stream::Start, trial, e as u64),
+        on_step,
+    )
 }
 
 /// The greedy (ε = 0) controller of a model with the settings `nmpc`: latent NMPC toward
