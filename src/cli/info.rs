@@ -67,6 +67,7 @@ pub fn run(args: Args) -> Result<()> {
         learn.episode_steps,
         learn.frames_per_trial()
     );
+    println!("training      {}", training_budget(&learn.train));
     println!(
         "controller    NMPC over K = {} periods ({} s), λ = {}, at most {} L-BFGS-B iterations per solve",
         learn.nmpc.horizon,
@@ -97,4 +98,28 @@ pub fn run(args: Args) -> Result<()> {
         ),
     }
     Ok(())
+}
+
+/// A trial's training in words: its steps, step size and initialisation probes.
+fn training_budget(train: &crate::ddm::TrainConfig) -> String {
+    let step_size = if train.lr_final < 1.0 {
+        format!(
+            "{:e} falling to {} of it along a half cosine",
+            train.lr, train.lr_final
+        )
+    } else {
+        format!("{:e}", train.lr)
+    };
+    let probes = if train.init_candidates > 1 {
+        format!(
+            ", after {} initialisations tried for {} steps each",
+            train.init_candidates, train.init_probe_steps
+        )
+    } else {
+        String::new()
+    };
+    format!(
+        "at most {} Adam steps a trial at batch {}, step size {step_size}{probes}",
+        train.max_steps, train.batch_size
+    )
 }

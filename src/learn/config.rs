@@ -28,13 +28,34 @@ fn fast_training(preset: Preset) -> TrainConfig {
     }
 }
 
-/// The loop's training of the other presets: the paper's step size, 10 000 steps, probes of
-/// 1 000. The fast settings cost them what they need: under gravity the first successes of
-/// seeds 1–5 fell from trials 3, 3, 3, 5, 3 to 6, 8, 5, 8, 4, and on the double pendulum
-/// seeds 1 and 5 first succeeded at trial 3 instead of 2, and seed 4 not by trial 3.
+/// The loop's training of the one-link arm under gravity (`pendulum-gravity`,
+/// `pendulum-swingup`): the paper's step size, 10 000 steps, probes of 1 000. The fast
+/// settings cost it what it needs: the first successes of seeds 1–5 fell from trials 3, 3, 3,
+/// 5, 3 to 6, 8, 5, 8, 4.
 fn full_training(preset: Preset) -> TrainConfig {
     TrainConfig {
         max_steps: 10_000,
+        ..TrainConfig::for_preset(preset)
+    }
+}
+
+/// The double pendulum's training: 5 000 steps at 3e-3 falling along a half cosine to 2 % of
+/// it, after probes of 250 — half the steps of the paper's step size held for 10 000, after
+/// probes of 1 000.
+///
+/// On seed 1's data of trials 2 and 4 (`p2t train`, 2 020 and 4 040 frames) it reached a
+/// validation loss of 20.8 and 13.4, against 20.0 and 13.3 for the 10 000 steps (2e-3 falling
+/// to 5 % over 5 000: 21.1 and 14.4; 1e-3 falling to 10 % over 6 000: 24.1 and 15.8). In the
+/// loop (seeds 1–5, 7 trials, `studies/double_training.toml`) the first successes are at
+/// trials 2, 3, 3, 2, 2 with solves of 40 iterations, where the 10 000 steps gave 3, 3, 3, 2,
+/// 3; one trial of the 23 after them lost the top, against none of 21. The constant 2e-3 for
+/// 4 000 steps after probes of 250 (`pendulum`'s) had cost seeds 1 and 5 a trial.
+fn double_training(preset: Preset) -> TrainConfig {
+    TrainConfig {
+        lr: 3e-3,
+        lr_final: 0.02,
+        max_steps: 5_000,
+        init_probe_steps: 250,
         ..TrainConfig::for_preset(preset)
     }
 }
@@ -157,7 +178,8 @@ impl LearnConfig {
             },
             train: match preset {
                 Preset::Pendulum => fast_training(preset),
-                _ => full_training(preset),
+                Preset::DoublePendulum => double_training(preset),
+                Preset::PendulumGravity | Preset::PendulumSwingup => full_training(preset),
             },
             nmpc: NmpcConfig::for_preset(preset),
         }
