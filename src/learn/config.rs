@@ -43,13 +43,14 @@ fn full_training(preset: Preset) -> TrainConfig {
 /// it, after probes of 250 — half the steps of the paper's step size held for 10 000, after
 /// probes of 1 000.
 ///
-/// On seed 1's data of trials 2 and 4 (`p2t train`, 2 020 and 4 040 frames) it reached a
-/// validation loss of 20.8 and 13.4, against 20.0 and 13.3 for the 10 000 steps (2e-3 falling
-/// to 5 % over 5 000: 21.1 and 14.4; 1e-3 falling to 10 % over 6 000: 24.1 and 15.8). In the
-/// loop (seeds 1–5, 7 trials, `studies/double_training.toml`) the first successes are at
-/// trials 2, 3, 3, 2, 2 with solves of 40 iterations, where the 10 000 steps gave 3, 3, 3, 2,
-/// 3; one trial of the 23 after them lost the top, against none of 21. The constant 2e-3 for
-/// 4 000 steps after probes of 250 (`pendulum`'s) had cost seeds 1 and 5 a trial.
+/// On the data seed 1's trials 2 and 4 train on (`p2t train`, one initialisation, 2 020 and
+/// 4 040 frames) it reached a validation loss of 20.8 and 13.4, against 20.0 and 13.3 for the
+/// 10 000 steps (2e-3 falling to 5 % over 5 000: 21.1 and 14.4; 1e-3 falling to 10 % over
+/// 6 000: 24.1 and 15.8). In the loop (seeds 1–5, 7 trials, `studies/double_training.toml`)
+/// the first successes are at trials 2, 3, 3, 2, 2 with solves of 40 iterations, where the
+/// 10 000 steps gave 3, 3, 3, 2, 3; one trial of the 23 after them lost the top, against none
+/// of 21. The constant 2e-3 for 4 000 steps after probes of 250 (`pendulum`'s) had cost seeds
+/// 1 and 5 a trial and seed 4 its success by trial 3.
 fn double_training(preset: Preset) -> TrainConfig {
     TrainConfig {
         lr: 3e-3,
