@@ -33,6 +33,7 @@ const MARK: f64 = 0.5;
 
 /// A 1 kg cart on a rail: `m ẍ = u − b ẋ − μ tanh(ẋ / 0.05)` (viscous and smoothed Coulomb
 /// friction), pushed by a force of at most ±2 N held over each 0.2 s period.
+#[derive(Clone)]
 struct Cart {
     spec: SystemSpec,
     /// Position (m) and velocity (m/s).
@@ -137,6 +138,11 @@ impl Env for Cart {
     /// Recorded for the run's test CSVs, never seen by the learner.
     fn state(&self) -> Option<&[f64]> {
         Some(&self.state)
+    }
+
+    /// A simulated cart can be copied, so a trial's ε-greedy episodes run side by side.
+    fn replica(&self) -> Option<Box<dyn Env>> {
+        Some(Box::new(self.clone()))
     }
 }
 
