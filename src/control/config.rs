@@ -85,22 +85,13 @@ impl NmpcConfig {
     /// with K = 8 seeds 1–5 first succeed at trials 2, 3, 2, 5, 2 and all 36 later trials stay
     /// below 1.2°, where with K = 15 they first succeed at 4, 4, 4, 8, 3 and 4 of 27 later
     /// trials lose the top (`studies/gravity_horizon.toml`).
-    ///
-    /// `double-pendulum` caps each solve at 40 iterations instead of 20: with its 5 000-step
-    /// training, seeds 1–5 first succeed at trials 2, 3, 3, 2, 2 against 3, 3, 3, 3, 2 with
-    /// 20 (`studies/double_training.toml`), at twice the control time (4.5 s a trial against
-    /// 2.4 with one episode at a time).
     pub fn for_preset(preset: Preset) -> Self {
         match preset {
             Preset::PendulumSwingup | Preset::PendulumGravity => NmpcConfig {
                 horizon: 8,
                 ..NmpcConfig::default()
             },
-            Preset::DoublePendulum => NmpcConfig {
-                max_iter: 40,
-                ..NmpcConfig::default()
-            },
-            Preset::Pendulum => NmpcConfig::default(),
+            Preset::Pendulum | Preset::DoublePendulum => NmpcConfig::default(),
         }
     }
 

@@ -28,35 +28,24 @@ fn fast_training(preset: Preset) -> TrainConfig {
     }
 }
 
-/// The loop's training of the one-link arm under gravity (`pendulum-gravity`,
-/// `pendulum-swingup`): the paper's step size, 10 000 steps, probes of 1 000. The fast
-/// settings cost it what it needs: the first successes of seeds 1–5 fell from trials 3, 3, 3,
-/// 5, 3 to 6, 8, 5, 8, 4.
+/// The loop's training of the other presets: the paper's step size, 10 000 steps, probes of
+/// 1 000. The fast settings cost them what they need: under gravity the first successes of
+/// seeds 1–5 fell from trials 3, 3, 3, 5, 3 to 6, 8, 5, 8, 4, and on the double pendulum
+/// seeds 1 and 5 first succeeded at trial 3 instead of 2, and seed 4 not by trial 3.
+///
+/// On the double pendulum, 5 000 steps at 3e-3 falling along a half cosine to 2 % of it
+/// (`train.lr_final`), after probes of 250, reach nearly the same validation loss in half the
+/// time (20.8 and 13.4 against 20.0 and 13.3 on the data seed 1's trials 2 and 4 train on), and
+/// with solves of 40 iterations gave earlier first successes (seeds 1–5: trials 2, 3, 3, 2, 2
+/// against 3, 3, 3, 2, 3) in 3 min 24 s a run instead of about 6½ minutes. But its controllers
+/// are less reliable: replayed from 20 controller seeds each, the trial-7 models of seeds 1–10
+/// failed 60 of 200 episodes from rest, against 7 of 200 with these settings, and on seeds
+/// 6–10 the trials after a first success stayed solved 13 times of 18, against 19 of 20
+/// (`studies/double_training.toml`, `studies/double_seeds_6_10.toml`; README, "The double
+/// pendulum"). A controller that keeps working comes first.
 fn full_training(preset: Preset) -> TrainConfig {
     TrainConfig {
         max_steps: 10_000,
-        ..TrainConfig::for_preset(preset)
-    }
-}
-
-/// The double pendulum's training: 5 000 steps at 3e-3 falling along a half cosine to 2 % of
-/// it, after probes of 250 — half the steps of the paper's step size held for 10 000, after
-/// probes of 1 000.
-///
-/// On the data seed 1's trials 2 and 4 train on (`p2t train`, one initialisation, 2 020 and
-/// 4 040 frames) it reached a validation loss of 20.8 and 13.4, against 20.0 and 13.3 for the
-/// 10 000 steps (2e-3 falling to 5 % over 5 000: 21.1 and 14.4; 1e-3 falling to 10 % over
-/// 6 000: 24.1 and 15.8). In the loop (seeds 1–5, 7 trials, `studies/double_training.toml`)
-/// the first successes are at trials 2, 3, 3, 2, 2 with solves of 40 iterations, where the
-/// 10 000 steps gave 3, 3, 3, 2, 3; one trial of the 23 after them lost the top, against none
-/// of 21. The constant 2e-3 for 4 000 steps after probes of 250 (`pendulum`'s) had cost seeds
-/// 1 and 5 a trial and seed 4 its success by trial 3.
-fn double_training(preset: Preset) -> TrainConfig {
-    TrainConfig {
-        lr: 3e-3,
-        lr_final: 0.02,
-        max_steps: 5_000,
-        init_probe_steps: 250,
         ..TrainConfig::for_preset(preset)
     }
 }
@@ -179,8 +168,7 @@ impl LearnConfig {
             },
             train: match preset {
                 Preset::Pendulum => fast_training(preset),
-                Preset::DoublePendulum => double_training(preset),
-                Preset::PendulumGravity | Preset::PendulumSwingup => full_training(preset),
+                _ => full_training(preset),
             },
             nmpc: NmpcConfig::for_preset(preset),
         }
