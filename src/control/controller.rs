@@ -53,6 +53,7 @@ pub struct Plan {
 /// ## Reference
 /// Paper §4.1 (apply `u_0*`, re-plan at the next frame), §4.2 and Algorithm 1 (ε-greedy);
 /// design §6, §8.
+#[derive(Clone)]
 pub struct NmpcController<M: LatentModel = MlpPredictor> {
     problem: NmpcProblem<M>,
     settings: SolverSettings,
@@ -66,28 +67,6 @@ pub struct NmpcController<M: LatentModel = MlpPredictor> {
     u_last: Vec<f64>,
     z_prev: Vec<f64>,
     z_now: Vec<f64>,
-}
-
-/// A copy with its own plan and buffers: a trial's independent episodes run side by side,
-/// each under a copy of the one controller.
-impl<M: LatentModel + Clone> Clone for NmpcController<M>
-where
-    M::Tape: Clone,
-{
-    fn clone(&self) -> Self {
-        NmpcController {
-            problem: self.problem.clone(),
-            settings: self.settings,
-            multi_start: self.multi_start,
-            epsilon: self.epsilon,
-            lower: self.lower.clone(),
-            upper: self.upper.clone(),
-            plan: self.plan.clone(),
-            u_last: self.u_last.clone(),
-            z_prev: self.z_prev.clone(),
-            z_now: self.z_now.clone(),
-        }
-    }
 }
 
 impl NmpcController<MlpPredictor> {

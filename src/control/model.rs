@@ -26,8 +26,9 @@ use crate::Result;
 /// Paper eq. 3c (`ẑ_{t+1} = f_pred(z_{t−1}, z_t, u_t)`) and §4.1; the previous-torque input
 /// is ours, not the paper's.
 pub trait LatentModel {
-    /// Per-step record of the forward pass, read by [`LatentModel::step_vjp`].
-    type Tape;
+    /// Per-step record of the forward pass, read by [`LatentModel::step_vjp`]; `Clone`, so that
+    /// a controller can be copied for an episode run beside another.
+    type Tape: Clone;
 
     /// Dimension of a feature `z`.
     fn n_z(&self) -> usize;

@@ -23,6 +23,7 @@ use crate::{Error, Result};
 ///
 /// ## Reference
 /// Paper eq. 7 and §4.1; design §6 (K = 15, λ = 0.01, exact reverse-mode gradient).
+#[derive(Clone)]
 pub struct NmpcProblem<M: LatentModel> {
     model: M,
     horizon: usize,
@@ -38,27 +39,6 @@ pub struct NmpcProblem<M: LatentModel> {
     /// `∂J/∂u_{−1}`, which the reverse sweep computes but nobody decides: scratch.
     g_u_last: Vec<f64>,
     tapes: Vec<M::Tape>,
-}
-
-/// A copy with its own buffers, for a second episode run beside the first.
-impl<M: LatentModel + Clone> Clone for NmpcProblem<M>
-where
-    M::Tape: Clone,
-{
-    fn clone(&self) -> Self {
-        NmpcProblem {
-            model: self.model.clone(),
-            horizon: self.horizon,
-            lambda: self.lambda,
-            u_max: self.u_max.clone(),
-            z_ref: self.z_ref.clone(),
-            z: self.z.clone(),
-            u_last: self.u_last.clone(),
-            adjoint: self.adjoint.clone(),
-            g_u_last: self.g_u_last.clone(),
-            tapes: self.tapes.clone(),
-        }
-    }
 }
 
 impl<M: LatentModel> NmpcProblem<M> {

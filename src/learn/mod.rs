@@ -263,100 +263,100 @@ fn data_episodes(
     trial: usize,
     observer: &mut dyn Observer,
 ) -> Result<Vec<Episode>> {
+    let exploration = Exploration {
+        config,
+        state,
+        ddm,
+        trial,
+    };
     let width = rayon::current_num_threads().min(config.episodes_per_trial);
     if width > 1 {
         if let Some(mut replicas) = (0..width)
             .map(|_| env.replica())
             .collect::<Option<Vec<_>>>()
         {
-            return data_episodes_side_by_side(
-                config,
-                state,
-                ddm,
-                controller,
-                &mut replicas,
-                trial,
-                observer,
-            );
+            return exploration.side_by_side(controller, &mut replicas, observer);
         }
     }
-    let mut fresh = Vec::with_capacity(config.episodes_per_trial);
-    for e in 0..config.episodes_per_trial {
-        let run_e = data_episode(config, state, ddm, controller, env, trial, e, |step| {
-            episode_progress(observer, "ε-greedy", step, config.episode_steps)
-        })?;
-        fresh.push(run_e.episode);
-    }
-    Ok(fresh)
+    exploration.in_turn(controller, env, observer)
 }
 
-/// [`data_episodes`] in rounds of one episode per replica, run on the cores at once; progress
-/// is told after each round, in steps of all the trial's episodes.
-fn data_episodes_side_by_side(
-    config: &LearnConfig,
-    state: &RunState,
-    ddm: &Ddm,
-    controller: &NmpcController,
-    replicas: &mut [Box<dyn Env>],
+/// What a trial's ε-greedy episodes share: the run, the model and the trial.
+struct Exploration<'a> {
+    config: &'a LearnConfig,
+    state: &'a RunState,
+    ddm: &'a Ddm,
     trial: usize,
-    observer: &mut dyn Observer,
-) -> Result<Vec<Episode>> {
-    use rayon::prelude::*;
-    let (n, steps) = (config.episodes_per_trial, config.episode_steps);
-    let mut fresh = Vec::with_capacity(n);
-    let indices: Vec<usize> = (0..n).collect();
-    for round in indices.chunks(replicas.len()) {
-        let done: Vec<Result<ControlledEpisode>> = round
-            .par_iter()
-            .zip(replicas.par_iter_mut())
-            .map(|(&e, env)| {
-                let mut controller = controller.clone();
-                data_episode(
-                    config,
-                    state,
-                    ddm,
-                    &mut controller,
-                    env.as_mut(),
-                    trial,
-                    e,
-                    |_| Ok(()),
-                )
+}
+
+impl Exploration<'_> {
+    /// Episode `e`, from its own streams.
+    fn episode(
+        &self,
+        controller: &mut NmpcController,
+        env: &mut dyn Env,
+        e: usize,
+        on_step: impl FnMut(usize) -> Result<()>,
+    ) -> Result<ControlledEpisode> {
+        controlled_episode(
+            env,
+            self.ddm,
+            controller,
+            self.config.episode_steps,
+            &mut self.state.rng(Stream::Explore, self.trial, e as u64),
+            &mut self.state.rng(Stream::Start, self.trial, e as u64),
+            on_step,
+        )
+    }
+
+    /// The episodes one after another on `env`, progress told at every step.
+    fn in_turn(
+        &self,
+        controller: &mut NmpcController,
+        env: &mut dyn Env,
+        observer: &mut dyn Observer,
+    ) -> Result<Vec<Episode>> {
+        let steps = self.config.episode_steps;
+        (0..self.config.episodes_per_trial)
+            .map(|e| {
+                let run_e = self.episode(controller, env, e, |step| {
+                    episode_progress(observer, "ε-greedy", step, steps)
+                })?;
+                Ok(run_e.episode)
             })
-            .collect();
-        for run_e in done {
-            fresh.push(run_e?.episode);
-        }
-        episode_progress(
-            observer,
-            "ε-greedy episodes",
-            fresh.len() * steps,
-            n * steps,
-        )?;
+            .collect()
     }
-    Ok(fresh)
-}
 
-/// Episode `e` of `trial`'s ε-greedy episodes, from its own streams.
-#[allow(clippy::too_many_arguments)]
-fn data_episode(
-    config: &LearnConfig,
-    state: &RunState,
-    ddm: &Ddm,
-    controller: &mut NmpcController,
-    env: &mut dyn Env,
-    trial: usize,
-    e: usize,
-    on_step: impl FnMut(usize) -> Result<()>,
-) -> Result<ControlledEpisode> {
-    controlled_episode(
-        env,
-        ddm,
-        controller,
-        config.episode_steps,
-        &mut state.rng(Stream::Explore, trial, e as u64),
-        &mut state.rng(Stream::Start, trial, e as u64),
-        on_step,
-    )
+    /// The episodes in rounds of one per replica, run on the cores at once; progress is told
+    /// after each round, in steps of all the trial's episodes.
+    fn side_by_side(
+        &self,
+        controller: &NmpcController,
+        replicas: &mut [Box<dyn Env>],
+        observer: &mut dyn Observer,
+    ) -> Result<Vec<Episode>> {
+        use rayon::prelude::*;
+        let (n, steps) = (self.config.episodes_per_trial, self.config.episode_steps);
+        let mut fresh = Vec::with_capacity(n);
+        let indices: Vec<usize> = (0..n).collect();
+        for round in indices.chunks(replicas.len()) {
+            let done: Vec<Result<ControlledEpisode>> = round
+                .par_iter()
+                .zip(replicas.par_iter_mut())
+                .map(|(&e, env)| self.episode(&mut controller.clone(), env.as_mut(), e, |_| Ok(())))
+                .collect();
+            for run_e in done {
+                fresh.push(run_e?.episode);
+            }
+            episode_progress(
+                observer,
+                "ε-greedy episodes",
+                fresh.len() * steps,
+                n * steps,
+            )?;
+        }
+        Ok(fresh)
+    }
 }
 
 /// The greedy (ε = 0) controller of a model with the settings `nmpc`: latent NMPC toward
