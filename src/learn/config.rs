@@ -37,7 +37,7 @@ fn fast_training(preset: Preset) -> TrainConfig {
 /// (`train.lr_final`), after probes of 250, reach nearly the same validation loss in half the
 /// time (20.8 and 13.4 against 20.0 and 13.3 on the data seed 1's trials 2 and 4 train on), and
 /// with solves of 40 iterations gave earlier first successes (seeds 1–5: trials 2, 3, 3, 2, 2
-/// against 3, 3, 3, 2, 3) in 3 min 24 s a run instead of about 6½ minutes. But its controllers
+/// against 3, 3, 3, 2, 3) in 3 min 24 s a run instead of about 6 min 40 s. But its controllers
 /// are less reliable: replayed from 20 controller seeds each, the trial-7 models of seeds 1–10
 /// failed 60 of 200 episodes from rest, against 7 of 200 with these settings, and on seeds
 /// 6–10 the trials after a first success stayed solved 13 times of 18, against 19 of 20
