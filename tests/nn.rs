@@ -5,7 +5,7 @@
 use p2t::nn::{Adam, AdamConfig, Mlp, MlpWorkspace};
 use proptest::prelude::*;
 use proptest::test_runner::FileFailurePersistence;
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
@@ -199,6 +199,52 @@ fn adam_minimises_a_quadratic() {
         (p[0] - 1.0).abs() < 1e-3 && (p[1] + 0.5).abs() < 1e-3,
         "{p:?}"
     );
+}
+
+/// A minibatch's halves go to Adam apart and are summed as they are read: over pieces and
+/// tensors of several sizes, the weights must be exactly those of adding them first.
+#[test]
+fn adam_on_two_gradient_halves_is_adam_on_their_sum() {
+    let sizes = [3usize, 20_000, 1];
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let mut draw = |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-1.0..1.0)).collect() };
+    let start: Vec<Vec<f32>> = sizes.iter().map(|&n| draw(n)).collect();
+    let halves: Vec<[Vec<f32>; 2]> = (0..5)
+        .map(|_| [draw(sizes.iter().sum()), draw(sizes.iter().sum())])
+        .collect();
+    let split = |flat: &[f32]| -> Vec<Vec<f32>> {
+        let mut at = 0;
+        sizes
+            .iter()
+            .map(|&n| {
+                at += n;
+                flat[at - n..at].to_vec()
+            })
+            .collect()
+    };
+    let config = AdamConfig::default();
+    let (mut summed, mut added) = (start.clone(), start);
+    let (mut adam_summed, mut adam_added) = (Adam::new(config, 20_004), Adam::new(config, 20_004));
+    for [a, b] in &halves {
+        let (a, b) = (split(a), split(b));
+        let tensors = summed.iter_mut().zip(a.iter().zip(&b));
+        adam_summed.update_summed(
+            tensors.map(|(p, (a, b))| (p.as_mut_slice(), a.as_slice(), b.as_slice())),
+        );
+        let sums: Vec<Vec<f32>> = a
+            .iter()
+            .zip(&b)
+            .map(|(a, b)| a.iter().zip(b).map(|(a, b)| a + b).collect())
+            .collect();
+        adam_added.update(
+            added
+                .iter_mut()
+                .zip(&sums)
+                .map(|(p, g)| (p.as_mut_slice(), g.as_slice())),
+        );
+    }
+    assert_eq!(summed, added);
+    assert_eq!(adam_summed.steps(), 5);
 }
 
 #[test]

@@ -156,13 +156,6 @@ impl DdmNets {
     pub fn fill_zero(&mut self) {
         self.nets_mut().into_iter().for_each(Mlp::fill_zero);
     }
-
-    /// `self += other`, network by network.
-    pub fn add_assign(&mut self, other: &DdmNets) {
-        for (a, b) in self.nets_mut().into_iter().zip(other.nets()) {
-            a.add_assign(b);
-        }
-    }
 }
 
 /// A deep dynamical model: frames are projected by a fixed [`Pca`], encoded to low-dimensional

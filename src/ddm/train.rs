@@ -342,13 +342,15 @@ pub fn train<R: Rng + ?Sized>(
                     step + 1
                 )));
             }
-            let [first, second] = &mut workers;
-            let grad = &mut first.grad;
-            if minibatch.len() > 1 {
-                grad.add_assign(&second.grad);
-            }
+            let [first, second] = &workers;
             adam.set_lr(config.lr_at(step));
-            adam.update(ddm.nets.tensors_mut().zip(grad.tensors()));
+            if minibatch.len() > 1 {
+                let halves = first.grad.tensors().zip(second.grad.tensors());
+                let tensors = ddm.nets.tensors_mut().zip(halves);
+                adam.update_summed(tensors.map(|(p, (a, b))| (p, a, b)));
+            } else {
+                adam.update(ddm.nets.tensors_mut().zip(first.grad.tensors()));
+            }
             step += 1;
             epoch_sum = epoch_sum.add(&terms);
             epoch_triples += minibatch.len();

@@ -97,35 +97,36 @@ impl Adam {
     /// One update `θ ← θ − lr · m̂ / (√v̂ + eps)` of every `(parameters, gradient)` pair, with
     /// bias-corrected moments. The pairs must cover exactly the `n_params` of [`Adam::new`].
     pub fn update<'a>(&mut self, tensors: impl IntoIterator<Item = (&'a mut [f32], &'a [f32])>) {
+        self.update_pieces(tensors.into_iter().map(|(p, g)| (p, g, None)));
+    }
+
+    /// As [`Adam::update`] with the gradient `a + b` of each `(parameters, a, b)`, summed as
+    /// it is read: a minibatch's halves, computed apart, need no pass of their own to be
+    /// added (it was a twelfth of a two-link step). The same numbers as adding `b` to `a`
+    /// first.
+    pub fn update_summed<'a>(
+        &mut self,
+        tensors: impl IntoIterator<Item = (&'a mut [f32], &'a [f32], &'a [f32])>,
+    ) {
+        self.update_pieces(tensors.into_iter().map(|(p, a, b)| (p, a, Some(b))));
+    }
+
+    fn update_pieces<'a>(
+        &mut self,
+        tensors: impl Iterator<Item = (&'a mut [f32], &'a [f32], Option<&'a [f32]>)>,
+    ) {
         self.step += 1;
-        let AdamConfig {
-            lr,
-            beta1,
-            beta2,
-            eps,
-            weight_decay,
-        } = self.config;
-        let shrink = 1.0 - lr * weight_decay;
-        let t = self.step as i32;
-        let correction1 = 1.0 - beta1.powi(t);
-        let correction2 = 1.0 - beta2.powi(t);
-        let step_size = lr / correction1;
-        let inv_sqrt_c2 = 1.0 / correction2.sqrt();
-        let coefficients = Coefficients {
-            beta1,
-            beta2,
-            eps,
-            shrink,
-            step_size,
-            inv_sqrt_c2,
-        };
+        let coefficients = self.coefficients();
         // Pieces of at most `PIECE` parameters, updated on all cores: every parameter's update
         // reads only its own gradient and moments, so the split changes no number.
         const PIECE: usize = 8192;
         let mut pieces = Vec::new();
         let (mut m_rest, mut v_rest) = (self.m.as_mut_slice(), self.v.as_mut_slice());
-        for (params, grads) in tensors {
+        for (params, grads, more) in tensors {
             assert_eq!(params.len(), grads.len(), "adam: tensor and gradient sizes");
+            if let Some(more) = more {
+                assert_eq!(more.len(), grads.len(), "adam: gradient halves' sizes");
+            }
             assert!(
                 params.len() <= m_rest.len(),
                 "adam: parameters exceed the state"
@@ -133,16 +134,44 @@ impl Adam {
             let (m, m_tail) = std::mem::take(&mut m_rest).split_at_mut(params.len());
             let (v, v_tail) = std::mem::take(&mut v_rest).split_at_mut(params.len());
             (m_rest, v_rest) = (m_tail, v_tail);
+            let more = more.map(|more| more.chunks(PIECE));
+            let mut more = more.into_iter().flatten();
             let chunks = params
                 .chunks_mut(PIECE)
                 .zip(grads.chunks(PIECE))
                 .zip(m.chunks_mut(PIECE).zip(v.chunks_mut(PIECE)));
-            pieces.extend(chunks.map(|((p, g), (m, v))| (p, g, m, v)));
+            for ((p, g), (m, v)) in chunks {
+                pieces.push((p, g, more.next(), m, v));
+            }
         }
         assert!(m_rest.is_empty(), "adam: parameters do not cover the state");
         pieces
             .into_par_iter()
-            .for_each(|(p, g, m, v)| update_tensor(p, g, (m, v), coefficients));
+            .for_each(|(p, g, more, m, v)| match more {
+                None => update_tensor(p, g, (m, v), coefficients),
+                Some(more) => update_tensor_summed(p, (g, more), (m, v), coefficients),
+            });
+    }
+
+    fn coefficients(&self) -> Coefficients {
+        let AdamConfig {
+            lr,
+            beta1,
+            beta2,
+            eps,
+            weight_decay,
+        } = self.config;
+        let t = self.step as i32;
+        let correction1 = 1.0 - beta1.powi(t);
+        let correction2 = 1.0 - beta2.powi(t);
+        Coefficients {
+            beta1,
+            beta2,
+            eps,
+            shrink: 1.0 - lr * weight_decay,
+            step_size: lr / correction1,
+            inv_sqrt_c2: 1.0 / correction2.sqrt(),
+        }
     }
 }
 
@@ -165,6 +194,14 @@ with_avx2! {
     )
 }
 
+with_avx2! {
+    /// [`update_tensor`] of the gradient `a + b`.
+    fn update_tensor_summed => update_tensor_summed_avx2, update_tensor_summed_impl(
+        params: &mut [f32], grads: (&[f32], &[f32]), moments: (&mut [f32], &mut [f32]),
+        c: Coefficients,
+    )
+}
+
 #[inline(always)]
 fn update_tensor_impl(
     params: &mut [f32],
@@ -173,8 +210,25 @@ fn update_tensor_impl(
     c: Coefficients,
 ) {
     for (((p, &g), m), v) in params.iter_mut().zip(grads).zip(m).zip(v) {
-        *m = c.beta1 * *m + (1.0 - c.beta1) * g;
-        *v = c.beta2 * *v + (1.0 - c.beta2) * g * g;
-        *p = *p * c.shrink - c.step_size * *m / (v.sqrt() * c.inv_sqrt_c2 + c.eps);
+        update_one(p, g, (m, v), c);
     }
+}
+
+#[inline(always)]
+fn update_tensor_summed_impl(
+    params: &mut [f32],
+    (a, b): (&[f32], &[f32]),
+    (m, v): (&mut [f32], &mut [f32]),
+    c: Coefficients,
+) {
+    for ((((p, &a), &b), m), v) in params.iter_mut().zip(a).zip(b).zip(m).zip(v) {
+        update_one(p, a + b, (m, v), c);
+    }
+}
+
+#[inline(always)]
+fn update_one(p: &mut f32, g: f32, (m, v): (&mut f32, &mut f32), c: Coefficients) {
+    *m = c.beta1 * *m + (1.0 - c.beta1) * g;
+    *v = c.beta2 * *v + (1.0 - c.beta2) * g * g;
+    *p = *p * c.shrink - c.step_size * *m / (v.sqrt() * c.inv_sqrt_c2 + c.eps);
 }

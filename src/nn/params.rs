@@ -41,12 +41,4 @@ impl Mlp {
         }
         Ok(())
     }
-
-    /// `self += other` elementwise, for networks of the same shape (summing gradients).
-    pub fn add_assign(&mut self, other: &Mlp) {
-        debug_assert_eq!(self.sizes(), other.sizes());
-        for (a, b) in self.tensors_mut().zip(other.tensors()) {
-            a.iter_mut().zip(b).for_each(|(a, b)| *a += b);
-        }
-    }
 }
