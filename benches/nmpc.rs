@@ -281,7 +281,7 @@ fn closed_loop(c: &mut Criterion) {
                 b.iter_custom(|iters| {
                     let mut solving = Duration::ZERO;
                     for _ in 0..iters {
-                        if step % 100 == 0 {
+                        if step.is_multiple_of(100) {
                             env.set_state(&rest).expect("reset");
                             controller.reset();
                             z_prev = None;

@@ -10,7 +10,7 @@
 
 use faer::{Mat, Side};
 
-use crate::nn::sgemm;
+use crate::nn::sgemm_f32;
 use crate::{Error, Result};
 
 /// A fitted projection `y = C (x − μ)` with orthonormal rows `C` (`k × d`) and its inverse
@@ -41,7 +41,7 @@ impl Pca {
     /// Fits on `frames` together with `extra` frames (e.g. the target frame, §8), both
     /// row-major with `d` values per frame.
     pub fn fit_with_extra(frames: &[f32], extra: &[f32], d: usize, k: usize) -> Result<Self> {
-        if d == 0 || frames.len() % d != 0 || extra.len() % d != 0 {
+        if d == 0 || !frames.len().is_multiple_of(d) || !extra.len().is_multiple_of(d) {
             return Err(Error::invalid(format!(
                 "pca: frame data of {} + {} values is not a whole number of frames of {d}",
                 frames.len(),
@@ -157,7 +157,7 @@ impl Pca {
         assert_eq!(frames.len() % d, 0, "pca: frames of {d} pixels expected");
         let n = frames.len() / d;
         let mut out = vec![0.0f32; n * k];
-        sgemm(
+        sgemm_f32(
             false,
             true,
             (n, d, k),
@@ -186,7 +186,7 @@ impl Pca {
         assert_eq!(y.len() % k, 0, "pca: points of {k} components expected");
         let n = y.len() / k;
         let mut out: Vec<f32> = self.mean.repeat(n);
-        sgemm(
+        sgemm_f32(
             false,
             false,
             (n, k, d),

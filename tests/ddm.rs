@@ -8,7 +8,7 @@ use p2t::ddm::{
 };
 use p2t::env::{make_env, Preset};
 use p2t::learn::LearnConfig;
-use p2t::nn::Mlp;
+use p2t::nn::{Mlp, MlpWorkspace};
 use p2t::pca::Pca;
 use proptest::prelude::*;
 use proptest::test_runner::FileFailurePersistence;
@@ -205,6 +205,85 @@ proptest! {
         }
         prop_assert!(disagree * 20 <= flat.len().max(20), "{disagree} of {} parameters disagree", flat.len());
     }
+}
+
+/// The two-link nets' products are large enough for the tile units where the CPU has them
+/// (`p2t info` says which kernels run). Their passes must still match an f64 reference to
+/// f32-like accuracy: the decoder's frames from a batch of features within 3e-5 of their size
+/// (bf16 operands alone carry 2⁻⁹ ≈ 2e-3 of each value), and the joint gradient the reference loss's
+/// directional derivative.
+#[test]
+fn the_two_link_nets_passes_and_gradient_match_the_f64_reference() {
+    let config = DdmConfig::for_preset(Preset::DoublePendulum);
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let nets = DdmNets::orthogonal(&config, 2, &mut rng);
+    let b = 128;
+    let mut draw = |n: usize, scale: f64| -> Vec<f32> {
+        (0..n)
+            .map(|_| {
+                let v: f64 = StandardNormal.sample(&mut rng);
+                (scale * v) as f32
+            })
+            .collect()
+    };
+    let features = draw(2 * b * config.z_dim, 1.0);
+    let mut workspace = MlpWorkspace::new();
+    let decoded = nets
+        .decoder()
+        .forward_batch(&features, 2 * b, &mut workspace);
+    for (z, frame) in features
+        .chunks(config.z_dim)
+        .zip(decoded.chunks(config.pca_dim))
+    {
+        let z: Vec<f64> = z.iter().map(|&v| v as f64).collect();
+        let want = forward_f64(nets.decoder(), &z);
+        let got: Vec<f64> = frame.iter().map(|&v| v as f64).collect();
+        let relative = (sq(&got, &want) / sq(&want, &vec![0.0; want.len()])).sqrt();
+        assert!(
+            relative < 3e-5,
+            "decoded frame off by {relative:.1e} of its size"
+        );
+    }
+
+    let frames = draw(3 * b * config.pca_dim, 1.0);
+    let controls = draw(b * 2, 0.5);
+    let batch = TripleBatch {
+        len: b,
+        frames: &frames,
+        controls: &controls,
+    };
+    let options = LossOptions {
+        alpha: 1.0,
+        stop_gradient_target: false,
+    };
+    let mut grad = nets.zeros_like();
+    JointLoss::new().evaluate(&nets, batch, options, Some((&mut grad, 1.0 / b as f32)));
+    let direction = draw(nets.params_flat().len(), 1.0);
+    let flat = nets.params_flat();
+    let along = |t: f64| {
+        let moved: Vec<f32> = flat
+            .iter()
+            .zip(&direction)
+            .map(|(p, d)| p + (t as f32) * d)
+            .collect();
+        let mut probe = nets.clone();
+        probe.set_params_flat(&moved).unwrap();
+        joint_loss_f64(&probe, &probe, &batch, 1.0, false)
+    };
+    // Small enough that few ReLUs change sides, large against the weights' f32 spacing.
+    let step = 1e-5;
+    let numeric = (along(step) - along(-step)) / (2.0 * step);
+    let analytic: f64 = grad
+        .params_flat()
+        .iter()
+        .zip(&direction)
+        .map(|(g, d)| *g as f64 * *d as f64)
+        .sum();
+    let relative = (numeric - analytic).abs() / numeric.abs();
+    assert!(
+        relative < 1e-3,
+        "directional derivative {analytic} against {numeric}: {relative:.1e}"
+    );
 }
 
 #[test]

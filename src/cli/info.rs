@@ -69,6 +69,10 @@ pub fn run(args: Args) -> Result<()> {
     );
     println!("training      {}", training_budget(&learn.train));
     println!(
+        "matmul        {}",
+        crate::nn::MatmulKernels::in_use().describe()
+    );
+    println!(
         "controller    NMPC over K = {} periods ({} s), λ = {}, at most {} L-BFGS-B iterations per solve",
         learn.nmpc.horizon,
         learn.nmpc.horizon as f64 * c.dt,

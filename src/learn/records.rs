@@ -9,6 +9,7 @@ use super::score::{max_angles_deg, EpisodeScore};
 use crate::data::Dataset;
 use crate::ddm::{Ddm, LossTerms, TrainReport};
 use crate::env::Measure;
+use crate::nn::MatmulKernels;
 
 /// One controlled trial: the model trained on everything before it, and its greedy test.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -212,6 +213,11 @@ pub struct Summary {
     pub final_score: Option<f64>,
     /// Wall time of the whole run (summed over resumed parts), seconds.
     pub wall_seconds: f64,
+    /// The kernels that ran the networks' large products in the process that wrote this
+    /// (`tiles` or `fma`, [`MatmulKernels`]): the same seed gives the same numbers on the
+    /// same kernels.
+    #[serde(default)]
+    pub matmul: Option<String>,
 }
 
 impl Summary {
@@ -250,6 +256,7 @@ impl Summary {
             env_steps_to_success: first.map(|r| r.env_steps),
             final_score: records.last().map(|r| r.score),
             wall_seconds,
+            matmul: Some(MatmulKernels::in_use().name().to_string()),
         }
     }
 }

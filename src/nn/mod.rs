@@ -9,6 +9,8 @@
 //! - flat parameter views for optimisers, checkpoints and gradient checks.
 
 mod adam;
+#[cfg(target_arch = "x86_64")]
+mod amx;
 mod batch;
 mod gemm;
 mod init;
@@ -19,6 +21,7 @@ mod simd;
 
 pub use adam::{Adam, AdamConfig};
 pub use batch::MlpWorkspace;
-pub(crate) use gemm::sgemm;
+pub(crate) use gemm::sgemm_f32;
+pub use gemm::MatmulKernels;
 pub use init::orthogonal_matrix;
 pub use mlp::{Linear, Mlp};
