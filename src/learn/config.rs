@@ -28,24 +28,38 @@ fn fast_training(preset: Preset) -> TrainConfig {
     }
 }
 
-/// The loop's training of the other presets: the paper's step size, 10 000 steps, probes of
-/// 1 000. The fast settings cost them what they need: under gravity the first successes of
-/// seeds 1–5 fell from trials 3, 3, 3, 5, 3 to 6, 8, 5, 8, 4, and on the double pendulum
-/// seeds 1 and 5 first succeeded at trial 3 instead of 2, and seed 4 not by trial 3.
-///
-/// On the double pendulum, 5 000 steps at 3e-3 falling along a half cosine to 2 % of it
-/// (`train.lr_final`), after probes of 250, reach nearly the same validation loss in half the
-/// time (20.8 and 13.4 against 20.0 and 13.3 on the data seed 1's trials 2 and 4 train on), and
-/// with solves of 40 iterations gave earlier first successes (seeds 1–5: trials 2, 3, 3, 2, 2
-/// against 3, 3, 3, 2, 3) in 3 min 24 s a run instead of about 6 min 40 s. But its controllers
-/// are less reliable: replayed from 20 controller seeds each, the trial-7 models of seeds 1–10
-/// failed 60 of 200 episodes from rest, against 7 of 200 with these settings, and on seeds
-/// 6–10 the trials after a first success stayed solved 13 times of 18, against 19 of 20
-/// (`studies/double_training.toml`, `studies/double_seeds_6_10.toml`; README, "The double
-/// pendulum"). A controller that keeps working comes first.
+/// The loop's training under gravity (`pendulum-gravity`, `pendulum-swingup`): the paper's
+/// step size, 10 000 steps, probes of 1 000. The fast settings cost them what they need:
+/// under gravity the first successes of seeds 1–5 fell from trials 3, 3, 3, 5, 3 to 6, 8, 5,
+/// 8, 4.
 fn full_training(preset: Preset) -> TrainConfig {
     TrainConfig {
         max_steps: 10_000,
+        ..TrainConfig::for_preset(preset)
+    }
+}
+
+/// The double pendulum's training: the paper's step size for 7 500 steps after probes of 250.
+///
+/// With the FMA kernels it had 10 000 steps after probes of 1 000 (first successes of seeds
+/// 1–5 at trials 3, 3, 3, 2, 3; 21 of 21 later trials within 10°; replayed from 20 controller
+/// seeds each, the trial-7 models failed 6 of 100 episodes from rest). On the tile units
+/// (design §5), probes of 250 gave 3, 3, 3, 3, 3, 19 of 20 and 0 of 100, and 7 500 steps after
+/// them 2, 3, 3, 3, 3, 21 of 21 and 1 of 100, in a run of 3 min 18–24 s instead of about 6
+/// (`studies/double_steps.toml`; README, "The double pendulum"). The final errors grew a
+/// little (0.3–1.3° against 0.2–0.8°).
+///
+/// Not the fast settings' doubled step size: 5 000 steps at 3e-3 falling along a half cosine
+/// to 2 % of it (`train.lr_final`) nearly matched 10 000 steps' validation loss (20.8 and 13.4
+/// against 20.0 and 13.3 on the data seed 1's trials 2 and 4 train on) and succeeded earlier,
+/// but its controllers were less reliable: the trial-7 models of seeds 1–10 failed 60 of 200
+/// replays against 7 of 200, and on seeds 6–10 the trials after a first success stayed
+/// solved 13 times of 18 against 19 of 20 (`studies/double_training.toml`,
+/// `studies/double_seeds_6_10.toml`). A controller that keeps working comes first.
+fn double_training(preset: Preset) -> TrainConfig {
+    TrainConfig {
+        max_steps: 7_500,
+        init_probe_steps: 250,
         ..TrainConfig::for_preset(preset)
     }
 }
@@ -168,7 +182,8 @@ impl LearnConfig {
             },
             train: match preset {
                 Preset::Pendulum => fast_training(preset),
-                _ => full_training(preset),
+                Preset::DoublePendulum => double_training(preset),
+                Preset::PendulumGravity | Preset::PendulumSwingup => full_training(preset),
             },
             nmpc: NmpcConfig::for_preset(preset),
         }
