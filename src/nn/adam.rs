@@ -101,9 +101,8 @@ impl Adam {
     }
 
     /// As [`Adam::update`] with the gradient `a + b` of each `(parameters, a, b)`, summed as
-    /// it is read: a minibatch's halves, computed apart, need no pass of their own to be
-    /// added (it was a twelfth of a two-link step). The same numbers as adding `b` to `a`
-    /// first.
+    /// it is read: a minibatch's halves, computed apart, need no pass of their own over every
+    /// weight to be added. The same numbers as adding `b` to `a` first.
     pub fn update_summed<'a>(
         &mut self,
         tensors: impl IntoIterator<Item = (&'a mut [f32], &'a [f32], &'a [f32])>,

@@ -106,8 +106,37 @@ pub(crate) fn gemm(
         n.next_multiple_of(2 * TILE),
     );
     SCRATCH.with_borrow_mut(|s| {
-        pack_a(trans_a, (m, k), (mp, kp), a, &mut s.a_hi, &mut s.a_lo);
-        pack_b(trans_b, (k, n), (kp, np), b, &mut s.b_hi, &mut s.b_lo);
+        // `op(A)` (`m × k`) into 16 × 32 tiles, tile `(row block i, k block q)` at
+        // `(i · kp/32 + q) · 512`.
+        let a = Operand {
+            values: a,
+            outer: m,
+            k,
+            outer_major: !trans_a,
+        };
+        pack(
+            a,
+            (mp, kp),
+            [a_tile_rows, a_tile_columns],
+            &mut s.a_hi,
+            &mut s.a_lo,
+        );
+        // `op(B)` (`k × n`) into pair-interleaved tiles: tile `(column block j, k block q)` at
+        // `(j · kp/32 + q) · 512` holds, at `r · 32 + c · 2 + p`, the value at row
+        // `q · 32 + 2r + p` and column `j · 16 + c`.
+        let b = Operand {
+            values: b,
+            outer: n,
+            k,
+            outer_major: trans_b,
+        };
+        pack(
+            b,
+            (np, kp),
+            [b_tile_columns, b_tile_rows],
+            &mut s.b_hi,
+            &mut s.b_lo,
+        );
         let operands = Packed {
             a_hi: &s.a_hi,
             a_lo: &s.a_lo,
@@ -126,47 +155,6 @@ fn ensure_len(buffer: &mut Vec<u16>, len: usize) {
     if buffer.len() < len {
         buffer.resize(len, 0);
     }
-}
-
-/// `op(A)` (`m × k`) into 16 × 32 tiles, tile `(row block i, k block q)` at
-/// `(i · kp/32 + q) · 512`, as `hi` and `lo` parts.
-fn pack_a(
-    trans: bool,
-    (m, k): (usize, usize),
-    (mp, kp): (usize, usize),
-    a: &[f32],
-    hi: &mut Vec<u16>,
-    lo: &mut Vec<u16>,
-) {
-    let writers: TileWriters = [a_tile_rows, a_tile_columns];
-    let operand = Operand {
-        values: a,
-        outer: m,
-        k,
-        outer_major: !trans,
-    };
-    pack(operand, (mp, kp), writers, hi, lo);
-}
-
-/// `op(B)` (`k × n`) into pair-interleaved tiles: tile `(column block j, k block q)` at
-/// `(j · kp/32 + q) · 512` holds, at `r · 32 + c · 2 + p`, the value at row `q · 32 + 2r + p`
-/// and column `j · 16 + c`.
-fn pack_b(
-    trans: bool,
-    (k, n): (usize, usize),
-    (kp, np): (usize, usize),
-    b: &[f32],
-    hi: &mut Vec<u16>,
-    lo: &mut Vec<u16>,
-) {
-    let writers: TileWriters = [b_tile_columns, b_tile_rows];
-    let operand = Operand {
-        values: b,
-        outer: n,
-        k,
-        outer_major: trans,
-    };
-    pack(operand, (np, kp), writers, hi, lo);
 }
 
 /// One operand as stored: `outer × k` values (the rows of `op(A)`, the columns of `op(B)`),
@@ -383,13 +371,16 @@ impl TileConfig {
 unsafe fn multiply_packed(p: &Packed<'_>, (m, n): (usize, usize), accumulate: bool, c: &mut [f32]) {
     const BLOCK: usize = 2 * TILE;
     let (mp, np) = (m.next_multiple_of(BLOCK), n.next_multiple_of(BLOCK));
-    let tiles = p.kq * TILE_LEN;
-    assert!(p.a_hi.len() >= mp / TILE * tiles && p.b_hi.len() >= np / TILE * tiles);
-    assert!(p.a_lo.len() >= mp / TILE * tiles && p.b_lo.len() >= np / TILE * tiles);
+    // The values of one panel: the `kq` tiles of a 16-row (A) or 16-column (B) block.
+    let panel_len = p.kq * TILE_LEN;
+    assert!(p.a_hi.len() >= mp / TILE * panel_len && p.b_hi.len() >= np / TILE * panel_len);
+    assert!(p.a_lo.len() >= mp / TILE * panel_len && p.b_lo.len() >= np / TILE * panel_len);
     assert!(c.len() >= m * n);
     let config = TileConfig::sixteen_by_sixty_four();
     asm!("ldtilecfg [{}]", in(reg) config.0.as_ptr(), options(nostack, readonly));
-    let mut edge = [0.0f32; BLOCK * BLOCK];
+    // A block of C has the size of a padded source block, so `edge_block` fills both.
+    const _: () = assert!(BLOCK == KBLOCK);
+    let mut edge = [0.0f32; KBLOCK * KBLOCK];
     for mb in (0..mp).step_by(BLOCK) {
         for nb in (0..np).step_by(BLOCK) {
             let (rows, cols) = ((m - mb).min(BLOCK), (n - nb).min(BLOCK));
@@ -397,12 +388,10 @@ unsafe fn multiply_packed(p: &Packed<'_>, (m, n): (usize, usize), accumulate: bo
             let (out, stride) = if whole {
                 (c.as_mut_ptr().add(mb * n + nb), n)
             } else {
-                edge.fill(0.0);
                 if accumulate {
-                    for r in 0..rows {
-                        let from = (mb + r) * n + nb;
-                        edge[r * BLOCK..r * BLOCK + cols].copy_from_slice(&c[from..from + cols]);
-                    }
+                    edge_block(c, n, (mb, nb), (m, n), &mut edge);
+                } else {
+                    edge.fill(0.0);
                 }
                 (edge.as_mut_ptr(), BLOCK)
             };
@@ -423,18 +412,18 @@ unsafe fn multiply_packed(p: &Packed<'_>, (m, n): (usize, usize), accumulate: bo
                     options(nostack, nomem)
                 );
             }
-            let a_at = |part: &[u16], block: usize| part.as_ptr().add(block / TILE * tiles);
+            let panel = |part: &[u16], block: usize| part.as_ptr().add(block / TILE * panel_len);
             let hi = [
-                a_at(p.a_hi, mb),
-                a_at(p.a_hi, mb + TILE),
-                a_at(p.b_hi, nb),
-                a_at(p.b_hi, nb + TILE),
+                panel(p.a_hi, mb),
+                panel(p.a_hi, mb + TILE),
+                panel(p.b_hi, nb),
+                panel(p.b_hi, nb + TILE),
             ];
             let lo = [
-                a_at(p.a_lo, mb),
-                a_at(p.a_lo, mb + TILE),
-                a_at(p.b_lo, nb),
-                a_at(p.b_lo, nb + TILE),
+                panel(p.a_lo, mb),
+                panel(p.a_lo, mb + TILE),
+                panel(p.b_lo, nb),
+                panel(p.b_lo, nb + TILE),
             ];
             accumulate_split(hi, lo, p.kq);
             store_accumulators(c_tiles, stride * 4);

@@ -12,9 +12,9 @@
 //! the FMA kernels took 0.3–1.0 of the tiles' time; from `128 × 256 × 256` to
 //! `256 × 192 × 512` the tiles took 0.53–0.79 of theirs. So a product goes to the tiles when
 //! all three of its dimensions are at least 128: every product of the one-link nets, in
-//! training and evaluation, stays on the FMA kernels and keeps its numbers. Which kernels a process uses is fixed when it starts, and
-//! `P2T_MATMUL=fma` keeps every product on the FMA kernels, for numbers that match a machine
-//! without the tile units.
+//! training and evaluation, stays on the FMA kernels and keeps its numbers. Which kernels a
+//! process uses is fixed when it starts, and `P2T_MATMUL=fma` keeps every product on the FMA
+//! kernels, for numbers that match a machine without the tile units.
 
 use faer::linalg::matmul::matmul;
 use faer::{Accum, MatMut, MatRef, Par};
@@ -110,15 +110,12 @@ pub(crate) fn sgemm(
     beta: f32,
     c: &mut [f32],
 ) {
-    check_shapes((m, k, n), a, b, c);
-    if m == 0 || n == 0 {
-        return;
-    }
     #[cfg(target_arch = "x86_64")]
     if alpha == 1.0
         && m.min(k).min(n) >= TILE_DIM
         && MatmulKernels::in_use() == MatmulKernels::Tiles
     {
+        check_shapes((m, k, n), a, b, c);
         return super::amx::gemm(trans_a, trans_b, (m, k, n), a, b, beta_accumulates(beta), c);
     }
     sgemm_f32(trans_a, trans_b, (m, k, n), alpha, a, b, beta, c)
