@@ -9,7 +9,7 @@
 //! The tile units ([`super::amx`]) win only on large products: packing the operands, padding
 //! them to whole tiles and loading the tiles cost a fixed share. On the one-link nets'
 //! products (`192 × 100 × 50`, `64 × 100 × 100`) and the two-link predictor's `64 × 200 × 200`
-//! the FMA kernels took 0.3–1.0 of the tiles' time; from `128 × 256 × 256` to
+//! the FMA kernels took 0.3–1.05 of the tiles' time; from `128 × 256 × 256` to
 //! `256 × 192 × 512` the tiles took 0.53–0.79 of theirs. So a product goes to the tiles when
 //! all three of its dimensions are at least 128: every product of the one-link nets, in
 //! training and evaluation, stays on the FMA kernels and keeps its numbers. Which kernels a
