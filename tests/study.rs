@@ -183,6 +183,24 @@ fn a_killed_study_continues_to_the_same_numbers() {
     assert_eq!(study_numbers(&whole), study_numbers(&out));
 }
 
+/// The study files the README quotes must keep parsing, every setting's configuration
+/// resolving, as the defaults and keys they override change.
+#[test]
+fn every_shipped_study_file_is_valid() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("studies");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|entry| entry.unwrap().path())
+        .filter(|path| path.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 5, "{files:?}");
+    for path in &files {
+        let study = p2t::study::Study::read(path).unwrap_or_else(|e| panic!("{e}"));
+        assert!(!study.settings.is_empty(), "{}", path.display());
+    }
+}
+
 #[test]
 fn bad_studies_are_refused_in_one_line_before_anything_runs() {
     let dir = tempfile::tempdir().unwrap();

@@ -49,6 +49,17 @@ pub struct NmpcConfig {
 /// `pendulum-gravity`, and all by trial 4 on `double-pendulum` (README, `nmpc.max_iter`).
 pub const REAL_TIME_MAX_ITER: usize = 20;
 
+/// The double pendulum's iteration cap: twice [`REAL_TIME_MAX_ITER`].
+///
+/// Its early models need the better-converged plans. Six trial-2 models (seeds 1, 4 and 5 of
+/// two screening runs, each replayed from 10 controller seeds) failed 43 of 60 episodes with
+/// solves of 20, most holding the arm 10–13° off the top, against 17 of 60 with 40 and 15 with
+/// 60. In `p2t learn`, seeds 1–10 first succeeded at trial 2 six times against twice (24
+/// trials to a first success in all, against 29), and 45 of their 46 later trials stayed
+/// within 10° (`studies/double_iterations.toml`; README, "The double pendulum"). A decision
+/// takes about 2 ms more: seed 1's run took 3 min 42 s against 3 min 23 s.
+pub const DOUBLE_PENDULUM_MAX_ITER: usize = 40;
+
 impl Default for NmpcConfig {
     fn default() -> Self {
         let solver = SolverSettings::default();
@@ -85,13 +96,20 @@ impl NmpcConfig {
     /// with K = 8 seeds 1–5 first succeed at trials 2, 3, 2, 5, 2 and all 36 later trials stay
     /// below 1.2°, where with K = 15 they first succeed at 4, 4, 4, 8, 3 and 4 of 27 later
     /// trials lose the top (`studies/gravity_horizon.toml`).
+    ///
+    /// `double-pendulum` solves for up to [`DOUBLE_PENDULUM_MAX_ITER`] iterations instead of
+    /// 20: its early models hold the arm up only with the better-converged plans.
     pub fn for_preset(preset: Preset) -> Self {
         match preset {
             Preset::PendulumSwingup | Preset::PendulumGravity => NmpcConfig {
                 horizon: 8,
                 ..NmpcConfig::default()
             },
-            Preset::Pendulum | Preset::DoublePendulum => NmpcConfig::default(),
+            Preset::DoublePendulum => NmpcConfig {
+                max_iter: DOUBLE_PENDULUM_MAX_ITER,
+                ..NmpcConfig::default()
+            },
+            Preset::Pendulum => NmpcConfig::default(),
         }
     }
 

@@ -24,7 +24,7 @@ mod oracle;
 mod problem;
 mod solver;
 
-pub use config::{NmpcConfig, REAL_TIME_MAX_ITER};
+pub use config::{NmpcConfig, DOUBLE_PENDULUM_MAX_ITER, REAL_TIME_MAX_ITER};
 pub use controller::{Action, NmpcController, Plan};
 pub use mlp_model::{MlpPredictor, MlpTape};
 pub use model::LatentModel;

@@ -44,11 +44,13 @@ fn full_training(preset: Preset) -> TrainConfig {
 /// With the FMA kernels it had 10 000 steps after probes of 1 000 (first successes of seeds
 /// 1–5 at trials 3, 3, 3, 2, 3; 21 of 21 later trials within 10°; replayed from 20 controller
 /// seeds each, the trial-7 models failed 6 of 100 episodes from rest). On the tile units
-/// (design §5), probes of 250 gave 3, 3, 3, 3, 3, 19 of 20 and 0 of 100, and 7 500 steps after
-/// them 2, 3, 3, 3, 3, 21 of 21 and 1 of 100, in a run of 3 min 18–24 s instead of about 6
-/// (`studies/double_steps.toml`; README, "The double pendulum"). Their final errors grew a
-/// little (0.3–1.3° against 0.2–0.8°); on the FMA kernels the same settings gave 3, 3, 2, 2, 4,
-/// 21 of 21, 0 of 100 and final errors of 0.2–0.6°, in 4 min 18 s a run.
+/// (design §5), with those solves of 20, probes of 250 gave 3, 3, 3, 3, 3, 19 of 20 and 0 of
+/// 100, and 7 500 steps after them 2, 3, 3, 3, 3, 21 of 21 and 1 of 100, in a run of 3 min
+/// 18–24 s instead of about 6 (`studies/double_steps.toml`; README, "The double pendulum").
+/// Their final errors grew a little (0.3–1.3° against 0.2–0.8°); on the FMA kernels the same
+/// settings gave 3, 3, 2, 2, 4, 21 of 21, 0 of 100 and final errors of 0.2–0.6°, in 4 min
+/// 18 s a run. The preset now solves for up to 40 iterations
+/// ([`DOUBLE_PENDULUM_MAX_ITER`](crate::control::DOUBLE_PENDULUM_MAX_ITER)).
 ///
 /// Not the fast settings' doubled step size: 5 000 steps at 3e-3 falling along a half cosine
 /// to 2 % of it (`train.lr_final`) nearly matched 10 000 steps' validation loss (20.8 and 13.4
