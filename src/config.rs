@@ -26,6 +26,18 @@ pub fn to_toml<T: Serialize>(value: &T) -> Result<String> {
         .map_err(|e| Error::invalid(format!("cannot write configuration: {e}")))
 }
 
+/// Writes an `f32` setting as the shortest decimal that reads back to it: `lr = 0.002` in
+/// `config.toml`, not `0.0020000000949949026`, the `f64` nearest the `f32`, so that the file
+/// shows the numbers as a person types them. (The field deserialises as ever: the `f32`
+/// nearest 0.002 is the value written.)
+pub(crate) fn f32_as_typed<S: serde::Serializer>(
+    value: &f32,
+    serializer: S,
+) -> std::result::Result<S::Ok, S::Error> {
+    let typed = value.to_string().parse().unwrap_or(f64::from(*value));
+    serializer.serialize_f64(typed)
+}
+
 /// Applies `key=value` overrides (dotted keys for nested tables, e.g. `train.batch_size=64`).
 pub fn apply_overrides<T: Serialize + DeserializeOwned>(
     base: &T,
@@ -171,5 +183,30 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("key=value"), "{err}");
+    }
+
+    #[test]
+    fn f32_settings_are_written_as_typed_and_read_back_to_the_same_value() {
+        let config = crate::learn::LearnConfig::for_preset(crate::env::Preset::Pendulum);
+        let text = to_toml(&config).unwrap();
+        for line in [
+            "lr = 0.002\n",
+            "beta1 = 0.9\n",
+            "beta2 = 0.999\n",
+            "eps = 0.00000001\n",
+        ] {
+            assert!(text.contains(line), "{line:?} not in:\n{text}");
+        }
+        let back: crate::learn::LearnConfig = toml::from_str(&text).unwrap();
+        assert_eq!(back, config);
+        let odd = [
+            "train.lr=0.0003".to_string(),
+            "train.alpha=0.1".into(),
+            "train.eps=3.4e38".into(),
+        ];
+        let edited = apply_overrides(&config, &odd).unwrap();
+        let again: crate::learn::LearnConfig = toml::from_str(&to_toml(&edited).unwrap()).unwrap();
+        assert_eq!(again, edited);
+        assert_eq!(again.train.lr, 0.0003f32);
     }
 }

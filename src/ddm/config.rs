@@ -128,26 +128,33 @@ impl DdmConfig {
 #[serde(deny_unknown_fields)]
 pub struct TrainConfig {
     /// Adam step size.
+    #[serde(serialize_with = "crate::config::f32_as_typed")]
     pub lr: f32,
     /// Adam decay of the gradient mean.
+    #[serde(serialize_with = "crate::config::f32_as_typed")]
     pub beta1: f32,
     /// Adam decay of the squared-gradient mean.
+    #[serde(serialize_with = "crate::config::f32_as_typed")]
     pub beta2: f32,
     /// Adam's stabiliser added to the root of the second moment.
+    #[serde(serialize_with = "crate::config::f32_as_typed")]
     pub eps: f32,
     /// Decoupled weight decay per step, relative to lr (AdamW; 0: the paper's plain Adam).
     /// A regulariser for the few hundred triples of the first trials.
     #[serde(default)]
+    #[serde(serialize_with = "crate::config::f32_as_typed")]
     pub weight_decay: f32,
     /// The step size at `max_steps`, as a fraction of `lr`: the step size falls from `lr` to
     /// `lr · lr_final` along a half cosine over `max_steps` (1: constant, the paper's Adam).
     /// A falling step settles into the minimum the constant one keeps circling, so fewer steps
     /// reach the same validation loss.
     #[serde(default = "default_lr_final")]
+    #[serde(serialize_with = "crate::config::f32_as_typed")]
     pub lr_final: f32,
     /// Triples per minibatch.
     pub batch_size: usize,
     /// Weight α of the latent consistency term L (eq. 6; the paper uses 1).
+    #[serde(serialize_with = "crate::config::f32_as_typed")]
     pub alpha: f32,
     /// Treat the consistency target enc(x_{t+1}) as a constant, so that L trains only the
     /// predictor and the encoder of x_t, x_{t−1} (the authors' own code does this); the paper's
