@@ -13,6 +13,9 @@ Rust; this package gives it to Python:
 - p2t's own systems as Gymnasium environments, ``gymnasium.make("p2t/Pendulum-v0")`` and
   ``"p2t/DoublePendulum-v0"``, ``"p2t/PendulumGravity-v0"``, ``"p2t/CartPoleSwingup-v0"``
   (see :mod:`p2t.envs`);
+- :func:`make`: a well-known environment as p2t makes it (dm_control's tasks through
+  Shimmy, ``pip install "./python[dmc]"``), and :func:`dm_control_pose`, any dm_control task's
+  goal frame from a pose;
 - the pieces for a loop of one's own: :class:`Model` (load a run's model, ``encode``,
   ``predict``, ``decode``), :class:`Controller` (``act(image) -> inputs``, frame by frame)
   and :func:`frame` (an image as the learner sees it).
@@ -31,7 +34,7 @@ _os.environ.setdefault("SDL_NO_SIGNAL_HANDLERS", "1")
 
 from ._p2t import Controller, Model, System, frame  # noqa: E402
 from .envs import register as _register  # noqa: E402
-from .known import KNOWN, pendulum_upright  # noqa: E402
+from .known import KNOWN, dm_control_pose, make, pendulum_upright  # noqa: E402
 from .learning import Run, Seeds, learn, learn_seeds  # noqa: E402
 from .studying import StudyResult, study  # noqa: E402
 
@@ -43,9 +46,11 @@ __all__ = [
     "Seeds",
     "StudyResult",
     "System",
+    "dm_control_pose",
     "frame",
     "learn",
     "learn_seeds",
+    "make",
     "pendulum_upright",
     "study",
 ]

@@ -1,14 +1,17 @@
-"""What p2t knows of well-known Gymnasium environments: how long a decision is held, what the
-goal looks like, and what return counts as success.
+"""What p2t knows of well-known Gymnasium environments: how they are made, how long a decision
+is held, what the goal looks like, and what return counts as success.
 
 An environment not listed here is learned all the same; its caller passes ``frame_skip`` and
-``target`` to :func:`p2t.learn` (and ``success_at`` if it has a success threshold).
+``target`` to :func:`p2t.learn` (and ``success_at`` if it has a success threshold). A
+dm_control task (through Shimmy, ``pip install "./python[dmc]"``) gets its goal frame from
+:func:`dm_control_pose`.
 """
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
-from typing import Callable, Optional, Sequence
+from typing import Any, Callable, Mapping, Optional, Sequence
 
 import gymnasium
 import numpy as np
@@ -31,6 +34,40 @@ def pendulum_upright(env: gymnasium.Env) -> np.ndarray:
     if not isinstance(frame, np.ndarray):
         raise ValueError("Pendulum-v1 must be made with render_mode='rgb_array'")
     return frame
+
+
+def dm_control_pose(qpos: Mapping[str, float]) -> "TargetFunction":
+    """The goal of a dm_control task (made through Shimmy) as a pose: the named joints at the
+    given positions (radians or metres), every joint at rest, the rest as a reset leaves it.
+
+    ``p2t.learn(env, target=p2t.dm_control_pose({"hinge": 0.0}), frame_skip=10)`` learns the
+    pendulum swing-up toward its pole upright; the joint names are those of the task's model
+    (``env.unwrapped._env.physics.named.data.qpos``).
+    """
+
+    def target(env: gymnasium.Env) -> np.ndarray:
+        env.reset(seed=0)
+        try:
+            physics = env.unwrapped._env.physics  # type: ignore[attr-defined]
+        except AttributeError:
+            raise ValueError(
+                "dm_control_pose needs a dm_control task made through Shimmy "
+                "(gymnasium.make('dm_control/…', render_mode='rgb_array'))"
+            ) from None
+        names = list(physics.named.data.qpos.axes.row.names)
+        unknown = [name for name in qpos if name not in names]
+        if unknown:
+            raise ValueError(f"no joint {unknown[0]!r} in this task; its joints: {names}")
+        with physics.reset_context():
+            physics.data.qvel[:] = 0.0
+            for name, value in qpos.items():
+                physics.named.data.qpos[name] = value
+        frame = env.render()
+        if not isinstance(frame, np.ndarray):
+            raise ValueError("the task must be made with render_mode='rgb_array'")
+        return frame
+
+    return target
 
 
 @dataclass(frozen=True)
@@ -62,24 +99,18 @@ PENDULUM_V1_OVERRIDES: tuple[str, ...] = (
     "train.init_probe_steps=1000",
     "model_choice=better-episodes",
 )
-"""How p2t learns Pendulum-v1 (README, "Learn a Gymnasium environment from its pixels").
+"""How p2t learns Pendulum-v1: the learner of ``pendulum-swingup`` with a plan of 6 decisions
+from three starts, keeping the previous model where its data episodes ended nearer the goal;
+each setting and what it was worth: docs/results.md, "Pendulum-v1 from pixels"."""
 
-The learner of p2t's own under-actuated swing-up (``pendulum-swingup``: ±2 N·m against 4.9
-N·m of peak gravity torque, as here ±2 against 5) — random torques held for 5 decisions, the
-target frame in the PCA, the paper's step size for 10 000 steps after probes of 1 000 — with a
-shorter plan still, 6 decisions (1.2 s) instead of 8, solved from three starts (the last plan
-and both constant full torques). Measured over 10 trials, the score being the mean return of
-10 evaluation episodes: the paper's learner (K = 15, 4 000 steps, no held torques) reached
--898 at best on seed 1, and the swing-up's (K = 8, one start) -236 once on seed 1 and -453 on
-seed 2; that seed-1 run's last model, replayed on 10 other starts, scored -571 at K = 8 and
--205 at K = 6. With K = 6 and one start, seeds 1-5 came above -250 at 4 000-10 000 steps;
-with three starts at 3 000-8 000, and nearer it afterwards (mean return of trials 3-10, seeds
-1-5: -299, -317, -322, -283, -372 against -362, -513, -421, -492, -466). Each trial then
-keeps the previous model where its data episodes ended nearer the goal's frame
-(``model_choice=better-episodes``): every seed above -200 (at 3 000-8 000 steps, against four
-seeds), trials 3-10 at -289, -253, -239, -248, -277 and finals -205, -193, -251, -146, -354
-(against -571, -227, -261, -146, -513); ``better-prediction`` never kept the previous model
-here (``studies/pendulum_v1_model_choice.toml``)."""
+DM_CONTROL_MAKE: Mapping[str, Any] = {
+    "render_kwargs": {"width": 64, "height": 64, "camera_id": 0},
+    "max_episode_steps": 1000,
+}
+"""How p2t makes every dm_control task: 64×64 frames from its first camera (MuJoCo's software
+renderer takes about 30 ms a frame at that size), and its 1 000-step episodes as a time limit
+Gymnasium knows, so that p2t's episodes are whole ones (Shimmy sets none; the task ends
+itself)."""
 
 KNOWN: dict[str, Known] = {
     # 0.05 s steps, so 4 per 0.2 s decision; 200 steps (50 decisions) per episode. It names no
@@ -92,9 +123,39 @@ KNOWN: dict[str, Known] = {
         overrides=PENDULUM_V1_OVERRIDES,
         also_at=(-250.0,),
     ),
+    # 0.02 s steps, so 10 per decision; 1 000 steps (100 decisions) per episode; a reward of 1
+    # per step within 8° of upright. 700 is the bar p2t sets itself; MR.Q's median seed first
+    # reaches it at 75 000 steps. Pendulum-v1's learner scores 0 there so far
+    # (docs/peers.md).
+    "dm_control/pendulum-swingup-v0": Known(
+        frame_skip=10,
+        target=dm_control_pose({"hinge": 0.0}),
+        success_at=700.0,
+        overrides=PENDULUM_V1_OVERRIDES,
+        also_at=(500.0,),
+    ),
 }
 
 
 def known(env_id: Optional[str]) -> Optional[Known]:
     """p2t's defaults for ``env_id``, if it is a well-known environment."""
     return KNOWN.get(env_id) if env_id is not None else None
+
+
+def make(env_id: str, **kwargs: Any) -> gymnasium.Env:
+    """``gymnasium.make(env_id, render_mode="rgb_array")`` as p2t learns it; ``kwargs`` go to
+    ``gymnasium.make`` too. A ``dm_control/…`` task is made through Shimmy, whose environments
+    are registered first, with :data:`DM_CONTROL_MAKE` (``kwargs`` win) and MuJoCo rendering
+    headless (``MUJOCO_GL=egl`` unless set)."""
+    if env_id.startswith("dm_control/"):
+        os.environ.setdefault("MUJOCO_GL", "egl")
+        try:
+            import shimmy
+        except ImportError:
+            raise ValueError(
+                f"{env_id} needs dm_control through Shimmy: pip install \"./python[dmc]\" "
+                "(from the repository's root)"
+            ) from None
+        gymnasium.register_envs(shimmy)
+        kwargs = {**DM_CONTROL_MAKE, **kwargs}
+    return gymnasium.make(env_id, render_mode="rgb_array", **kwargs)

@@ -11,7 +11,7 @@ import gymnasium
 import numpy as np
 
 from . import _p2t
-from .known import known
+from .known import known, make
 
 Target = Union[np.ndarray, Callable[[gymnasium.Env], np.ndarray]]
 """The goal: an image as ``env.render()`` returns it, or a function that puts the environment
@@ -62,14 +62,16 @@ def learn(
 
     Args:
         env: a Gymnasium environment made with ``render_mode="rgb_array"`` and a continuous,
-            symmetric ``Box`` action space, or its id (made here). ``None`` continues the run
-            in ``out``, recreating its environment from the id it records.
+            symmetric ``Box`` action space, or its id (made here by :func:`p2t.make`).
+            ``None`` continues the run in ``out``, recreating its environment from the id it
+            records.
         out: the run folder (new or empty, or a run to continue); default
             ``runs/<env>-seed<seed>-<time>``.
         seed: seed of every random stream of the run.
         trials: controlled trials after the random one (default 10).
         frame_skip: environment steps each decision is held for; only decision frames are
-            rendered (default: 4 for Pendulum-v1, whose steps are 0.05 s, else 1).
+            rendered (default: p2t's for a well-known environment, :mod:`p2t.known`, e.g. 4
+            for Pendulum-v1, whose steps are 0.05 s; else 1).
         target: the goal's image, or a function that puts the environment into the goal and
             returns its frame (default: p2t's own for well-known environments, see
             :mod:`p2t.known`).
@@ -99,7 +101,7 @@ def learn(
     if env is None:
         return _continue(out, trials=trials, target=target, quiet=quiet)
     if isinstance(env, str):
-        env = gymnasium.make(env, render_mode="rgb_array")
+        env = make(env)
     env_id = env.spec.id if env.spec is not None else None
     defaults = known(env_id)
     if frame_skip is None:
@@ -201,8 +203,9 @@ def learn_seeds(
     seeds = list(seeds)
     if not seeds:
         raise ValueError("no seeds to run")
-    make = (lambda: gymnasium.make(env, render_mode="rgb_array")) if isinstance(env, str) else env
-    first_env = make()
+    env_id_given = env if isinstance(env, str) else None
+    fresh = (lambda: make(env_id_given)) if env_id_given is not None else env
+    first_env = fresh()
     env_id = first_env.spec.id if first_env.spec is not None else None
     if out is None:
         name = (env_id or type(first_env.unwrapped).__name__).replace("/", "-")
@@ -213,7 +216,7 @@ def learn_seeds(
     for i, seed in enumerate(seeds):
         runs.append(
             learn(
-                first_env if i == 0 else make(),
+                first_env if i == 0 else fresh(),
                 out=out / f"seed-{seed}",
                 seed=seed,
                 trials=trials,
@@ -283,4 +286,4 @@ def recreate(out: Path) -> tuple[gymnasium.Env, str]:
             f"{params['id']} was made with keyword arguments that a run cannot record "
             f"({', '.join(unrecorded)}): pass the environment itself to continue the run"
         )
-    return gymnasium.make(params["id"], render_mode="rgb_array", **kwargs), params["id"]
+    return make(params["id"], **kwargs), params["id"]

@@ -1,6 +1,6 @@
 """Studies: a grid of settings × seeds as one call, on this machine or on a Ray cluster.
 
-A study file (TOML, see ``p2t study --help`` or the README) names a base — a p2t preset
+A study file (TOML, see ``p2t study --help`` or docs/guide.md) names a base — a p2t preset
 (``env = "pendulum"``) or a Gymnasium environment (``gymnasium = "Pendulum-v1"``) — named
 settings of configuration overrides (``[[setting]]``) and an optional ``[grid]``, and the
 seeds. Every setting × seed is one ordinary run folder, ``OUT/<setting>/seed-<N>``, exactly as
@@ -146,11 +146,12 @@ def _check_gymnasium(plan: dict[str, Any]) -> None:
     environment id, each override, the frame skip against the time limit."""
     import gymnasium
 
+    from .known import make
     from .learning import learn
 
     base = plan["base"]
     try:
-        env = gymnasium.make(base["id"], render_mode="rgb_array")
+        env = make(base["id"])
     except gymnasium.error.Error as e:
         raise ValueError(f"gymnasium = {base['id']!r}: {e}") from None
     try:
