@@ -183,7 +183,7 @@ fn a_killed_study_continues_to_the_same_numbers() {
     assert_eq!(study_numbers(&whole), study_numbers(&out));
 }
 
-/// The study files the README quotes must keep parsing, every setting's configuration
+/// The study files the docs quote must keep parsing, every setting's configuration
 /// resolving, as the defaults and keys they override change.
 #[test]
 fn every_shipped_study_file_is_valid() {

@@ -36,7 +36,7 @@ pub enum Command {
     /// Your own system: this command runs p2t's presets. A system of your own (another
     /// crate's simulator, a rig with a camera) plugs into the same loop from Rust: implement
     /// `p2t::env::Env` (a spec, reset, step, render, target_frame) and call
-    /// `p2t::learn::learn` with it; see examples/custom_system.rs and the README's "Bring your
+    /// `p2t::learn::learn` with it; see examples/custom_system.rs and docs/guide.md, "Bring your
     /// own system". Its run folders are the same; `--resume` on one says that p2t cannot
     /// recreate a system made elsewhere.
     Learn(learn::Args),

@@ -58,7 +58,7 @@ pub struct NmpcConfig {
 /// about 25 evaluations, under 1 ms for one link. Replayed on models that succeed, the test
 /// errors stayed within 0.25° (one link) and 0.7° (two links) of the uncapped ones, and in
 /// `p2t learn` (seeds 1–5) the first successes were the same on `pendulum`, earlier on
-/// `pendulum-gravity`, and all by trial 4 on `double-pendulum` (README, `nmpc.max_iter`).
+/// `pendulum-gravity`, and all by trial 4 on `double-pendulum` (docs/results.md, `nmpc.max_iter`).
 pub const REAL_TIME_MAX_ITER: usize = 20;
 
 /// The double pendulum's iteration cap: twice [`REAL_TIME_MAX_ITER`].
@@ -68,7 +68,7 @@ pub const REAL_TIME_MAX_ITER: usize = 20;
 /// solves of 20, most holding the arm 10–13° off the top, against 17 of 60 with 40 and 15 with
 /// 60. In `p2t learn`, seeds 1–10 first succeeded at trial 2 six times against twice (24
 /// trials to a first success in all, against 29), and 45 of their 46 later trials stayed
-/// within 10° (`studies/double_iterations.toml`; README, "The double pendulum"). A decision
+/// within 10° (`studies/double_iterations.toml`; docs/results.md, "The double pendulum"). A decision
 /// takes about 2 ms more: seed 1's run took 3 min 42 s against 3 min 23 s.
 pub const DOUBLE_PENDULUM_MAX_ITER: usize = 40;
 

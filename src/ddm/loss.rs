@@ -26,7 +26,7 @@ impl LossTerms {
         self.reconstruction + self.prediction + alpha * self.consistency
     }
 
-    /// Every term divided by `n` (sums to means).
+    /// Every term times `factor` (with 1/n, sums to means).
     pub fn scaled(&self, factor: f64) -> LossTerms {
         LossTerms {
             reconstruction: self.reconstruction * factor,

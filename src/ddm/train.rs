@@ -1,4 +1,4 @@
-//! Joint training of encoder, decoder and predictor (paper §3.2, eq. 7): Adam on minibatches
+//! Joint training of encoder, decoder and predictor (paper §3.2, eqs. 5–6): Adam on minibatches
 //! of triples, a held-out validation split, early stopping on it, and a hard step cap.
 
 use rand::seq::SliceRandom;

@@ -13,12 +13,8 @@ fn one() -> usize {
 }
 
 /// The loop's training of the one-link arm in the plane (`pendulum`, and a system of one's
-/// own): twice the paper's step size, 4 000 steps, probes of 250.
-///
-/// At 2e-3, 5 000 steps reach the validation loss 1e-3 reaches in 10 000 (`p2t train` on
-/// `pendulum`, 505 and 5 050 frames: 9.6 against 10.1, 4.6 against 4.3); 4 000 steps after
-/// 250-step probes cost 10–15 % of that loss (11.1 and 4.9) and kept `pendulum`'s first
-/// successes (seeds 1–5: trials 2, 1, 1, 1, 1) in a 10-trial run of 25.6 s instead of 112 s.
+/// own): twice the paper's step size, 4 000 steps, probes of 250, for about the paper's loss
+/// at a fifth of the time (design §8.2, "step size and cap"; docs/results.md, the departures).
 fn fast_training(preset: Preset) -> TrainConfig {
     TrainConfig {
         lr: 2e-3,
@@ -29,9 +25,8 @@ fn fast_training(preset: Preset) -> TrainConfig {
 }
 
 /// The loop's training under gravity (`pendulum-gravity`, `pendulum-swingup`): the paper's
-/// step size, 10 000 steps, probes of 1 000. The fast settings cost them what they need:
-/// under gravity the first successes of seeds 1–5 fell from trials 3, 3, 3, 5, 3 to 6, 8, 5,
-/// 8, 4.
+/// step size, 10 000 steps, probes of 1 000; the fast settings cost them their first
+/// successes (design §8.2, "step size and cap").
 fn full_training(preset: Preset) -> TrainConfig {
     TrainConfig {
         max_steps: 10_000,
@@ -39,26 +34,10 @@ fn full_training(preset: Preset) -> TrainConfig {
     }
 }
 
-/// The double pendulum's training: the paper's step size for 7 500 steps after probes of 250.
-///
-/// With the FMA kernels it had 10 000 steps after probes of 1 000 (first successes of seeds
-/// 1–5 at trials 3, 3, 3, 2, 3; 21 of 21 later trials within 10°; replayed from 20 controller
-/// seeds each, the trial-7 models failed 6 of 100 episodes from rest). On the tile units
-/// (design §5), with those solves of 20, probes of 250 gave 3, 3, 3, 3, 3, 19 of 20 and 0 of
-/// 100, and 7 500 steps after them 2, 3, 3, 3, 3, 21 of 21 and 1 of 100, in a run of 3 min
-/// 18–24 s instead of about 6 (`studies/double_steps.toml`; README, "The double pendulum").
-/// Their final errors grew a little (0.3–1.3° against 0.2–0.8°); on the FMA kernels the same
-/// settings gave 3, 3, 2, 2, 4, 21 of 21, 0 of 100 and final errors of 0.2–0.6°, in 4 min
-/// 18 s a run. The preset now solves for up to 40 iterations
-/// ([`DOUBLE_PENDULUM_MAX_ITER`](crate::control::DOUBLE_PENDULUM_MAX_ITER)).
-///
-/// Not the fast settings' doubled step size: 5 000 steps at 3e-3 falling along a half cosine
-/// to 2 % of it (`train.lr_final`) nearly matched 10 000 steps' validation loss (20.8 and 13.4
-/// against 20.0 and 13.3 on the data seed 1's trials 2 and 4 train on) and succeeded earlier,
-/// but its controllers were less reliable: the trial-7 models of seeds 1–10 failed 60 of 200
-/// replays against 7 of 200, and on seeds 6–10 the trials after a first success stayed
-/// solved 13 times of 18 against 19 of 20 (`studies/double_training.toml`,
-/// `studies/double_seeds_6_10.toml`). A controller that keeps working comes first.
+/// The double pendulum's training: the paper's step size for 7 500 steps after probes of 250,
+/// the cheapest that kept its first successes and its controllers' reliability (design §8.2;
+/// `studies/double_steps.toml`, `studies/double_training.toml`; docs/results.md, "The double
+/// pendulum").
 fn double_training(preset: Preset) -> TrainConfig {
     TrainConfig {
         max_steps: 7_500,
@@ -181,7 +160,7 @@ impl LearnConfig {
             ddm: DdmConfig {
                 // Our addition, on by default for learning: the predictor also reads the
                 // previous torque, without which two frames leave the rate undetermined
-                // (README, "Results"). On `pendulum`, seeds 1–5, 3 trials: trial-1 successes
+                // (docs/results.md, "The pendulum"). On `pendulum`, seeds 1–5, 3 trials: trial-1 successes
                 // 1/5 → 4/5, trial-3 errors 4–39° → 0.03–0.4°.
                 previous_torque: true,
                 ..DdmConfig::for_preset(preset)
