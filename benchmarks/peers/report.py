@@ -1,0 +1,222 @@
+"""The report of a peers run: per environment a table (steps to threshold, final return, wall
+time, peak memory; p2t's ratios to each peer) and a figure (return against environment steps
+and against wall time, one line per agent: the median over seeds, its range shaded), written
+into one Markdown page."""
+
+from __future__ import annotations
+
+import json
+import statistics
+from pathlib import Path
+from typing import Any, Optional
+
+from peers import AGENTS, BENCHES, EVAL_EPISODES, EVAL_SEED, Bench, quick
+
+LABELS = {
+    "p2t": "p2t (from pixels)",
+    "sac-state": "SAC from the state",
+    "sac-pixels": "SAC from pixels",
+}
+
+
+PUBLISHED = [
+    "## Published figures, for context",
+    "",
+    "Not measured here: other machines, budgets and evaluations. On dm_control's pendulum "
+    "swing-up from pixels, DreamerV3's published scores first reach 800 at 64 000 frames on "
+    "the best of its 10 seeds and at 112 000 on the median seed; MR.Q (ICLR 2025, 10 seeds) "
+    "first reaches 700 at 75 000 environment steps on the median seed, and its median score "
+    "at 50 000 is 42.",
+    "",
+]
+
+
+def load(out: Path, bench: Bench) -> dict[str, list[dict[str, Any]]]:
+    """The finished results of ``bench`` in ``out``, by agent, in seed order."""
+    found: dict[str, list[dict[str, Any]]] = {}
+    for agent in AGENTS:
+        paths = sorted((out / bench.slug / agent).glob("seed-*/result.json"),
+                       key=lambda p: int(p.parent.name.split("-")[1]))
+        results = [json.loads(p.read_text()) for p in paths]
+        if results:
+            found[agent] = results
+    return found
+
+
+def steps_to(result: dict[str, Any], threshold: float) -> Optional[int]:
+    """Environment steps behind the first evaluation at or above ``threshold``."""
+    for e in result["evaluations"]:
+        if e["mean_return"] >= threshold:
+            return e["env_steps"]
+    return None
+
+
+def median_or_none(values: list[Optional[float]]) -> Optional[float]:
+    """The median, counting a seed that never got there as beyond every other (``None`` if
+    half or more never did)."""
+    if not values:
+        return None
+    ranked = sorted(values, key=lambda v: float("inf") if v is None else v)
+    n = len(ranked)
+    lower, upper = ranked[(n - 1) // 2], ranked[n // 2]
+    if lower is None or upper is None:
+        return None
+    return (lower + upper) / 2
+
+
+def fmt_steps(v: Optional[float]) -> str:
+    return "–" if v is None else f"{v:,.0f}".replace(",", " ")
+
+
+def fmt(v: float, digits: int = 0) -> str:
+    text = f"{v:,.{digits}f}".replace(",", " ")
+    return text.replace("-", "−")
+
+
+def table(bench: Bench, found: dict[str, list[dict[str, Any]]]) -> list[str]:
+    bars = [bench.threshold, *bench.also_at]
+    rows = [
+        "| agent | seeds | "
+        + " | ".join(f"steps to first ≥ {fmt(bar)} per seed (median)" for bar in bars)
+        + " | final return, median (range) | wall time per seed, median (range) "
+        "| peak memory, median | learning seconds per 1 000 steps |",
+        "|---|---|" + "---|" * len(bars) + "---|---|---|---|",
+    ]
+    medians: dict[str, tuple[Optional[float], float]] = {}
+    for agent, results in found.items():
+        steps = [steps_to(r, bench.threshold) for r in results]
+        finals = [r["evaluations"][-1]["mean_return"] for r in results]
+        walls = [r["evaluations"][-1]["wall_s"] for r in results]
+        memory = statistics.median(r["peak_rss_mib"] for r in results)
+        budget = results[0]["settings"]["budget"]
+        per_k = statistics.median(w / budget * 1000 for w in walls)
+        medians[agent] = (median_or_none(steps), statistics.median(walls))
+        seeds = ",".join(str(r["seed"]) for r in results)
+        to_bars = ""
+        for bar in bars:
+            at = [steps_to(r, bar) for r in results]
+            to_bars += f"| {', '.join(fmt_steps(s) for s in at)} ({fmt_steps(median_or_none(at))}) "
+        rows.append(
+            f"| {LABELS[agent]} | {seeds} {to_bars}"
+            f"| {fmt(statistics.median(finals))} ({fmt(min(finals))} … {fmt(max(finals))}) "
+            f"| {fmt(statistics.median(walls))} s ({fmt(min(walls))} … {fmt(max(walls))}) "
+            f"| {fmt(memory)} MiB | {per_k:.1f} s |"
+        )
+    rows.append("")
+    every = [e.get("cost_agreement") for r in found.get("p2t", []) for e in r["evaluations"]]
+    agreements = [a for a in every if a is not None]
+    if agreements:
+        undefined = len(every) - len(agreements)
+        rows.append(
+            f"- p2t's cost-task agreement (Spearman's ρ of each trained-on frame's feature "
+            f"distance to the goal against minus its reward, per trial, all seeds): "
+            f"{min(agreements):.2f} … {max(agreements):.2f}, median "
+            f"{statistics.median(agreements):.2f}"
+            + (f"; undefined in {undefined} of {len(every)} trials, whose frames all had the "
+               "same reward" if undefined else "")
+            + "."
+        )
+    if "p2t" in medians:
+        own_steps, own_wall = medians["p2t"]
+        for agent, (steps, wall) in medians.items():
+            if agent == "p2t":
+                continue
+            if own_steps is not None and steps is not None:
+                ratio = f"{own_steps / steps:.2f}× the steps"
+            elif own_steps is not None:
+                ratio = "p2t reaches it where the peer's median seed does not"
+            elif steps is not None:
+                ratio = "the peer's median seed reaches it where p2t's does not"
+            else:
+                ratio = "neither median seed reaches it"
+            rows.append(f"- p2t against {LABELS[agent]}: to the threshold {ratio}; "
+                        f"wall time {own_wall / wall:.2f}× the peer's.")
+        rows.append("")
+    return rows
+
+
+def figure(bench: Bench, found: dict[str, list[dict[str, Any]]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    for agent, results in found.items():
+        steps = [e["env_steps"] for e in results[0]["evaluations"]]
+        n = min(len(r["evaluations"]) for r in results)
+        returns = np.array([[e["mean_return"] for e in r["evaluations"][:n]] for r in results])
+        walls = np.array([[e["wall_s"] for e in r["evaluations"][:n]] for r in results])
+        median = np.median(returns, axis=0)
+        for ax, x in ((axes[0], np.array(steps[:n])), (axes[1], np.median(walls, axis=0))):
+            (line,) = ax.plot(x, median, marker="o", ms=3, label=f"{LABELS[agent]} ({len(results)} seeds)")
+            ax.fill_between(x, returns.min(axis=0), returns.max(axis=0), alpha=0.18,
+                            color=line.get_color())
+    axes[1].set_xscale("log")
+    for ax in axes:
+        ax.axhline(bench.threshold, color="grey", ls="--", lw=1)
+        for bar in bench.also_at:
+            ax.axhline(bar, color="grey", ls=":", lw=1)
+        ax.grid(alpha=0.3)
+    axes[0].set_xlabel("environment steps of experience")
+    axes[1].set_xlabel("wall time of learning, s (log scale; this machine, one core per run)")
+    episodes = next(iter(found.values()))[0]["settings"]["eval_episodes"]
+    axes[0].set_ylabel(f"mean return of {episodes} evaluation episodes")
+    axes[0].legend(fontsize=8)
+    dotted = "".join(f", dotted: {fmt(bar)}" for bar in bench.also_at)
+    fig.suptitle(f"{bench.env_id}: median over seeds, range shaded; dashed: "
+                 f"{fmt(bench.threshold)}{dotted}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_report(out: Path, page: Path, quick_run: bool = False) -> int:
+    lines = [
+        "# p2t beside Stable-Baselines3",
+        "",
+        "Written by `python benchmarks/peers/peers.py report` from the runs of "
+        "`benchmarks/peers/peers.py run` (see `benchmarks/peers/README.md`). Every agent of an "
+        "environment has the same budget of environment steps per seed and is scored at the "
+        f"same steps by one evaluator: the mean return of {EVAL_EPISODES} whole episodes from "
+        f"`env.reset(seed={EVAL_SEED} + i)`, the same starts for every agent and seed. Wall "
+        "time is the learning behind each evaluated policy, evaluations excluded; peak memory "
+        "is the run's process' maximum resident set.",
+        "",
+    ]
+    any_found = False
+    page.parent.mkdir(parents=True, exist_ok=True)
+    for bench in BENCHES.values():
+        if quick_run:
+            bench = quick(bench)
+        found = load(out, bench)
+        if not found:
+            continue
+        any_found = True
+        cpu = next(iter(found.values()))[0]["cpu"]
+        image = page.parent / f"peers_{bench.slug.replace('-', '_').lower()}.png"
+        figure(bench, found, image)
+        lines += [f"## {bench.env_id}", "", *settings_lines(bench, found), "", *table(bench, found),
+                  f"![{bench.env_id}: return against steps and wall time]({image.name})", "",
+                  f"CPU: {cpu}.", ""]
+    if not any_found:
+        print(f"error: no finished runs in {out}")
+        return 1
+    lines += PUBLISHED
+    page.write_text("\n".join(lines))
+    print(f"wrote {page}")
+    return 0
+
+
+def settings_lines(bench: Bench, found: dict[str, list[dict[str, Any]]]) -> list[str]:
+    lines = []
+    for agent, results in found.items():
+        s = results[0]["settings"]
+        lines.append(
+            f"- {LABELS[agent]}: {fmt_steps(s['budget'])} steps, evaluated every "
+            f"{fmt_steps(s['eval_every'])}; a decision every {s['frame_skip']} step(s)"
+            + (f"; SAC {s['sac'] or 'SB3 defaults'}" if agent != "p2t" else "")
+            + (f"; frames {s['side']}×{s['side']} gray" if agent != "sac-state" else "")
+        )
+    return lines

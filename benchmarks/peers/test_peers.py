@@ -1,0 +1,141 @@
+"""The peers harness: its smoke version end to end (run, resume, report) and its parts.
+
+Run with the peers' environment: ``benchmarks/peers/.venv/bin/python -m pytest -q
+benchmarks/peers`` (``scripts/test`` does).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+import peers  # noqa: E402
+
+PEERS = [sys.executable, str(HERE / "peers.py")]
+
+
+def peers_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([*PEERS, *args], capture_output=True, text=True, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory) -> Path:
+    """The smoke version on Pendulum-v1, seed 1, every agent, two at a time."""
+    out = tmp_path_factory.mktemp("peers") / "out"
+    done = peers_cli("run", "--quick", "--env", "Pendulum-v1", "--seeds", "1", "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    return out
+
+
+def test_every_agent_is_evaluated_at_the_same_steps(quick_run: Path):
+    bench = peers.quick(peers.BENCHES["Pendulum-v1"])
+    for agent in peers.AGENTS:
+        result = json.loads(peers.result_path(quick_run, bench, agent, 1).read_text())
+        steps = [e["env_steps"] for e in result["evaluations"]]
+        assert steps == [1000, 2000], agent
+        for e in result["evaluations"]:
+            assert len(e["returns"]) == 2
+            # Pendulum-v1's return per 200-step episode lies in [-16.3 * 200, 0].
+            assert all(-3300 < r <= 0 for r in e["returns"]), (agent, e["returns"])
+            assert math.isclose(e["mean_return"], float(np.mean(e["returns"])))
+        walls = [e["wall_s"] for e in result["evaluations"]]
+        assert 0 < walls[0] < walls[1], (agent, walls)
+        assert result["peak_rss_mib"] > 50
+        assert result["settings"] == peers.settings(bench, agent)
+
+
+def test_a_finished_run_is_not_run_again(quick_run: Path):
+    again = peers_cli("run", "--quick", "--env", "Pendulum-v1", "--seeds", "1", "--out",
+                      str(quick_run))
+    assert again.returncode == 0, again.stderr
+    assert "0 runs to do" in again.stderr
+
+
+def test_a_run_of_other_settings_is_refused(quick_run: Path, tmp_path: Path):
+    bench = peers.quick(peers.BENCHES["Pendulum-v1"])
+    source = peers.result_path(quick_run, bench, "sac-state", 1)
+    out = tmp_path / "out"
+    copy = peers.result_path(out, bench, "sac-state", 1)
+    copy.parent.mkdir(parents=True)
+    result = json.loads(source.read_text())
+    result["settings"]["budget"] = 123
+    copy.write_text(json.dumps(result))
+    refused = peers_cli("run", "--quick", "--env", "Pendulum-v1", "--agents", "sac-state",
+                        "--seeds", "1", "--out", str(out))
+    assert refused.returncode != 0
+    assert "other settings" in refused.stderr
+
+
+def test_the_report_has_every_agent(quick_run: Path, tmp_path: Path):
+    page = tmp_path / "page" / "peers.md"
+    done = peers_cli("report", "--quick", "--out", str(quick_run), "--page", str(page))
+    assert done.returncode == 0, done.stdout + done.stderr
+    text = page.read_text()
+    for label in ("p2t (from pixels)", "SAC from the state", "SAC from pixels"):
+        assert f"| {label} | 1 |" in text
+    assert "p2t against SAC from the state" in text
+    assert (page.parent / "peers_pendulum_v1.png").stat().st_size > 10_000
+
+
+def test_bad_arguments_are_refused_with_the_fix():
+    bad = peers_cli("run", "--agents", "ppo")
+    assert bad.returncode == 2 and "choose from p2t, sac-state, sac-pixels" in bad.stderr
+    empty = peers_cli("report", "--out", "/nonexistent/peers")
+    assert empty.returncode == 1 and "no finished runs" in empty.stdout
+
+
+def test_decisions_hold_the_action_and_sum_the_rewards():
+    raw = gym.make("Pendulum-v1")
+    held = peers.Decisions(gym.make("Pendulum-v1"), 4)
+    raw.reset(seed=3)
+    held.reset(seed=3)
+    action = np.array([0.7], dtype=np.float32)
+    total = sum(raw.step(action)[1] for _ in range(4))
+    _, reward, _, _, _ = held.step(action)
+    assert math.isclose(reward, total, rel_tol=1e-12)
+    # 200 steps = 50 decisions of 4, the last one truncated.
+    for i in range(49):
+        *_, truncated, _ = held.step(action)
+        assert truncated == (i == 48)
+
+
+def test_frames_stack_the_newest_gray_frames():
+    env = peers.Frames(peers.Decisions(gym.make("Pendulum-v1", render_mode="rgb_array"), 4), 40)
+    first, _ = env.reset(seed=0)
+    assert first.shape == (3, 40, 40) and first.dtype == np.uint8
+    assert (first[0] == first[2]).all()
+    moved, *_ = env.step(np.array([2.0], dtype=np.float32))
+    assert (moved[1] == first[2]).all() and not (moved[2] == first[2]).all()
+
+
+def test_the_evaluation_starts_are_the_same_for_everyone():
+    env = gym.make("Pendulum-v1")
+    zero = lambda _obs: np.zeros(1, dtype=np.float32)  # noqa: E731
+    assert peers.evaluate(env, lambda: None, zero, 3) == peers.evaluate(env, lambda: None, zero, 3)
+    starts = []
+    for i in range(3):
+        obs, _ = env.reset(seed=peers.EVAL_SEED + i)
+        starts.append(obs)
+    assert not np.allclose(starts[0], starts[1])
+
+
+def test_a_run_is_claimed_once_and_a_dead_claim_is_taken_over(tmp_path: Path):
+    marker = tmp_path / "running"
+    assert peers.claim(marker)
+    assert not peers.claim(marker), "this live process holds it"
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    marker.write_text(str(dead.pid))
+    assert peers.claim(marker)
+    assert marker.read_text() == str(os.getpid())
