@@ -198,7 +198,7 @@ def test_pendulum_v1_is_learned_with_p2ts_settings_for_it(tiny_run: p2t.Run) -> 
     config = (tiny_run.out / "config.toml").read_text()
     # p2t's settings apply where the caller sets nothing ...
     for line in ["explore_hold = 5", "pca_include_target = true", "horizon = 6",
-                 "multi_start = true", "lr = 0.00100", 'model_choice = "better-episodes"']:
+                 "multi_start = true", "lr = 0.001\n", 'model_choice = "better-episodes"']:
         assert f"\n{line}" in config, line
     # ... and the caller's own overrides win (TINY sets both of these).
     assert "\nmax_steps = 60\n" in config and "\ninit_probe_steps = 20\n" in config
