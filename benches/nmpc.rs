@@ -15,7 +15,7 @@
 //! the preset, the learning loop's architecture, loss and training): the landscape `p2t learn`
 //! meets, at the default iteration cap and at 100.
 
-#[path = "../tests/control_support/mod.rs"]
+#[path = "../tests/suite/control_support.rs"]
 mod control_support;
 
 use std::time::{Duration, Instant};

@@ -22,7 +22,9 @@ use anyhow::{bail, Context, Result};
 use rand::{Rng, RngCore};
 
 use p2t::env::{rk4_step, Env, Measure, Step, SystemSpec};
-use p2t::learn::{learn, summary_table, Display, LearnConfig, RunDir, RunProgress, RunState};
+use p2t::learn::{
+    learn, summary_table, LearnConfig, ProgressDisplay, RunDir, RunProgress, RunState,
+};
 
 /// Frame side in pixels.
 const SIDE: usize = 40;
@@ -230,7 +232,7 @@ fn main() -> Result<()> {
         &config,
         &run,
         &mut cart,
-        &mut RunProgress::new(format!("seed {}", config.seed), Display::auto()),
+        &mut RunProgress::new(format!("seed {}", config.seed), ProgressDisplay::auto()),
     )
     .with_context(|| format!("run {}", o.out.display()))?;
     println!(

@@ -80,8 +80,13 @@ fn set_leaf(tree: &mut toml::Value, key: &str, raw: &str) -> Result<()> {
             let mut known: Vec<&String> = table.keys().collect();
             known.sort();
             let known: Vec<&str> = known.iter().map(|k| k.as_str()).collect();
+            let meant = (depth == 0)
+                .then(|| section_holding(table, part))
+                .flatten()
+                .map(|section| format!("; did you mean {section}.{key}?"))
+                .unwrap_or_default();
             return Err(Error::invalid(format!(
-                "unknown key '{key}' (known{}: {})",
+                "unknown key '{key}' (known{}: {}){meant}",
                 if depth == 0 {
                     String::new()
                 } else {
@@ -96,6 +101,14 @@ fn set_leaf(tree: &mut toml::Value, key: &str, raw: &str) -> Result<()> {
     }
     *node = parse_like(node, raw).map_err(|m| Error::invalid(format!("{key}: {m}")))?;
     Ok(())
+}
+
+/// The table of `tree` whose own keys include `key`: the section a key written without one
+/// (`max_iter` for `nmpc.max_iter`) belongs to.
+fn section_holding(tree: &toml::Table, key: &str) -> Option<String> {
+    tree.iter()
+        .find(|(_, value)| value.as_table().is_some_and(|t| t.contains_key(key)))
+        .map(|(name, _)| name.clone())
 }
 
 /// Parses `raw` as TOML and coerces it to the type of `current` where that is lossless

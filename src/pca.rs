@@ -14,7 +14,8 @@ use crate::nn::sgemm_f32;
 use crate::{Error, Result};
 
 /// A fitted projection `y = C (x − μ)` with orthonormal rows `C` (`k × d`) and its inverse
-/// `x̂ = Cᵀ y + μ`.
+/// `x̂ = Cᵀ y + μ`; with a blur `B` (see [`Pca::fit_blurred`]), `y = C (B x − μ)`, fitted to
+/// blurred frames, and `x̂` a blurred frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Pca {
     dim: usize,
@@ -23,6 +24,14 @@ pub struct Pca {
     explained_variance: Vec<f64>,
     /// `C μ`, subtracted after projecting raw frames so that `x` need not be copied to centre.
     mean_projected: Vec<f32>,
+    /// The Gaussian blur's σ in pixels, 0 for none.
+    blur: f32,
+    /// The factor blurred frames are scaled by so that their total variance is the raw
+    /// frames' (1 without a blur).
+    blur_gain: f32,
+    /// `C B`, which projects a raw frame as its blurred self (`B` is symmetric, so its rows
+    /// are the blurred components); `None` without a blur, where it is `C`.
+    projector: Option<Vec<f32>>,
 }
 
 impl Pca {
@@ -98,6 +107,87 @@ impl Pca {
         Ok(Pca::from_parts(d, mean, components, explained_variance))
     }
 
+    /// Fits `k` components to `frames` and `extra` (as [`Pca::fit_with_extra`]) after blurring
+    /// each by a Gaussian of `blur` pixels (0: none, exactly [`Pca::fit_with_extra`]) and
+    /// scaling them so that their total variance is that of the raw frames.
+    ///
+    /// Why: the controller's cost is a distance in features learned from PCA space, and for a
+    /// thin rod the pixel distance to the goal frame does not grow with the angle to it: poses
+    /// that do not overlap are all about equally far apart, so hanging is as near "up" as 30°
+    /// off. Blurred, neighbouring poses overlap and the distance grows with the angle
+    /// (docs/results.md, "dm_control's pendulum swing-up: the ladder"). Blurring is linear, so
+    /// it folds into the projection and costs nothing per frame. The scale is kept because the controller
+    /// weighs feature distances against its torque penalty: blurred by 16 pixels, a thin rod's
+    /// frames keep a few per cent of their variance, and the features shrank with them until
+    /// the penalty alone decided (the pole left hanging).
+    pub fn fit_blurred(
+        frames: &[f32],
+        extra: &[f32],
+        d: usize,
+        k: usize,
+        blur: f32,
+    ) -> Result<Self> {
+        if blur == 0.0 {
+            return Pca::fit_with_extra(frames, extra, d, k);
+        }
+        check_blur(blur)?;
+        let kernel = GaussianBlur::new(square_side(d)?, blur);
+        let blurred = |x: &[f32]| -> Vec<f32> {
+            x.chunks_exact(d)
+                .flat_map(|frame| kernel.apply(frame))
+                .collect()
+        };
+        let (blurred_frames, blurred_extra) = (blurred(frames), blurred(extra));
+        let raw = total_variance(frames, extra, d);
+        let smooth = total_variance(&blurred_frames, &blurred_extra, d);
+        let gain = if smooth > 0.0 {
+            (raw / smooth).sqrt() as f32
+        } else {
+            1.0
+        };
+        let scaled = |x: Vec<f32>| -> Vec<f32> { x.into_iter().map(|v| v * gain).collect() };
+        Pca::fit_with_extra(&scaled(blurred_frames), &scaled(blurred_extra), d, k)?
+            .with_blur(blur, gain)
+    }
+
+    /// The same projection applied to frames blurred by `blur` pixels and scaled by `gain`,
+    /// for parts that were fitted to such frames (a checkpoint of [`Pca::fit_blurred`]).
+    pub fn with_blur(mut self, blur: f32, gain: f32) -> Result<Self> {
+        if blur == 0.0 {
+            self.blur = 0.0;
+            self.blur_gain = 1.0;
+            self.projector = None;
+            return Ok(self);
+        }
+        check_blur(blur)?;
+        if !(gain.is_finite() && gain > 0.0) {
+            return Err(Error::invalid(format!(
+                "pca: a blur's gain must be a positive number, got {gain}"
+            )));
+        }
+        let kernel = GaussianBlur::new(square_side(self.dim)?, blur);
+        let projector = self
+            .components
+            .chunks_exact(self.dim)
+            .flat_map(|c| kernel.apply(c))
+            .map(|v| v * gain)
+            .collect();
+        self.blur = blur;
+        self.blur_gain = gain;
+        self.projector = Some(projector);
+        Ok(self)
+    }
+
+    /// The Gaussian blur's σ in pixels that frames get before projection (0: none).
+    pub fn blur(&self) -> f32 {
+        self.blur
+    }
+
+    /// The factor blurred frames are scaled by before projection (1 without a blur).
+    pub fn blur_gain(&self) -> f32 {
+        self.blur_gain
+    }
+
     /// A projection from stored parts (a checkpoint): `mean` of `d`, `components` `k × d`.
     pub fn from_parts(
         d: usize,
@@ -118,6 +208,9 @@ impl Pca {
             components,
             explained_variance,
             mean_projected,
+            blur: 0.0,
+            blur_gain: 1.0,
+            projector: None,
         }
     }
 
@@ -146,7 +239,7 @@ impl Pca {
         &self.explained_variance
     }
 
-    /// Projects one frame: `C (x − μ)`.
+    /// Projects one frame: `C (x − μ)` (`C (B x − μ)` with a blur).
     pub fn transform(&self, frame: &[f32]) -> Vec<f32> {
         self.transform_batch(frame)
     }
@@ -163,7 +256,7 @@ impl Pca {
             (n, d, k),
             1.0,
             frames,
-            &self.components,
+            self.projector.as_deref().unwrap_or(&self.components),
             0.0,
             &mut out,
         );
@@ -196,6 +289,104 @@ impl Pca {
             1.0,
             &mut out,
         );
+        out
+    }
+}
+
+/// The side of a square frame of `d` pixels, which a blur needs.
+fn square_side(d: usize) -> Result<usize> {
+    let side = (d as f64).sqrt().round() as usize;
+    if side * side != d {
+        return Err(Error::invalid(format!(
+            "pca: a blur needs square frames, and {d} pixels are not a square"
+        )));
+    }
+    Ok(side)
+}
+
+/// The sum over pixels of the variance of `frames` and `extra` together (`d` pixels a frame).
+fn total_variance(frames: &[f32], extra: &[f32], d: usize) -> f64 {
+    let n = (frames.len() + extra.len()) / d;
+    if n < 2 {
+        return 0.0;
+    }
+    let rows = || frames.chunks_exact(d).chain(extra.chunks_exact(d));
+    let mut mean = vec![0.0f64; d];
+    rows().for_each(|r| {
+        mean.iter_mut()
+            .zip(r)
+            .for_each(|(m, &v)| *m += f64::from(v))
+    });
+    mean.iter_mut().for_each(|m| *m /= n as f64);
+    let squares: f64 = rows()
+        .map(|r| {
+            r.iter()
+                .zip(&mean)
+                .map(|(&v, m)| (f64::from(v) - m).powi(2))
+                .sum::<f64>()
+        })
+        .sum();
+    squares / (n - 1) as f64
+}
+
+/// Rejects a blur that is negative or not finite.
+fn check_blur(blur: f32) -> Result<()> {
+    if !blur.is_finite() || blur < 0.0 {
+        return Err(Error::invalid(format!(
+            "pca_blur must be 0 or more pixels, got {blur}"
+        )));
+    }
+    Ok(())
+}
+
+/// A Gaussian blur of `side × side` frames: each frame `F` becomes `K F Kᵀ`, with `K` the
+/// `side × side` matrix of the kernel (cut at 3σ, summing to 1, pixels beyond the border
+/// taken as 0). `K` is symmetric and not renormalised at the border, so the operator on
+/// frames is a symmetric matrix, which [`Pca::with_blur`] relies on; as two small products it
+/// costs `4 side³` operations a frame, whatever σ.
+pub struct GaussianBlur {
+    side: usize,
+    kernel: Vec<f64>,
+}
+
+impl GaussianBlur {
+    /// The blur of `sigma` pixels (more than 0) for frames of `side × side`.
+    pub fn new(side: usize, sigma: f32) -> Self {
+        let sigma = f64::from(sigma);
+        let radius = (3.0 * sigma).ceil();
+        let total: f64 = (-(radius as i64)..=radius as i64)
+            .map(|i| (-0.5 * (i as f64 / sigma).powi(2)).exp())
+            .sum();
+        let kernel = (0..side * side)
+            .map(|at| {
+                let offset = (at / side) as f64 - (at % side) as f64;
+                if offset.abs() <= radius {
+                    (-0.5 * (offset / sigma).powi(2)).exp() / total
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        GaussianBlur { side, kernel }
+    }
+
+    /// The blurred `frame` (`side × side`, row-major).
+    pub fn apply(&self, frame: &[f32]) -> Vec<f32> {
+        let n = self.side;
+        let k = |i: usize, j: usize| self.kernel[i * n + j];
+        // Rows first (F Kᵀ), then columns (K ·).
+        let mut rows = vec![0.0f64; n * n];
+        for r in 0..n {
+            for c in 0..n {
+                rows[r * n + c] = (0..n).map(|j| f64::from(frame[r * n + j]) * k(c, j)).sum();
+            }
+        }
+        let mut out = vec![0.0f32; n * n];
+        for r in 0..n {
+            for c in 0..n {
+                out[r * n + c] = (0..n).map(|i| k(r, i) * rows[i * n + c]).sum::<f64>() as f32;
+            }
+        }
         out
     }
 }
@@ -355,5 +546,92 @@ fn fix_sign(v: &mut [f64]) {
     );
     if largest < 0.0 {
         v.iter_mut().for_each(|x| *x = -*x);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frames(n: usize, side: usize) -> Vec<f32> {
+        // A bright pixel moving along the diagonal, over a faint gradient.
+        (0..n)
+            .flat_map(|i| {
+                (0..side * side).map(move |p| {
+                    let (r, c) = (p / side, p % side);
+                    let spot = if r == (i * 3) % side && c == (i * 5) % side {
+                        1.0
+                    } else {
+                        0.0
+                    };
+                    spot + 0.01 * (r + c) as f32
+                })
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_blur_is_a_symmetric_operator_that_keeps_the_total_inside() {
+        let side = 12;
+        let x = frames(1, side);
+        let y: Vec<f32> = frames(7, side)[6 * side * side..].to_vec();
+        let blur = GaussianBlur::new(side, 1.5);
+        let (bx, by) = (blur.apply(&x), blur.apply(&y));
+        let dot = |a: &[f32], b: &[f32]| a.iter().zip(b).map(|(a, b)| a * b).sum::<f32>();
+        assert!((dot(&bx, &y) - dot(&x, &by)).abs() < 1e-5);
+        // A spot far from the border keeps its mass, spread over its neighbours.
+        let mut spot = vec![0.0f32; side * side];
+        spot[6 * side + 6] = 1.0;
+        let blurred = GaussianBlur::new(side, 1.0).apply(&spot);
+        assert!((blurred.iter().sum::<f32>() - 1.0).abs() < 1e-5);
+        assert!(blurred[6 * side + 7] > 0.5 * blurred[6 * side + 6]);
+    }
+
+    #[test]
+    fn a_blurred_fit_projects_raw_frames_as_their_blurred_selves() {
+        let (side, n, k) = (10, 30, 5);
+        let d = side * side;
+        let data = frames(n, side);
+        let pca = Pca::fit_blurred(&data, &[], d, k, 2.0).unwrap();
+        let gain = pca.blur_gain();
+        let blurred: Vec<f32> = data
+            .chunks_exact(d)
+            .flat_map(|f| GaussianBlur::new(side, 2.0).apply(f))
+            .map(|v| v * gain)
+            .collect();
+        // The scale of the raw frames is kept: the blurred frames, scaled, vary as much.
+        assert!(
+            gain > 1.0,
+            "a blur lowers the variance, so the gain raises it: {gain}"
+        );
+        let ratio = total_variance(&blurred, &[], d) / total_variance(&data, &[], d);
+        assert!((ratio - 1.0).abs() < 1e-4, "{ratio}");
+        let plain = Pca::fit(&blurred, d, k).unwrap();
+        let (a, b) = (pca.transform_batch(&data), plain.transform_batch(&blurred));
+        assert!(a.iter().zip(&b).all(|(a, b)| (a - b).abs() < 1e-4));
+        assert_eq!(pca.blur(), 2.0);
+        // Stored parts and the blur give the same projection back (a checkpoint).
+        let restored = Pca::from_parts(
+            d,
+            pca.mean().to_vec(),
+            pca.components().to_vec(),
+            pca.explained_variance().to_vec(),
+        )
+        .with_blur(2.0, gain)
+        .unwrap();
+        assert_eq!(restored.transform_batch(&data), a);
+    }
+
+    #[test]
+    fn no_blur_is_the_plain_fit_and_bad_blurs_are_refused() {
+        let data = frames(20, 8);
+        assert_eq!(
+            Pca::fit_blurred(&data, &[], 64, 4, 0.0).unwrap(),
+            Pca::fit(&data, 64, 4).unwrap()
+        );
+        let negative = Pca::fit_blurred(&data, &[], 64, 4, -1.0).unwrap_err();
+        assert!(negative.to_string().contains("pca_blur"), "{negative}");
+        let not_square = Pca::fit_blurred(&data[..20 * 32], &[], 32, 4, 1.0).unwrap_err();
+        assert!(not_square.to_string().contains("square"), "{not_square}");
     }
 }

@@ -197,7 +197,8 @@ pub struct PyController {
 impl PyController {
     /// The controller of `model` toward `target`, an image of the goal as the camera would see
     /// it. Its NMPC settings are those of the model's run (`overrides` such as
-    /// `"max_iter=50"` change them); `seed` draws each episode's first initial plan.
+    /// `"nmpc.max_iter=50"`, the keys of the run's config.toml, change them); `seed` draws
+    /// each episode's first initial plan.
     #[new]
     #[pyo3(signature = (model, target, *, seed=0, overrides=Vec::new()))]
     fn new(
@@ -206,8 +207,7 @@ impl PyController {
         seed: u64,
         overrides: Vec<String>,
     ) -> PyResult<Self> {
-        let nmpc = p2t::config::apply_overrides(&model.nmpc, &overrides).map_err(to_py)?;
-        nmpc.validate().map_err(|e| to_py_in("nmpc settings", e))?;
+        let nmpc = model.nmpc.with_overrides(&overrides).map_err(to_py)?;
         let target = frame_of(target, model.ddm.image_side(), "the target image")?;
         let inner =
             PixelController::new((*model.ddm).clone(), &nmpc, &target, seed).map_err(to_py)?;

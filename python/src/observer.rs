@@ -5,7 +5,7 @@
 use pyo3::exceptions::PyException;
 use pyo3::prelude::*;
 
-use p2t::learn::{Display, Event, LineSink, Observer, Quiet, RunProgress};
+use p2t::learn::{Event, LineSink, Observer, ProgressDisplay, Quiet, RunProgress};
 
 use crate::errors::ErrorSlot;
 
@@ -47,7 +47,7 @@ impl Observer for PyObserver {
 
 /// Bars when Python writes to a terminal, lines through `sys.stderr` otherwise (an interrupt
 /// raised while writing one is kept in `errors`).
-pub fn display(errors: &ErrorSlot) -> PyResult<Display> {
+pub fn display(errors: &ErrorSlot) -> PyResult<ProgressDisplay> {
     Python::attach(|py| {
         let stderr = py.import("sys")?.getattr("stderr")?;
         let terminal = !stderr.is_none()
@@ -57,9 +57,9 @@ pub fn display(errors: &ErrorSlot) -> PyResult<Display> {
                 .unwrap_or(false);
         let errors = errors.clone();
         Ok(if terminal {
-            Display::auto()
+            ProgressDisplay::auto()
         } else {
-            Display::LinesTo(LineSink::new(move |line| write_line(&errors, line)))
+            ProgressDisplay::LinesTo(LineSink::new(move |line| write_line(&errors, line)))
         })
     })
 }

@@ -76,4 +76,4 @@ def test_a_controller_refuses_a_target_of_another_kind(model: p2t.Model) -> None
     with pytest.raises(ValueError, match="the target image"):
         p2t.Controller(model, np.full((40, 40), 2.0))
     with pytest.raises(ValueError, match="horizon"):
-        p2t.Controller(model, np.zeros((40, 40)), overrides=["horizon=0"])
+        p2t.Controller(model, np.zeros((40, 40)), overrides=["nmpc.horizon=0"])

@@ -40,8 +40,8 @@ pub struct Args {
     /// Seed of the first initial torque sequence.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Override one NMPC setting, e.g. `--set max_iter=20` (keys as in a run's `[nmpc]`
-    /// table; repeatable).
+    /// Override one NMPC setting, e.g. `--set nmpc.max_iter=20` (the keys of a run's
+    /// config.toml, `nmpc.*`, as `p2t learn --set` takes them; repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
     /// Enlarge the animation this many times.
@@ -222,9 +222,7 @@ fn check_model_fits(ddm: &Ddm, env: &dyn Env) -> Result<()> {
 }
 
 fn nmpc_config(base: &NmpcConfig, overrides: &[String]) -> Result<NmpcConfig> {
-    let config = crate::config::apply_overrides(base, overrides)?;
-    config.validate().context("nmpc settings")?;
-    Ok(config)
+    Ok(base.with_overrides(overrides)?)
 }
 
 /// The camera's view of the episode as a GIF.

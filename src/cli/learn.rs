@@ -7,7 +7,8 @@ use anyhow::{bail, Context, Result};
 
 use crate::env::Preset;
 use crate::learn::{
-    learn, parse_seeds, timestamp_utc, Display, LearnConfig, RunDir, RunProgress, RunState, Summary,
+    learn, parse_seeds, timestamp_utc, LearnConfig, ProgressDisplay, RunDir, RunProgress, RunState,
+    Summary,
 };
 
 #[derive(Debug, clap::Args)]
@@ -64,7 +65,7 @@ pub fn run(args: Args) -> Result<()> {
                 &config,
                 &run,
                 env.as_mut(),
-                &mut RunProgress::new(format!("seed {}", config.seed), Display::auto()),
+                &mut RunProgress::new(format!("seed {}", config.seed), ProgressDisplay::auto()),
             )
             .with_context(|| format!("run {}", out.display()))?;
             print_summary(&summary, &out);
@@ -159,7 +160,7 @@ fn resume(dir: &Path, trials: Option<usize>) -> Result<()> {
         &config,
         &run,
         env.as_mut(),
-        &mut RunProgress::new(format!("seed {}", config.seed), Display::auto()),
+        &mut RunProgress::new(format!("seed {}", config.seed), ProgressDisplay::auto()),
     )
     .with_context(|| format!("run {}", dir.display()))?;
     print_summary(&summary, dir);
@@ -190,7 +191,7 @@ fn run_seeds(config: LearnConfig, seeds: &[u64], out: Option<&Path>) -> Result<(
         seeds,
         out.display()
     );
-    let display = Display::auto();
+    let display = ProgressDisplay::auto();
     let results = crate::study::on_workers(seeds, workers, |&seed| {
         let mut seed_config = config.clone();
         seed_config.seed = seed;

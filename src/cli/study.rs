@@ -6,7 +6,7 @@ use std::process::Command;
 
 use anyhow::{bail, Context, Result};
 
-use crate::learn::{Display, RunProgress, Summary};
+use crate::learn::{ProgressDisplay, RunProgress, Summary};
 use crate::study::{
     prepare_folder, run_local, saved_study, write_report, Base, PlannedRun, Study, STUDY_FILE,
 };
@@ -84,7 +84,7 @@ pub fn run(args: Args) -> Result<()> {
         study.base_name(),
         args.out.display()
     );
-    let display = Display::auto();
+    let display = ProgressDisplay::auto();
     let total = runs.len();
     let count = std::sync::atomic::AtomicUsize::new(0);
     let outcome = run_local(

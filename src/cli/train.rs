@@ -7,8 +7,9 @@ use anyhow::{Context, Result};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+use crate::config::apply_overrides;
 use crate::data::Dataset;
-use crate::ddm::{field_names, train_fresh, Ddm, DdmConfig, EpochReport, LossTerms, TrainConfig};
+use crate::ddm::{train_fresh, Ddm, DdmConfig, EpochReport, LossTerms, TrainConfig};
 use crate::env::Preset;
 use crate::pca::Pca;
 
@@ -20,8 +21,9 @@ pub struct Args {
     /// Output model folder (weights.safetensors, model.json, training.json).
     #[arg(long)]
     pub out: PathBuf,
-    /// Override a training or architecture parameter, e.g. `--set max_steps=5000`
-    /// (repeatable; keys are the fields of TrainConfig and DdmConfig).
+    /// Override a training or architecture parameter, e.g. `--set train.max_steps=5000` or
+    /// `--set ddm.z_dim=4` (repeatable; the keys of a run's config.toml, `train.*` and
+    /// `ddm.*`, as `p2t learn --set` takes them).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
     /// Seed of the initial weights, the validation split and the minibatch order.
@@ -39,15 +41,19 @@ pub fn run(args: Args) -> Result<()> {
         Err(_) if system.n_controls == 2 => Preset::DoublePendulum,
         Err(_) => Preset::Pendulum,
     };
-    let mut ddm_config = DdmConfig::for_preset(preset);
-    let mut train_config = TrainConfig::for_preset(preset);
-    for item in &args.set {
-        apply_override(item, &mut train_config, &mut ddm_config)?;
-    }
+    let defaults = Settings {
+        ddm: DdmConfig::for_preset(preset),
+        train: TrainConfig::for_preset(preset),
+    };
+    let Settings {
+        ddm: ddm_config,
+        train: train_config,
+    } = apply_overrides(&defaults, &args.set)?;
     ddm_config.validate()?;
     train_config.validate()?;
 
-    let pca = Pca::fit(data.frames(), data.frame_len(), ddm_config.pca_dim)
+    let (d, k) = (data.frame_len(), ddm_config.pca_dim);
+    let pca = Pca::fit_blurred(data.frames(), &[], d, k, ddm_config.pca_blur)
         .with_context(|| format!("fitting the PCA on {}", args.data.display()))?;
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
     let mut ddm = Ddm::new(&ddm_config, pca, system, &mut rng)?;
@@ -101,23 +107,12 @@ pub fn run(args: Args) -> Result<()> {
 }
 
 /// Applies one `key=value` to whichever configuration has the key.
-fn apply_override(item: &str, train: &mut TrainConfig, ddm: &mut DdmConfig) -> Result<()> {
-    let (key, value) = item
-        .split_once('=')
-        .with_context(|| format!("--set {item}: expected KEY=VALUE"))?;
-    let key = key.trim();
-    if field_names(train).iter().any(|k| k == key) {
-        train.set(key, value.trim())?;
-    } else if field_names(ddm).iter().any(|k| k == key) {
-        ddm.set(key, value.trim())?;
-    } else {
-        anyhow::bail!(
-            "--set: unknown key '{key}' (training: {}; model: {})",
-            field_names(train).join(", "),
-            field_names(ddm).join(", ")
-        );
-    }
-    Ok(())
+/// What `p2t train --set` overrides: the `ddm` and `train` sections of a run's
+/// `config.toml`, with the same dotted keys.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct Settings {
+    ddm: DdmConfig,
+    train: TrainConfig,
 }
 
 fn terms(t: &LossTerms) -> String {

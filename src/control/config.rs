@@ -92,6 +92,23 @@ impl Default for NmpcConfig {
 }
 
 impl NmpcConfig {
+    /// These settings under `key=value` overrides with the keys of a run's `config.toml`
+    /// (`nmpc.max_iter=20`), validated: what `p2t control --set` and Python's
+    /// `Controller(overrides=…)` take, in the dialect of `p2t learn --set`.
+    pub fn with_overrides(&self, overrides: &[String]) -> Result<NmpcConfig> {
+        /// The `nmpc` section of a run's configuration, alone.
+        #[derive(Serialize, Deserialize)]
+        struct Section {
+            nmpc: NmpcConfig,
+        }
+        let section = Section { nmpc: self.clone() };
+        let config = crate::config::apply_overrides(&section, overrides)?.nmpc;
+        config
+            .validate()
+            .map_err(|e| Error::invalid(format!("nmpc.{e}")))?;
+        Ok(config)
+    }
+
     /// The controller for a preset: the paper's (the default) everywhere except under
     /// gravity, `pendulum-swingup` and `pendulum-gravity`, which plan over K = 8 periods
     /// (1.6 s) instead of 15 (3 s).

@@ -66,7 +66,7 @@ pub struct NmpcController<M: LatentModel = MlpPredictor> {
     /// The last plan, aligned so that its first step is due now; `None` at an episode start.
     plan: Option<Vec<f64>>,
     /// The torques the last `act` returned, zero at an episode start.
-    u_last: Vec<f64>,
+    u_prev: Vec<f64>,
     z_prev: Vec<f64>,
     z_now: Vec<f64>,
 }
@@ -106,7 +106,7 @@ impl<M: LatentModel> NmpcController<M> {
             lower,
             upper,
             plan: None,
-            u_last: vec![0.0; n_u],
+            u_prev: vec![0.0; n_u],
             z_prev: vec![0.0; n_z],
             z_now: vec![0.0; n_z],
         })
@@ -116,7 +116,7 @@ impl<M: LatentModel> NmpcController<M> {
     /// of an episode from rest.
     pub fn reset(&mut self) {
         self.plan = None;
-        self.u_last.fill(0.0);
+        self.u_prev.fill(0.0);
     }
 
     /// Changes ε, e.g. to 0 for a greedy test episode.
@@ -133,7 +133,7 @@ impl<M: LatentModel> NmpcController<M> {
     /// The torques the last [`NmpcController::act`] returned (zero after a reset): the
     /// `u_{−1}` of the next solve.
     pub fn last_torques(&self) -> &[f64] {
-        &self.u_last
+        &self.u_prev
     }
 
     /// The NMPC problem, e.g. for the predictions of the last solve.
@@ -195,7 +195,7 @@ impl<M: LatentModel> NmpcController<M> {
                 .iter()
                 .map(|&u| rng.random_range(-u..=u))
                 .collect();
-            self.u_last.copy_from_slice(&torques);
+            self.u_prev.copy_from_slice(&torques);
             return Ok(Action {
                 torques,
                 random: true,
@@ -205,7 +205,7 @@ impl<M: LatentModel> NmpcController<M> {
         }
         let started = Instant::now();
         let plan = self.plan(z_prev, z_now, rng)?;
-        self.u_last.copy_from_slice(&plan.torques[..n_u]);
+        self.u_prev.copy_from_slice(&plan.torques[..n_u]);
         Ok(Action {
             torques: plan.torques[..n_u].to_vec(),
             random: false,
@@ -223,7 +223,7 @@ impl<M: LatentModel> NmpcController<M> {
         z_now: &[f64],
         rng: &mut R,
     ) -> Result<Plan> {
-        self.problem.set_features(z_prev, z_now, &self.u_last)?;
+        self.problem.set_features(z_prev, z_now, &self.u_prev)?;
         let n_u = self.problem.n_u();
         let first = match self.plan.take() {
             Some(mut previous) => {

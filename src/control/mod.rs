@@ -6,7 +6,7 @@
 //! - the **problem** ([`NmpcProblem`]): the cost of eq. 7 of a torque sequence under a
 //!   [`LatentModel`] and its exact gradient by reverse mode, allocation-free;
 //! - the **solver** ([`minimize_bounded`]): L-BFGS-B over any [`Objective`], which reports why
-//!   it stopped ([`StopReason`]) and knows nothing of pendulums;
+//!   it stopped ([`SolveStop`]) and knows nothing of pendulums;
 //! - the **controller** ([`NmpcController`]): warm starts, multi-start, episode resets and
 //!   ε-greedy exploration, configured by [`NmpcConfig`].
 //!
@@ -33,4 +33,4 @@ pub use oracle::{
     ORACLE_CART_WEIGHT, ORACLE_RATE_WEIGHT,
 };
 pub use problem::NmpcProblem;
-pub use solver::{minimize_bounded, Objective, Solution, SolveReport, SolverSettings, StopReason};
+pub use solver::{minimize_bounded, Objective, Solution, SolveReport, SolveStop, SolverSettings};

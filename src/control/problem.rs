@@ -35,11 +35,11 @@ pub struct NmpcProblem<M: LatentModel> {
     /// Features `z_{−1}, z_0, ẑ_1 … ẑ_K`, one row of `n_z` each: row `k + 1` holds `z_k`.
     z: Vec<f64>,
     /// `u_{−1}`, the torque applied over the period that ended at `z_0`.
-    u_last: Vec<f64>,
+    u_prev: Vec<f64>,
     /// `∂J/∂z_k` in the same layout.
     adjoint: Vec<f64>,
     /// `∂J/∂u_{−1}`, which the reverse sweep computes but nobody decides: scratch.
-    g_u_last: Vec<f64>,
+    g_u_prev: Vec<f64>,
     tapes: Vec<M::Tape>,
 }
 
@@ -83,9 +83,9 @@ impl<M: LatentModel> NmpcProblem<M> {
             u_max: u_max.to_vec(),
             z_ref: vec![0.0; n_z],
             z: vec![0.0; (horizon + 2) * n_z],
-            u_last: vec![0.0; n_u],
+            u_prev: vec![0.0; n_u],
             adjoint: vec![0.0; (horizon + 2) * n_z],
-            g_u_last: vec![0.0; n_u],
+            g_u_prev: vec![0.0; n_u],
             tapes,
         };
         problem.set_reference(z_ref)?;
@@ -113,25 +113,25 @@ impl<M: LatentModel> NmpcProblem<M> {
     }
 
     /// Sets the two latest features `z_{−1}` (previous frame) and `z_0` (current frame), and
-    /// `u_last = u_{−1}`, the torques (N·m) applied between them: zero at an episode start,
+    /// `u_prev = u_{−1}`, the torques (N·m) applied between them: zero at an episode start,
     /// when the system starts at rest.
-    pub fn set_features(&mut self, z_prev: &[f64], z_now: &[f64], u_last: &[f64]) -> Result<()> {
+    pub fn set_features(&mut self, z_prev: &[f64], z_now: &[f64], u_prev: &[f64]) -> Result<()> {
         self.check_feature(z_prev, "z_prev")?;
         self.check_feature(z_now, "z_now")?;
-        if u_last.len() != self.n_u() {
+        if u_prev.len() != self.n_u() {
             return Err(Error::invalid(format!(
-                "u_last must have {} value(s), got {}",
+                "u_prev must have {} value(s), got {}",
                 self.n_u(),
-                u_last.len()
+                u_prev.len()
             )));
         }
-        if !u_last.iter().all(|v| v.is_finite()) {
-            return Err(Error::NonFinite(format!("u_last {u_last:?}")));
+        if !u_prev.iter().all(|v| v.is_finite()) {
+            return Err(Error::NonFinite(format!("u_prev {u_prev:?}")));
         }
         let n_z = self.n_z();
         self.z[..n_z].copy_from_slice(z_prev);
         self.z[n_z..2 * n_z].copy_from_slice(z_now);
-        self.u_last.copy_from_slice(u_last);
+        self.u_prev.copy_from_slice(u_prev);
         Ok(())
     }
 
@@ -181,8 +181,8 @@ impl<M: LatentModel> NmpcProblem<M> {
     }
 
     /// The torques `u_{−1}` of the last [`NmpcProblem::set_features`].
-    pub fn u_last(&self) -> &[f64] {
-        &self.u_last
+    pub fn u_prev(&self) -> &[f64] {
+        &self.u_prev
     }
 
     /// The model, e.g. to inspect an oracle's simulator.
@@ -254,7 +254,7 @@ impl<M: LatentModel> NmpcProblem<M> {
             let z_now = &history[(k + 1) * n_z..];
             let z_next = &mut ahead[..n_z];
             let u_prev = match k {
-                0 => &self.u_last[..],
+                0 => &self.u_prev[..],
                 _ => &u[(k - 1) * n_u..k * n_u],
             };
             let u_k = &u[k * n_u..(k + 1) * n_u];
@@ -313,8 +313,8 @@ impl<M: LatentModel> NmpcProblem<M> {
             let g_next = &later[..n_z];
             let (g_u_prev, g_u) = match k {
                 0 => {
-                    self.g_u_last.fill(0.0);
-                    (&mut self.g_u_last[..], &mut gradient[..n_u])
+                    self.g_u_prev.fill(0.0);
+                    (&mut self.g_u_prev[..], &mut gradient[..n_u])
                 }
                 _ => gradient[(k - 1) * n_u..(k + 1) * n_u].split_at_mut(n_u),
             };

@@ -53,7 +53,7 @@ impl Default for SolverSettings {
 /// Why a solve stopped.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum StopReason {
+pub enum SolveStop {
     /// The bound-clipped gradient fell below the tolerance: a (local) optimum.
     Gradient,
     /// An accepted step lowered the cost by less than the relative tolerance.
@@ -67,10 +67,10 @@ pub enum StopReason {
     Numerical,
 }
 
-impl StopReason {
+impl SolveStop {
     /// Whether the solve ended at a point the solver believes to be optimal.
     pub fn converged(self) -> bool {
-        matches!(self, StopReason::Gradient | StopReason::CostReduction)
+        matches!(self, SolveStop::Gradient | SolveStop::CostReduction)
     }
 }
 
@@ -78,7 +78,7 @@ impl StopReason {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct SolveReport {
     /// Why it stopped.
-    pub stop: StopReason,
+    pub stop: SolveStop,
     /// Completed iterations.
     pub iterations: usize,
     /// Cost (and gradient) evaluations, including the initial one.
@@ -214,7 +214,7 @@ fn check_inputs(
 }
 
 /// Our reading of basin's termination report.
-fn stop_reason(termination: &Termination<f64>) -> StopReason {
+fn stop_reason(termination: &Termination<f64>) -> SolveStop {
     match termination {
         Termination::Converged(convergence) => {
             let passed =
@@ -222,19 +222,19 @@ fn stop_reason(termination: &Termination<f64>) -> StopReason {
             if passed(ConvergenceTest::RelativeCostReduction)
                 && !passed(ConvergenceTest::BoundClippedGradient)
             {
-                StopReason::CostReduction
+                SolveStop::CostReduction
             } else {
-                StopReason::Gradient
+                SolveStop::Gradient
             }
         }
-        Termination::Limit(_) => StopReason::IterationCap,
+        Termination::Limit(_) => SolveStop::IterationCap,
         // basin reports both as numerical failures and tells them apart only by message.
         Termination::Failed(NumericalFailure::Solver { message, .. })
             if message.contains("line search") =>
         {
-            StopReason::LineSearch
+            SolveStop::LineSearch
         }
-        _ => StopReason::Numerical,
+        _ => SolveStop::Numerical,
     }
 }
 

@@ -104,6 +104,13 @@ impl Ddm {
                 .flat_map(|v| v.to_le_bytes())
                 .collect(),
         });
+        if self.pca.blur() > 0.0 {
+            tensors.push(f32_tensor(
+                "pca.blur_gain".into(),
+                vec![1],
+                &[self.pca.blur_gain()],
+            ));
+        }
         let weights_path = dir.join(WEIGHTS);
         let views = tensors
             .iter()
@@ -205,6 +212,11 @@ impl Ddm {
             .chunks_exact(8)
             .map(|c| f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]))
             .collect();
+        let blur_gain = if meta.ddm.pca_blur > 0.0 {
+            as_f32(read("pca.blur_gain", &[1], Dtype::F32)?)[0]
+        } else {
+            1.0
+        };
         let all_finite = nets.params_flat().iter().all(|v| v.is_finite())
             && mean.iter().chain(&components).all(|v| v.is_finite());
         if !all_finite {
@@ -213,10 +225,13 @@ impl Ddm {
                 "holds NaN or infinite weights".into(),
             ));
         }
+        let pca = Pca::from_parts(d, mean, components, variance)
+            .with_blur(meta.ddm.pca_blur, blur_gain)
+            .map_err(in_weights)?;
         Ok(Ddm {
             config: meta.ddm,
             system: meta.system,
-            pca: Pca::from_parts(d, mean, components, variance),
+            pca,
             nets,
             trained_with: meta.train,
         })

@@ -1,7 +1,6 @@
 //! The DDM's architecture and training parameters (§5), as serde structs the run
 //! configuration of `p2t learn` embeds and `--set key=value` overrides.
 
-use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use super::PredictorInput;
@@ -28,6 +27,13 @@ pub struct DdmConfig {
     /// paper (false: its `(z_{t−1}, z_t, u_t)`), adds `n_u · pred_hidden` weights.
     #[serde(default)]
     pub previous_torque: bool,
+    /// σ in pixels of a Gaussian blur of every frame before PCA (the frames then scaled back
+    /// to their variance); 0 (the paper) for none. Ours: for a rod 1–2 pixels wide the
+    /// distance to the goal frame does not grow with the angle to it, and the learned cost
+    /// inherits that; blurred, it grows (`Pca::fit_blurred`; docs/results.md, "dm_control's
+    /// pendulum swing-up: the ladder").
+    #[serde(default, serialize_with = "crate::config::f32_as_typed")]
+    pub pca_blur: f32,
 }
 
 impl Default for DdmConfig {
@@ -47,6 +53,7 @@ impl DdmConfig {
                 hidden: 50,
                 pred_hidden: 100,
                 previous_torque: false,
+                pca_blur: 0.0,
             },
             // Not the paper's: a latent of 4 for the cart's position and the pole's angle
             // (a cylinder, which needs 3 dimensions at least), wider layers for the two.
@@ -56,6 +63,7 @@ impl DdmConfig {
                 hidden: 100,
                 pred_hidden: 100,
                 previous_torque: false,
+                pca_blur: 0.0,
             },
             Preset::DoublePendulum => DdmConfig {
                 pca_dim: 512,
@@ -63,6 +71,7 @@ impl DdmConfig {
                 hidden: 256,
                 pred_hidden: 200,
                 previous_torque: false,
+                pca_blur: 0.0,
             },
         }
     }
@@ -78,6 +87,12 @@ impl DdmConfig {
             if v == 0 {
                 return Err(Error::invalid(format!("{name} must be at least 1, got 0")));
             }
+        }
+        if !self.pca_blur.is_finite() || self.pca_blur < 0.0 {
+            return Err(Error::invalid(format!(
+                "pca_blur must be 0 or more pixels, got {}",
+                self.pca_blur
+            )));
         }
         Ok(())
     }
@@ -115,11 +130,6 @@ impl DdmConfig {
     pub fn n_params(&self, n_u: usize) -> usize {
         let count = |s: [usize; 4]| s.windows(2).map(|w| w[0] * w[1] + w[1]).sum::<usize>();
         count(self.encoder_sizes()) + count(self.decoder_sizes()) + count(self.predictor_sizes(n_u))
-    }
-
-    /// Sets one field from text, `key=value` style (see [`set_field`]).
-    pub fn set(&mut self, key: &str, value: &str) -> Result<()> {
-        set_field(self, key, value)
     }
 }
 
@@ -302,30 +312,4 @@ impl TrainConfig {
         }
         Ok(())
     }
-
-    /// Sets one field from text, `key=value` style (see [`set_field`]).
-    pub fn set(&mut self, key: &str, value: &str) -> Result<()> {
-        set_field(self, key, value)
-    }
-}
-
-/// Field names of a config struct, in declaration order.
-pub fn field_names<T: Serialize>(config: &T) -> Vec<String> {
-    match serde_json::to_value(config) {
-        Ok(serde_json::Value::Object(map)) => map.keys().cloned().collect(),
-        _ => Vec::new(),
-    }
-}
-
-/// Sets field `key` of a config struct from `value` written as a TOML value (`1e-3`, `true`,
-/// `128`); an unknown key or a value of the wrong type is an error naming the key. One
-/// mechanism with `p2t learn --set` ([`crate::config::apply_overrides`]); the result is not
-/// validated here.
-pub fn set_field<T: Serialize + DeserializeOwned>(
-    config: &mut T,
-    key: &str,
-    value: &str,
-) -> Result<()> {
-    *config = crate::config::apply_overrides(config, &[format!("{key}={value}")])?;
-    Ok(())
 }

@@ -25,9 +25,9 @@ mod model;
 mod train;
 
 pub use checkpoint::MODEL_FORMAT_VERSION;
-pub use config::{field_names, set_field, DdmConfig, TrainConfig};
+pub use config::{DdmConfig, TrainConfig};
 pub use input::PredictorInput;
 pub use latent::{latent_sweep, principal_plane, winding_number, LatentSweep};
 pub use loss::{JointLoss, LossOptions, LossTerms, TripleBatch};
 pub use model::{Ddm, DdmNets};
-pub use train::{train, train_fresh, ColdStartProgress, EpochReport, StopReason, TrainReport};
+pub use train::{train, train_fresh, ColdStartProgress, EpochReport, TrainReport, TrainingStop};

@@ -363,19 +363,19 @@ impl Ddm {
         self.nets.predictor().forward_one(&input)
     }
 
-    /// Open-loop prediction: from frames `x_{t−1}`, `x_t`, the torque `u_before` applied
+    /// Open-loop prediction: from frames `x_{t−1}`, `x_t`, the torque `u_prev` applied
     /// between them, and torques `u_t … u_{t+K−1}`, the predicted features
     /// `ẑ_{t+1} … ẑ_{t+K}` (each fed back as input; paper Fig. 3).
     pub fn rollout_latent(
         &self,
         frame_prev: &[f32],
         frame_now: &[f32],
-        u_before: &[f64],
+        u_prev: &[f64],
         controls: &[Vec<f64>],
     ) -> Vec<Vec<f32>> {
         let mut z_prev = self.encode(frame_prev);
         let mut z_now = self.encode(frame_now);
-        let mut u_prev = u_before.to_vec();
+        let mut u_prev = u_prev.to_vec();
         let mut out = Vec::with_capacity(controls.len());
         for u in controls {
             let z_next = self.predict(&z_prev, &z_now, &u_prev, u);
@@ -391,10 +391,10 @@ impl Ddm {
         &self,
         frame_prev: &[f32],
         frame_now: &[f32],
-        u_before: &[f64],
+        u_prev: &[f64],
         controls: &[Vec<f64>],
     ) -> Vec<Vec<f32>> {
-        self.rollout_latent(frame_prev, frame_now, u_before, controls)
+        self.rollout_latent(frame_prev, frame_now, u_prev, controls)
             .iter()
             .map(|z| self.decode(z))
             .collect()
@@ -415,6 +415,7 @@ mod tests {
             hidden: 5,
             pred_hidden: 4,
             previous_torque: false,
+            pca_blur: 0.0,
         };
         let nets = DdmNets::orthogonal(&config, 1, &mut ChaCha8Rng::seed_from_u64(1));
         let [encoder, decoder, predictor] = nets.nets().map(Mlp::clone);

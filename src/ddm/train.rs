@@ -15,7 +15,7 @@ use crate::{Error, Result};
 /// Why training ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum StopReason {
+pub enum TrainingStop {
     /// `max_steps` Adam steps were taken.
     MaxSteps,
     /// The validation loss did not improve in `patience` evaluations.
@@ -57,7 +57,7 @@ pub struct TrainReport {
     /// Epochs begun.
     pub epochs: usize,
     /// Why it stopped.
-    pub stop: StopReason,
+    pub stop: TrainingStop,
     /// Training and validation triples.
     pub train_triples: usize,
     pub validation_triples: usize,
@@ -372,11 +372,11 @@ pub fn train<R: Rng + ?Sized>(
                     evaluations_without_gain += 1;
                 }
                 if config.patience > 0 && evaluations_without_gain >= config.patience {
-                    stop = Some(StopReason::EarlyStop);
+                    stop = Some(TrainingStop::EarlyStop);
                 }
             }
             if at_cap {
-                stop = stop.or(Some(StopReason::MaxSteps));
+                stop = stop.or(Some(TrainingStop::MaxSteps));
             }
             if stop.is_some() {
                 break;

@@ -4,7 +4,7 @@
 ///
 /// Fixed-step RK4 keeps a simulation exactly repeatable. The single-link presets use 40
 /// sub-steps per 0.2 s period (h = 5 ms): with 10, a fast frictionless swing under gravity
-/// drifts ~1e-5 in energy over 100 s, with 40 it stays below 1e-6 (`tests/env.rs`). The two-link
+/// drifts ~1e-5 in energy over 100 s, with 40 it stays below 1e-6 (`tests/suite/env.rs`). The two-link
 /// arm, whose outer link turns faster, uses 80 (h = 2.5 ms). Either costs a few µs per period.
 pub fn rk4_step<const N: usize>(
     f: impl Fn(&[f64; N]) -> [f64; N],

@@ -156,7 +156,7 @@ impl LearnConfig {
             },
             warm_max_steps: 10_000,
             system: SystemSpec::preset(preset, &env)
-                .expect("every preset's physics are valid (tests/env.rs)"),
+                .expect("every preset's physics are valid (tests/suite/env.rs)"),
             ddm: DdmConfig {
                 // Our addition, on by default for learning: the predictor also reads the
                 // previous torque, without which two frames leave the rate undetermined

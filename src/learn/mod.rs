@@ -37,7 +37,7 @@ pub use figures::{
 pub use model_choice::{
     distance_to_target, newest_episodes, open_loop_error, ModelChoice, ModelChoiceRule,
 };
-pub use progress::{Display, Event, LineSink, Observer, Quiet, RunProgress};
+pub use progress::{Event, LineSink, Observer, ProgressDisplay, Quiet, RunProgress};
 pub use records::{summary_table, trials_csv, Summary, TrialRecord, TrialSummary};
 pub use run_dir::{timestamp_utc, write_atomic, RunDir};
 pub use score::{score_episodes, EpisodeScore};
@@ -479,11 +479,18 @@ fn fit_model(
 ) -> Result<(Ddm, crate::ddm::TrainReport, TrialTimes)> {
     let d = data.frame_len();
     let started = Instant::now();
-    let pca = if config.pca_include_target {
-        Pca::fit_with_extra(data.frames(), target, d, config.ddm.pca_dim)?
+    let extra = if config.pca_include_target {
+        target
     } else {
-        Pca::fit(data.frames(), d, config.ddm.pca_dim)?
+        &[]
     };
+    let pca = Pca::fit_blurred(
+        data.frames(),
+        extra,
+        d,
+        config.ddm.pca_dim,
+        config.ddm.pca_blur,
+    )?;
     let pca_seconds = started.elapsed().as_secs_f64();
     let trained = Instant::now();
     let seed = config.seed;

@@ -63,7 +63,7 @@ impl Observer for Quiet {
 
 /// How progress is shown.
 #[derive(Debug, Clone)]
-pub enum Display {
+pub enum ProgressDisplay {
     /// Bars that redraw in place (a terminal).
     Bars(MultiProgress),
     /// One line per milestone (a log file or a pipe), on standard error.
@@ -73,7 +73,7 @@ pub enum Display {
     LinesTo(LineSink),
 }
 
-/// Where [`Display::LinesTo`] sends each line (without its newline).
+/// Where [`ProgressDisplay::LinesTo`] sends each line (without its newline).
 #[derive(Clone)]
 pub struct LineSink(std::sync::Arc<dyn Fn(&str) + Send + Sync>);
 
@@ -89,13 +89,13 @@ impl std::fmt::Debug for LineSink {
     }
 }
 
-impl Display {
+impl ProgressDisplay {
     /// Bars when standard error is a terminal, lines otherwise.
     pub fn auto() -> Self {
         if std::io::stderr().is_terminal() {
-            Display::Bars(MultiProgress::with_draw_target(ProgressDrawTarget::stderr()))
+            ProgressDisplay::Bars(MultiProgress::with_draw_target(ProgressDrawTarget::stderr()))
         } else {
-            Display::Lines
+            ProgressDisplay::Lines
         }
     }
 }
@@ -103,7 +103,7 @@ impl Display {
 /// The observer of one run; `label` prefixes its lines (e.g. `seed 3`).
 pub struct RunProgress {
     label: String,
-    display: Display,
+    display: ProgressDisplay,
     trial_bar: Option<ProgressBar>,
     work_bar: Option<ProgressBar>,
     started: Instant,
@@ -111,7 +111,7 @@ pub struct RunProgress {
 }
 
 impl RunProgress {
-    pub fn new(label: impl Into<String>, display: Display) -> Self {
+    pub fn new(label: impl Into<String>, display: ProgressDisplay) -> Self {
         RunProgress {
             label: label.into(),
             display,
@@ -129,17 +129,20 @@ impl RunProgress {
             self.label
         );
         match &self.display {
-            Display::Bars(multi) => {
+            ProgressDisplay::Bars(multi) => {
                 let _ = multi.println(format!("{stamp} {text}"));
             }
-            Display::Lines => eprintln!("{stamp} {text}"),
-            Display::LinesTo(sink) => (sink.0)(&format!("{stamp} {text}")),
+            ProgressDisplay::Lines => eprintln!("{stamp} {text}"),
+            ProgressDisplay::LinesTo(sink) => (sink.0)(&format!("{stamp} {text}")),
         }
     }
 
     /// Plain lines for long work at most every 10 s, so logs stay readable.
     fn throttled_line(&mut self, text: &str) {
-        if matches!(self.display, Display::Lines | Display::LinesTo(_)) {
+        if matches!(
+            self.display,
+            ProgressDisplay::Lines | ProgressDisplay::LinesTo(_)
+        ) {
             let due = self
                 .last_line
                 .is_none_or(|t| t.elapsed().as_secs_f64() >= 10.0);
@@ -160,7 +163,7 @@ impl RunProgress {
     }
 
     fn work(&mut self, len: u64, message: String) {
-        if let Display::Bars(multi) = &self.display {
+        if let ProgressDisplay::Bars(multi) = &self.display {
             let bar = match self.work_bar.take() {
                 Some(bar) => bar,
                 None => self.bar(
@@ -184,7 +187,7 @@ impl Observer for RunProgress {
                 trials,
                 frames,
             } => {
-                if let Display::Bars(multi) = &self.display {
+                if let ProgressDisplay::Bars(multi) = &self.display {
                     if self.trial_bar.is_none() {
                         let bar = self.bar(
                             multi,

@@ -27,7 +27,7 @@ pub fn write_test_gif(path: &Path, ddm: &Ddm, test: &Episode, dt: f64) -> Result
         } else {
             let prev = t.saturating_sub(2);
             let u = &test.controls[(t - 1) * n_u..t * n_u];
-            let u_before = if t >= 2 {
+            let u_prev = if t >= 2 {
                 test.controls[(t - 2) * n_u..(t - 1) * n_u].to_vec()
             } else {
                 vec![0.0; n_u]
@@ -35,7 +35,7 @@ pub fn write_test_gif(path: &Path, ddm: &Ddm, test: &Episode, dt: f64) -> Result
             let z_next = ddm.predict(
                 &z[prev * n_z..(prev + 1) * n_z],
                 &z[(t - 1) * n_z..t * n_z],
-                &u_before,
+                &u_prev,
                 u,
             );
             ddm.decode(&z_next)

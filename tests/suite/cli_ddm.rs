@@ -56,13 +56,13 @@ fn collect_train_predict_latent_on_a_tiny_budget() {
         .args(["train", "--data", "data", "--out", "model"])
         .args([
             "--set",
-            "max_steps=20",
+            "train.max_steps=20",
             "--set",
-            "init_probe_steps=5",
+            "train.init_probe_steps=5",
             "--set",
-            "eval_every=5",
+            "train.eval_every=5",
             "--set",
-            "pca_dim=20",
+            "ddm.pca_dim=20",
         ])
         .output()
         .unwrap();
@@ -113,11 +113,25 @@ fn collect_train_predict_latent_on_a_tiny_budget() {
             "--out",
             "m2",
             "--set",
-            "learning_rate=1",
+            "train.learning_rate=1",
         ])
         .output()
         .unwrap();
-    assert!(one_line_error(&bad_key).contains("unknown key 'learning_rate'"));
+    assert!(one_line_error(&bad_key).contains("unknown key 'train.learning_rate'"));
+    // A key without its section, as `p2t train` once took them, is told the one it means.
+    let flat = p2t(d)
+        .args([
+            "train",
+            "--data",
+            "data",
+            "--out",
+            "m2",
+            "--set",
+            "max_steps=5",
+        ])
+        .output()
+        .unwrap();
+    assert!(one_line_error(&flat).contains("did you mean train.max_steps?"));
     let bad_value = p2t(d)
         .args([
             "train",
@@ -126,7 +140,7 @@ fn collect_train_predict_latent_on_a_tiny_budget() {
             "--out",
             "m2",
             "--set",
-            "batch_size=0",
+            "train.batch_size=0",
         ])
         .output()
         .unwrap();
@@ -178,17 +192,17 @@ fn latent_draws_one_panel_per_link_for_the_double_pendulum() {
             "--out",
             "model",
             "--set",
-            "max_steps=3",
+            "train.max_steps=3",
             "--set",
-            "init_candidates=1",
+            "train.init_candidates=1",
         ])
         .args([
             "--set",
-            "pca_dim=16",
+            "ddm.pca_dim=16",
             "--set",
-            "hidden=16",
+            "ddm.hidden=16",
             "--set",
-            "pred_hidden=16",
+            "ddm.pred_hidden=16",
         ])
         .assert()
         .success();

@@ -1,11 +1,8 @@
 //! `p2t simulate`, `p2t render` and `p2t info` end to end, including their bad-input errors.
 
+use crate::run_support::p2t;
 use assert_cmd::Command;
 use std::path::Path;
-
-fn p2t() -> Command {
-    Command::cargo_bin("p2t").unwrap()
-}
 
 fn write(dir: &Path, name: &str, text: &str) -> std::path::PathBuf {
     let path = dir.join(name);

@@ -1,6 +1,7 @@
 //! The deep dynamical model (§5): parameter counts, the exact gradient of eq. 6, deterministic
 //! training, what training achieves on the pendulum, checkpoints and configuration.
 
+use p2t::config::apply_overrides;
 use p2t::data::{collect_random, Dataset};
 use p2t::ddm::{
     latent_sweep, train, train_fresh, winding_number, Ddm, DdmConfig, DdmNets, JointLoss,
@@ -28,7 +29,8 @@ fn random_dataset(preset: Preset, episodes: usize, steps: usize, seed: u64) -> D
 }
 
 fn model_for(data: &Dataset, config: &DdmConfig, seed: u64) -> Ddm {
-    let pca = Pca::fit(data.frames(), data.frame_len(), config.pca_dim).unwrap();
+    let (d, k) = (data.frame_len(), config.pca_dim);
+    let pca = Pca::fit_blurred(data.frames(), &[], d, k, config.pca_blur).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     Ddm::new(config, pca, data.system(), &mut rng).unwrap()
 }
@@ -136,6 +138,7 @@ fn small_nets(p: usize, z: usize, h: usize, hp: usize, n_u: usize, seed: u64) ->
         hidden: h,
         pred_hidden: hp,
         previous_torque: false,
+        pca_blur: 0.0,
     };
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut nets = DdmNets::orthogonal(&config, n_u, &mut rng);
@@ -387,7 +390,7 @@ fn early_stopping_keeps_the_best_weights() {
         Ok(r) => r,
         Err(e) => panic!("{e}"),
     };
-    assert_eq!(report.stop, p2t::ddm::StopReason::EarlyStop);
+    assert_eq!(report.stop, p2t::ddm::TrainingStop::EarlyStop);
     assert!(report.steps < 100_000);
     let best = report
         .history
@@ -539,6 +542,25 @@ fn a_checkpoint_round_trip_gives_identical_predictions() {
     );
 }
 
+/// A model fitted to blurred frames keeps its blur and its gain through a checkpoint: it
+/// projects raw frames as it did.
+#[test]
+fn a_blurred_models_checkpoint_projects_frames_as_before() {
+    let data = random_dataset(Preset::Pendulum, 2, 30, 8);
+    let config = DdmConfig {
+        pca_dim: 12,
+        pca_blur: 3.0,
+        ..DdmConfig::default()
+    };
+    let ddm = model_for(&data, &config, 2);
+    assert!(ddm.pca().blur_gain() > 1.0);
+    let dir = tempfile::tempdir().unwrap();
+    ddm.save(dir.path()).unwrap();
+    let back = Ddm::load(dir.path()).unwrap();
+    assert_eq!(back, ddm);
+    assert_eq!(back.encode(data.frame(7)), ddm.encode(data.frame(7)));
+}
+
 #[test]
 fn a_corrupted_or_mismatched_checkpoint_is_an_error_naming_the_file() {
     let data = random_dataset(Preset::Pendulum, 2, 60, 7);
@@ -580,21 +602,20 @@ fn a_corrupted_or_mismatched_checkpoint_is_an_error_naming_the_file() {
 
 #[test]
 fn configs_validate_by_field_name_and_set_by_key() {
-    let mut train = TrainConfig::default();
-    train.set("batch_size", "0").unwrap();
+    let set = |config: &TrainConfig, item: &str| apply_overrides(config, &[item.to_string()]);
+    let mut train = set(&TrainConfig::default(), "batch_size=0").unwrap();
     assert_eq!(
         train.validate().unwrap_err().to_string(),
         "batch_size must be at least 1, got 0"
     );
-    train.set("lr", "3e-4").unwrap();
-    train.set("stop_gradient_target", "true").unwrap();
+    train = set(&train, "lr=3e-4").unwrap();
+    train = set(&train, "stop_gradient_target=true").unwrap();
     assert_eq!((train.lr, train.stop_gradient_target), (3e-4, true));
-    let err = train.set("learning_rate", "1").unwrap_err().to_string();
+    let err = set(&train, "learning_rate=1").unwrap_err().to_string();
     assert!(err.contains("unknown key 'learning_rate'"), "{err}");
-    assert!(train.set("batch_size", "many").is_err());
+    assert!(set(&train, "batch_size=many").is_err());
 
-    let mut ddm = DdmConfig::default();
-    ddm.set("z_dim", "3").unwrap();
+    let mut ddm = apply_overrides(&DdmConfig::default(), &["z_dim=3".to_string()]).unwrap();
     assert_eq!(ddm.z_dim, 3);
     ddm.z_dim = 0;
     assert!(ddm.validate().unwrap_err().to_string().contains("z_dim"));

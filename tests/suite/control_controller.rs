@@ -1,12 +1,10 @@
 //! The NMPC controller: warm starts, the first start of an episode, resets, the last torques
 //! fed back, ε-greedy, config.
 
-mod control_support;
-
-use control_support::{orthogonal_predictor, predictor_sizes_for, random_vector};
+use crate::control_support::{orthogonal_predictor, predictor_sizes_for, random_vector};
 use p2t::control::{
     minimize_bounded, MlpPredictor, NmpcConfig, NmpcController, NmpcProblem, SimulatorModel,
-    StopReason, REAL_TIME_MAX_ITER,
+    SolveStop, REAL_TIME_MAX_ITER,
 };
 use p2t::env::Preset;
 use p2t::nn::Mlp;
@@ -189,7 +187,7 @@ fn the_controller_feeds_back_the_torques_it_returned() {
                     random += 1;
                 } else {
                     // This solve started from the torques the step before returned.
-                    assert_eq!(c.problem().u_last(), &returned[..], "step {t}");
+                    assert_eq!(c.problem().u_prev(), &returned[..], "step {t}");
                     planned += 1;
                 }
                 returned = action.torques;
@@ -206,13 +204,13 @@ fn the_controller_feeds_back_the_torques_it_returned() {
             assert_eq!(c.last_torques(), &zero[..]);
             c.set_epsilon(0.0).unwrap();
             c.act(&z[0], &z[1], &mut rng).unwrap();
-            assert_eq!(c.problem().u_last(), &zero[..]);
+            assert_eq!(c.problem().u_prev(), &zero[..]);
 
             // The next plan is solved from the last returned torques: its cost is the cost of
             // its torques in a problem given them by hand.
             let applied = c.act(&z[1], &z[2], &mut rng).unwrap().torques;
             let plan = c.plan(&z_wide(&z[2]), &z_wide(&z[3]), &mut rng).unwrap();
-            assert_eq!(c.problem().u_last(), &applied[..]);
+            assert_eq!(c.problem().u_prev(), &applied[..]);
             let z_ref = c.problem().z_ref().to_vec();
             let model = MlpPredictor::new(&mlp, &u_max).unwrap();
             let mut by_hand = NmpcProblem::new(model, 15, 0.01, &u_max, &z_ref).unwrap();
@@ -370,7 +368,7 @@ fn the_default_cap_bounds_every_solve_and_reports_it() {
             ..greedy()
         });
         if uncapped.iterations > REAL_TIME_MAX_ITER {
-            assert_eq!(capped.stop, StopReason::IterationCap, "{capped:?}");
+            assert_eq!(capped.stop, SolveStop::IterationCap, "{capped:?}");
             assert!(
                 capped.cost >= uncapped.cost - 1e-9,
                 "{capped:?} {uncapped:?}"

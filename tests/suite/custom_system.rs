@@ -3,10 +3,8 @@
 //! with identical numbers, and the one-line error of p2t's own commands, which cannot make a
 //! cart.
 
-mod run_support;
-
+use crate::run_support::{assert_same_files, assert_success, json, read, result_columns};
 use assert_cmd::Command;
-use run_support::{assert_same_files, assert_success, json, read, result_columns};
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::{Duration, Instant};

@@ -1,10 +1,8 @@
 //! `p2t study` end to end, on tiny budgets: the same numbers as the runs made one by one, a
 //! killed study continued to them, the report written again unchanged, bad input refused.
 
-mod run_support;
-
-use assert_cmd::Command;
-use run_support::{assert_success, json, one_line_error, read, result_columns};
+use crate::run_support::p2t;
+use crate::run_support::{assert_success, json, one_line_error, read, result_columns};
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
@@ -32,10 +30,6 @@ fn study_file(dir: &Path) -> PathBuf {
     let path = dir.join("tiny.toml");
     std::fs::write(&path, text).unwrap();
     path
-}
-
-fn p2t() -> Command {
-    Command::cargo_bin("p2t").unwrap()
 }
 
 fn study(file: &Path, out: &Path, extra: &[&str]) -> std::process::Output {

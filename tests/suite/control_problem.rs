@@ -1,9 +1,9 @@
 //! The NMPC problem of eq. 7: its cost against a naive rollout, its gradient against finite
 //! differences, for predictors with and without the previous torque as an input.
 
-mod control_support;
-
-use control_support::{orthogonal_predictor, predictor_sizes, predictor_sizes_for, random_vector};
+use crate::control_support::{
+    orthogonal_predictor, predictor_sizes, predictor_sizes_for, random_vector,
+};
 use p2t::control::{LatentModel, MlpPredictor, MlpTape, NmpcProblem};
 use p2t::nn::Mlp;
 use proptest::prelude::*;
@@ -18,7 +18,7 @@ struct Case {
     problem: NmpcProblem<MlpPredictor>,
     z_prev: Vec<f64>,
     z_now: Vec<f64>,
-    u_last: Vec<f64>,
+    u_prev: Vec<f64>,
     z_ref: Vec<f64>,
     u: Vec<f64>,
     lambda: f64,
@@ -43,10 +43,10 @@ fn case_on(links: usize, horizon: usize, seed: u64, portable: bool, previous_tor
     }
     let mut problem = NmpcProblem::new(model, horizon, lambda, &u_max, &z_ref).unwrap();
     let (z_prev, z_now) = (random_vector(n_z, &mut rng), random_vector(n_z, &mut rng));
-    let u_last: Vec<f64> = (0..links)
+    let u_prev: Vec<f64> = (0..links)
         .map(|_| rng.random_range(-U_MAX..U_MAX))
         .collect();
-    problem.set_features(&z_prev, &z_now, &u_last).unwrap();
+    problem.set_features(&z_prev, &z_now, &u_prev).unwrap();
     let u: Vec<f64> = (0..horizon * links)
         .map(|_| rng.random_range(-U_MAX..U_MAX))
         .collect();
@@ -56,7 +56,7 @@ fn case_on(links: usize, horizon: usize, seed: u64, portable: bool, previous_tor
         problem,
         z_prev,
         z_now,
-        u_last,
+        u_prev,
         z_ref,
         u,
         lambda,
@@ -66,7 +66,7 @@ fn case_on(links: usize, horizon: usize, seed: u64, portable: bool, previous_tor
 /// Eq. 7 by the plainest possible rollout, through `Mlp::forward_one` (f32).
 fn naive_cost(c: &Case, links: usize) -> f64 {
     let (mut z_prev, mut z_now) = (c.z_prev.clone(), c.z_now.clone());
-    let mut u_prev = c.u_last.clone();
+    let mut u_prev = c.u_prev.clone();
     let mut cost = 0.0;
     for u_k in c.u.chunks(links) {
         let torques: Vec<f64> = if c.previous_torque {
@@ -126,7 +126,7 @@ fn the_last_torque_matters_only_to_a_predictor_that_takes_it() {
             let with_last = c.problem.cost(&u).unwrap();
             let zero = vec![0.0; links];
             c.problem.set_features(&c.z_prev, &c.z_now, &zero).unwrap();
-            assert_eq!(c.problem.u_last(), &zero[..]);
+            assert_eq!(c.problem.u_prev(), &zero[..]);
             let at_rest = c.problem.cost(&u).unwrap();
             if previous_torque {
                 assert!(
@@ -186,7 +186,7 @@ proptest! {
     })]
 
     /// Both input layouts in every case: with the previous torque, `∂J/∂u_k` also collects
-    /// the path through step `k + 1`, and step 0 reads the non-zero `u_last`.
+    /// the path through step `k + 1`, and step 0 reads the non-zero `u_prev`.
     #[test]
     fn gradient_matches_finite_differences(
         links in 1usize..=2,
@@ -226,7 +226,7 @@ fn weighted_step(model: &mut MlpPredictor, x: &[f64], g_next: &[f64], tape: &mut
 
 #[test]
 fn step_vjp_matches_finite_differences_in_every_input() {
-    // The problem's gradient never reads ∂f/∂u_prev at step 0 (u_last is fixed), so check
+    // The problem's gradient never reads ∂f/∂u_prev at step 0 (u_prev is fixed), so check
     // the model's adjoint of each input, that one included, on its own.
     for previous_torque in [false, true] {
         for links in [1, 2] {
@@ -359,7 +359,7 @@ fn bad_inputs_are_named() {
             .set_features(&[0.0, 0.0], &[0.0, 0.0], &[0.0, 0.0])
             .unwrap_err()
             .to_string(),
-        "u_last must have 1 value(s), got 2"
+        "u_prev must have 1 value(s), got 2"
     );
     assert!(problem
         .set_features(&[0.0, 0.0], &[0.0, 0.0], &[f64::INFINITY])

@@ -1,9 +1,14 @@
 //! Shared by the end-to-end run tests: reading what a run folder holds, and asserting that a
 //! command succeeded.
 
-#![allow(dead_code)]
-
 use std::path::Path;
+
+use assert_cmd::Command;
+
+/// The `p2t` binary of this build, as a command to run.
+pub fn p2t() -> Command {
+    Command::cargo_bin("p2t").unwrap()
+}
 
 /// Asserts a command succeeded, showing its error output if not.
 pub fn assert_success(output: &std::process::Output) {

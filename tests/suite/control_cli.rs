@@ -1,10 +1,6 @@
 //! `p2t control` end to end in a temporary folder.
 
-use assert_cmd::Command;
-
-fn p2t() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_p2t"))
-}
+use crate::run_support::p2t;
 
 #[test]
 fn oracle_control_writes_the_trajectory_and_its_animation() {
@@ -65,7 +61,7 @@ fn oracle_control_uses_the_preset_learner_settings() {
     };
     let stderr = run(&[]);
     assert!(stderr.contains("(K = 8,"), "{stderr}");
-    let stderr = run(&["--steps", "5", "--set", "horizon=15"]);
+    let stderr = run(&["--steps", "5", "--set", "nmpc.horizon=15"]);
     assert!(stderr.contains("(K = 15,"), "{stderr}");
 }
 

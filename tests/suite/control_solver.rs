@@ -1,11 +1,9 @@
 //! L-BFGS-B through our wrapper: feasibility, monotone descent, the known optimum of a convex
 //! quadratic, and the reasons it reports.
 
-mod control_support;
-
-use control_support::{orthogonal_predictor, predictor_sizes, random_vector};
+use crate::control_support::{orthogonal_predictor, predictor_sizes, random_vector};
 use p2t::control::{
-    minimize_bounded, MlpPredictor, NmpcProblem, Objective, SolverSettings, StopReason,
+    minimize_bounded, MlpPredictor, NmpcProblem, Objective, SolveStop, SolverSettings,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -62,7 +60,7 @@ fn convex_quadratic_reaches_the_clamped_optimum() {
     }
     assert_eq!(
         solution.report.stop,
-        StopReason::Gradient,
+        SolveStop::Gradient,
         "{:?}",
         solution.report
     );
@@ -85,7 +83,7 @@ fn starts_at_a_stationary_point_stop_at_once() {
         &SolverSettings::default(),
     )
     .unwrap();
-    assert_eq!(s.report.stop, StopReason::Gradient);
+    assert_eq!(s.report.stop, SolveStop::Gradient);
     assert_eq!(s.report.iterations, 0);
 }
 
@@ -164,7 +162,7 @@ fn nmpc_solves_stay_in_bounds_and_descend_monotonically() {
             assert!(s.report.cost <= s.report.initial_cost);
             assert!(s.report.iterations <= cap);
             if s.report.iterations == cap && !s.report.stop.converged() {
-                assert_eq!(s.report.stop, StopReason::IterationCap);
+                assert_eq!(s.report.stop, SolveStop::IterationCap);
             }
             previous = s.report.cost;
         }

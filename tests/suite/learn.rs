@@ -1,10 +1,10 @@
 //! `p2t learn` end to end on a tiny budget: every file of the run folder, resume after
 //! `kill -9` with identical numbers, many seeds, and bad input.
 
-mod run_support;
-
-use assert_cmd::Command;
-use run_support::{assert_same_files, assert_success, json, one_line_error, read, result_columns};
+use crate::run_support::p2t;
+use crate::run_support::{
+    assert_same_files, assert_success, json, one_line_error, read, result_columns,
+};
 use std::path::Path;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
@@ -28,10 +28,6 @@ const TINY: &[&str] = &[
     "--set",
     "train.init_probe_steps=20",
 ];
-
-fn p2t() -> Command {
-    Command::cargo_bin("p2t").unwrap()
-}
 
 fn learn(out: &Path, extra: &[&str]) -> std::process::Output {
     p2t()
@@ -456,7 +452,7 @@ fn a_learned_model_controls_again_from_its_run_or_checkpoint_folder() {
         (out.join("checkpoints/trial-1"), "from-checkpoint.csv"),
     ] {
         let csv = dir.path().join(name);
-        let result = control(&model, &["--set", "max_iter=5"], &csv);
+        let result = control(&model, &["--set", "nmpc.max_iter=5"], &csv);
         assert_success(&result);
         let stdout = String::from_utf8_lossy(&result.stdout);
         assert!(stdout.contains("final error"), "{stdout}");
@@ -478,9 +474,9 @@ fn a_learned_model_controls_again_from_its_run_or_checkpoint_folder() {
     assert!(not_a_model.contains("loading the model"), "{not_a_model}");
     let wrong_system = one_line_error(control(&out, &["--env", "double-pendulum"], &csv));
     assert!(wrong_system.contains("images"), "{wrong_system}");
-    let unknown_key = one_line_error(control(&out, &["--set", "max_iterations=5"], &csv));
+    let unknown_key = one_line_error(control(&out, &["--set", "nmpc.max_iterations=5"], &csv));
     assert!(unknown_key.contains("max_iterations"), "{unknown_key}");
-    let bad_value = one_line_error(control(&out, &["--set", "max_iter=0"], &csv));
+    let bad_value = one_line_error(control(&out, &["--set", "nmpc.max_iter=0"], &csv));
     assert!(bad_value.contains("max_iter"), "{bad_value}");
     assert!(!csv.exists());
 }
