@@ -28,102 +28,16 @@ import subprocess
 import sys
 import time
 from collections import deque
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Callable, Optional
 
 import gymnasium as gym
 import numpy as np
 
-EVAL_EPISODES = 10
-EVAL_SEED = 1000
-"""Evaluation episode i starts from ``reset(seed=EVAL_SEED + i)``, for every agent and seed."""
-
-AGENTS = ("p2t", "sac-state", "sac-pixels")
-FRAME_STACK = 3
-"""Frames the pixel agent sees at once, so that it can read motion from them."""
-
-
-@dataclass(frozen=True)
-class Bench:
-    """One environment of the comparison: how it is made, decided on and scored."""
-
-    env_id: str
-    frame_skip: int
-    """Environment steps per decision of the pixel agents (0.2 s decisions, as p2t's)."""
-    budget: int
-    """Environment steps of experience per agent and seed."""
-    eval_every: int
-    """Environment steps between evaluations (p2t's steps per trial)."""
-    threshold: float
-    """Mean return that counts as solved, for "steps to threshold"."""
-    also_at: tuple[float, ...] = ()
-    """Looser bars the report counts the steps to as well."""
-    side: int = 40
-    """Side of the gray frames p2t and pixel SAC read (p2t's conversion)."""
-    p2t_overrides: tuple[str, ...] = ()
-    """Settings p2t is run with beyond its own for the environment."""
-    sac: dict[str, Any] = field(default_factory=dict)
-    """SAC's hyperparameters (the RL Zoo's where it has them)."""
-    pixel_budget: Optional[int] = None
-    """A smaller budget for pixel SAC, where its cost demands one."""
-    eval_episodes: int = EVAL_EPISODES
-    seeds: tuple[int, ...] = (1, 2, 3, 4, 5)
-    """The seeds ``run`` runs unless ``--seeds`` says otherwise."""
-
-    def budget_of(self, agent: str) -> int:
-        if agent == "sac-pixels" and self.pixel_budget is not None:
-            return self.pixel_budget
-        return self.budget
-
-    @property
-    def slug(self) -> str:
-        return self.env_id.replace("/", "-")
-
-
-# p2t's settings are its own for each (p2t.KNOWN): dm_control's pendulum gets Pendulum-v1's,
-# as a new user would try it. The zoo's SAC for Pendulum-v1: 20 000 steps,
-# learning rate 1e-3; it has none for dm_control, where SAC keeps SB3's defaults.
-BENCHES = {
-    "Pendulum-v1": Bench(
-        env_id="Pendulum-v1",
-        frame_skip=4,
-        budget=20_000,
-        eval_every=1_000,
-        threshold=-200.0,
-        also_at=(-250.0,),
-        pixel_budget=10_000,
-        sac={"learning_rate": 1e-3},
-    ),
-    "dm_control/pendulum-swingup-v0": Bench(
-        env_id="dm_control/pendulum-swingup-v0",
-        frame_skip=10,
-        budget=20_000,
-        eval_every=5_000,
-        threshold=500.0,
-        seeds=(1, 2, 3),
-    ),
-}
-
-
-def quick(bench: Bench) -> Bench:
-    """A minutes-long version: two evaluations of two episodes, short training and small
-    batches (a smoke test of the harness, not a measurement)."""
-    return replace(
-        bench,
-        budget=2 * bench.eval_every,
-        pixel_budget=None,
-        eval_episodes=2,
-        seeds=(1,),
-        sac={**bench.sac, "batch_size": 32},
-        p2t_overrides=(
-            *bench.p2t_overrides,
-            "train.max_steps=300",
-            "train.init_probe_steps=50",
-            "warm_max_steps=300",
-        ),
-    )
-
+# The comparison's definitions, here too for those who import this module (its tests).
+from benches import AGENTS, BENCHES, EVAL_EPISODES, EVAL_SEED, FRAME_STACK, Bench, quick  # noqa: F401
+from report import write_report
 
 # ---------------------------------------------------------------------------------------
 # Environments
@@ -142,11 +56,6 @@ def goal_frame(env_id: str) -> np.ndarray:
     import p2t
 
     return p2t.KNOWN[env_id].target(make_env(env_id))
-
-
-def env_dt(env: gym.Env) -> Optional[float]:
-    dt = getattr(env.unwrapped, "dt", None)
-    return float(dt) if dt is not None else None
 
 
 class Decisions(gym.Wrapper):
@@ -252,6 +161,7 @@ def run_sac(bench: Bench, agent: str, seed: int, threads: int) -> list[Evaluatio
     import torch._dynamo  # noqa: F401
     from stable_baselines3 import SAC
     from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.logger import Logger
 
     torch.set_num_threads(threads)
     skip = 1 if agent == "sac-state" else bench.frame_skip
@@ -261,6 +171,8 @@ def run_sac(bench: Bench, agent: str, seed: int, threads: int) -> list[Evaluatio
     policy = "MlpPolicy" if agent == "sac-state" else "CnnPolicy"
     model = SAC(policy, env, seed=seed, device="cpu", buffer_size=budget // skip, verbose=0,
                 **bench.sac)
+    # No log output: SB3's default logger makes a /tmp/SB3-<time> folder per run, even silent.
+    model.set_logger(Logger(folder=None, output_formats=[]))
     evaluations: list[Evaluation] = []
 
     class EvalAtSteps(BaseCallback):
@@ -307,9 +219,10 @@ def run_p2t(bench: Bench, seed: int, folder: Path) -> list[Evaluation]:
     # each trial's model is evaluated before the next.
     for trials in range(1, bench.budget // bench.eval_every + 1):
         p2t.learn(env, out=folder / "run", seed=seed, trials=trials,
-                  frame_skip=bench.frame_skip, target=target, dt=env_dt(env),
+                  frame_skip=bench.frame_skip, target=target,
                   overrides=overrides, quiet=True)
-        records = list(csv.DictReader(open(folder / "run" / "trials.csv")))
+        with open(folder / "run" / "trials.csv", newline="") as f:
+            records = list(csv.DictReader(f))
         controller = p2t.Controller(p2t.Model.load(folder / "run"), target)
         returns = evaluate(eval_env, controller.reset,
                            lambda _: controller.act(eval_env.render()), bench.eval_episodes)
@@ -384,10 +297,13 @@ def cpu_name() -> str:
 
 
 def parse_seeds(text: str) -> list[int]:
-    if ".." in text:
-        a, b = text.split("..", 1)
-        return list(range(int(a), int(b.lstrip("=")) + 1))
-    return [int(s) for s in text.split(",")]
+    """``--seeds`` as p2t's own commands read it (``1..5``, ``1,4,7``)."""
+    from p2t.learning import parse_seeds as p2t_parse_seeds
+
+    try:
+        return p2t_parse_seeds(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
 
 
 def result_path(out: Path, bench: Bench, agent: str, seed: int) -> Path:
@@ -522,8 +438,6 @@ def main(argv: Optional[list[str]] = None) -> int:
         return command_run(args)
     if args.command == "one":
         return command_one(args)
-    from report import write_report
-
     return write_report(Path(args.out), Path(args.page), quick_run=args.quick)
 
 

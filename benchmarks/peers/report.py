@@ -10,7 +10,7 @@ import statistics
 from pathlib import Path
 from typing import Any, Optional
 
-from peers import AGENTS, BENCHES, EVAL_EPISODES, EVAL_SEED, Bench, quick
+from benches import AGENTS, BENCHES, EVAL_EPISODES, EVAL_SEED, Bench, quick
 
 LABELS = {
     "p2t": "p2t (from pixels)",
