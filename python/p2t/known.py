@@ -103,6 +103,19 @@ PENDULUM_V1_OVERRIDES: tuple[str, ...] = (
 from three starts, keeping the previous model where its data episodes ended nearer the goal;
 each setting and what it was worth: docs/results.md, "Pendulum-v1 from pixels"."""
 
+DM_CONTROL_PENDULUM_OVERRIDES: tuple[str, ...] = (
+    *PENDULUM_V1_OVERRIDES,
+    "ddm.pca_blur=16",
+    "nmpc.horizon=8",
+    "nmpc.samples=256",
+    "nmpc.sample_hold=2",
+)
+"""How p2t learns dm_control's pendulum swing-up: Pendulum-v1's learner with its frames blurred
+by 16 pixels before PCA (the pole is 1-2 pixels wide; blurred, the learned cost leads to the
+goal), and each solve started from the best of 256 sampled plans of torques held for 2
+decisions, over 8 decisions (1.6 s), so that the plan pumps; docs/results.md, "dm_control's
+pendulum swing-up: the ladder"."""
+
 DM_CONTROL_MAKE: Mapping[str, Any] = {
     "render_kwargs": {"width": 64, "height": 64, "camera_id": 0},
     "max_episode_steps": 1000,
@@ -125,13 +138,12 @@ KNOWN: dict[str, Known] = {
     ),
     # 0.02 s steps, so 10 per decision; 1 000 steps (100 decisions) per episode; a reward of 1
     # per step within 8° of upright. 700 is the bar p2t sets itself; MR.Q's median seed first
-    # reaches it at 75 000 steps. Pendulum-v1's learner scores 0 there so far
-    # (docs/peers.md).
+    # reaches it at 75 000 steps.
     "dm_control/pendulum-swingup-v0": Known(
         frame_skip=10,
         target=dm_control_pose({"hinge": 0.0}),
         success_at=700.0,
-        overrides=PENDULUM_V1_OVERRIDES,
+        overrides=DM_CONTROL_PENDULUM_OVERRIDES,
         also_at=(500.0,),
     ),
 }
