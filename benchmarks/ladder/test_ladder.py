@@ -7,6 +7,7 @@ benchmarks/ladder``.
 
 from __future__ import annotations
 
+import importlib.util
 import subprocess
 import sys
 from pathlib import Path
@@ -17,7 +18,11 @@ import pytest
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-pytest.importorskip("shimmy", reason="the ladder needs the dmc extra")
+# Looked up, not imported: dm_control picks its renderer when first imported, from MUJOCO_GL,
+# which p2t.make sets (to EGL, headless) only when a task is made; imported here, at
+# collection, it would pick another for every test of the session.
+if importlib.util.find_spec("shimmy") is None:
+    pytest.skip("the ladder needs the dmc extra", allow_module_level=True)
 import ladder  # noqa: E402
 
 
