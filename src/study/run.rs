@@ -185,3 +185,20 @@ pub fn on_workers<T: Sync, R: Send>(
     done.sort_by_key(|(i, _)| *i);
     done.into_iter().map(|(_, r)| r).collect()
 }
+
+#[cfg(test)]
+mod tests {
+    /// A report's numbers are the runs' own: a score read back from `summary.json` is the
+    /// one written, to the last bit (serde_json's `float_roundtrip`; without it this score
+    /// came back 1 ulp off).
+    #[test]
+    fn scores_read_back_from_a_summary_are_the_ones_written() {
+        for score in [-1388.3167751259123_f64, 0.1 + 0.2, 1e-300, 735.4] {
+            let text = serde_json::to_string(&score).unwrap();
+            assert_eq!(
+                serde_json::from_str::<f64>(&text).unwrap().to_bits(),
+                score.to_bits()
+            );
+        }
+    }
+}
