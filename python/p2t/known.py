@@ -72,7 +72,9 @@ def dm_control_pose(qpos: Mapping[str, float]) -> "TargetFunction":
 
 @dataclass(frozen=True)
 class Known:
-    """p2t's defaults for one environment id."""
+    """What describes one environment id: how long a decision is held, its goal, what return
+    counts as success. Every environment, listed or not, is learned with the same settings,
+    the general learner's (``LearnConfig::for_system``)."""
 
     frame_skip: int
     """Environment steps per decision, so that a decision lasts about 0.2 s, the method's
@@ -81,40 +83,16 @@ class Known:
     """The goal's frame."""
     success_at: Optional[float]
     """Mean evaluation return that counts as success, if any."""
-    overrides: Sequence[str] = ()
-    """Settings of the run's configuration (``"key=value"``, as ``--set``) that this
-    environment is learned with; the caller's own overrides come after them, so win."""
+    frame_blur: float = 0.0
+    """Pixels (σ) by which this camera's frames are blurred before PCA (``ddm.pca_blur``),
+    for a camera whose moving parts are 1–2 pixels wide: unblurred, frames of such parts at
+    poses that do not overlap are all about equally far apart, and the learned cost does
+    not lead to the goal. Not learned: the blur that dm_control's pole needs costs
+    Pendulum-v1 its swing-up (docs/results.md, "The general learner")."""
     also_at: Sequence[float] = ()
     """Further returns drawn as dashed lines in the figure of several seeds
     (``returns.png``), beside the success line."""
 
-
-PENDULUM_V1_OVERRIDES: tuple[str, ...] = (
-    "explore_hold=5",
-    "pca_include_target=true",
-    "nmpc.horizon=6",
-    "nmpc.multi_start=true",
-    "train.lr=0.001",
-    "train.max_steps=10000",
-    "train.init_probe_steps=1000",
-    "model_choice=better-episodes",
-)
-"""How p2t learns Pendulum-v1: the learner of ``pendulum-swingup`` with a plan of 6 decisions
-from three starts, keeping the previous model where its data episodes ended nearer the goal;
-each setting and what it was worth: docs/results.md, "Pendulum-v1 from pixels"."""
-
-DM_CONTROL_PENDULUM_OVERRIDES: tuple[str, ...] = (
-    *PENDULUM_V1_OVERRIDES,
-    "ddm.pca_blur=16",
-    "nmpc.horizon=8",
-    "nmpc.samples=256",
-    "nmpc.sample_hold=2",
-)
-"""How p2t learns dm_control's pendulum swing-up: Pendulum-v1's learner with its frames blurred
-by 16 pixels before PCA (the pole is 1-2 pixels wide; blurred, the learned cost leads to the
-goal), and each solve started from the best of 256 sampled plans of torques held for 2
-decisions, over 8 decisions (1.6 s), so that the plan pumps; docs/results.md, "dm_control's
-pendulum swing-up: the ladder"."""
 
 DM_CONTROL_MAKE: Mapping[str, Any] = {
     "render_kwargs": {"width": 64, "height": 64, "camera_id": 0},
@@ -133,7 +111,6 @@ KNOWN: dict[str, Known] = {
         frame_skip=4,
         target=pendulum_upright,
         success_at=-200.0,
-        overrides=PENDULUM_V1_OVERRIDES,
         also_at=(-250.0,),
     ),
     # 0.02 s steps, so 10 per decision; 1 000 steps (100 decisions) per episode; a reward of 1
@@ -143,7 +120,7 @@ KNOWN: dict[str, Known] = {
         frame_skip=10,
         target=dm_control_pose({"hinge": 0.0}),
         success_at=700.0,
-        overrides=DM_CONTROL_PENDULUM_OVERRIDES,
+        frame_blur=16.0,
         also_at=(500.0,),
     ),
 }

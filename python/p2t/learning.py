@@ -79,9 +79,9 @@ def learn(
         success_at: mean return that counts as success (default: p2t's for well-known
             environments, else none).
         overrides: ``"key=value"`` settings of the run's configuration, as ``--set`` of the
-            command line, e.g. ``"train.max_steps=5000"``, ``"system.image_side=32"``;
-            applied after p2t's own for a well-known environment (:mod:`p2t.known`), so
-            they win.
+            command line, e.g. ``"train.max_steps=5000"``, ``"system.image_side=32"``,
+            over the general learner's defaults, the same for every environment (a run's
+            ``config.toml`` shows them all).
         quiet: no progress on standard error.
         label: what progress lines call the run (default ``seed N``).
         dry_run: check every argument as a run would, write nothing and return ``None``
@@ -108,8 +108,8 @@ def learn(
         frame_skip = defaults.frame_skip if defaults else 1
     if success_at is None and defaults is not None:
         success_at = defaults.success_at
-    if defaults is not None:
-        overrides = [*defaults.overrides, *overrides]
+    if defaults is not None and defaults.frame_blur > 0:
+        overrides = [f"ddm.pca_blur={defaults.frame_blur:g}", *overrides]
     if out is None:
         name = (env_id or type(env.unwrapped).__name__).replace("/", "-")
         stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())

@@ -1,8 +1,8 @@
 """Studies: a grid of settings × seeds as one call, on this machine or on a Ray cluster.
 
 A study file (TOML, see ``p2t study --help`` or docs/guide.md) names a base — a p2t preset
-(``env = "pendulum"``) or a Gymnasium environment (``gymnasium = "Pendulum-v1"``) — named
-settings of configuration overrides (``[[setting]]``) and an optional ``[grid]``, and the
+(``env = "pendulum"``) or a Gymnasium environment (``gymnasium = "Pendulum-v1"``), which a
+setting may name for itself, so that one study covers several systems — named settings of configuration overrides (``[[setting]]``) and an optional ``[grid]``, and the
 seeds. Every setting × seed is one ordinary run folder, ``OUT/<setting>/seed-<N>``, exactly as
 ``p2t learn`` (or :func:`p2t.learn`) writes it; the runs are independent, so they fan out:
 over this machine's cores (a process pool) or, with ``ray=``, one Ray task each. A task's
@@ -78,8 +78,7 @@ def study(
     if workers is not None and workers < 1:
         raise ValueError("workers must be at least 1")
     plan = _p2t.study_plan(str(path), str(out))
-    if plan["base"]["kind"] == "gymnasium":
-        _check_gymnasium(plan)
+    _check_gymnasium(plan)
     if ray is not None and ray is not False:
         _connect(ray)
     _p2t.study_prepare(str(path), str(out))
@@ -90,7 +89,7 @@ def study(
     where = "on Ray" if ray not in (None, False) else f"on {local_workers} core(s)"
     say.line(
         f"p2t study: {_count(len(plan['settings']), 'setting')} × "
-        f"{_count(len(plan['seeds']), 'seed')} of {_base_name(plan)} {where} -> {out}"
+        f"{_count(len(plan['seeds']), 'seed')} of {plan['base_name']} {where} -> {out}"
     )
     if len(pending) < len(runs):
         say.line(f"p2t study: {len(runs) - len(pending)} of {len(runs)} runs already finished")
@@ -105,9 +104,10 @@ def study(
     return StudyResult(out=out, summary=summary, failures=failures)
 
 
-def run_one(base: dict[str, Any], out: str, run: dict[str, Any], quiet: bool) -> str:
+def run_one(out: str, run: dict[str, Any], quiet: bool) -> str:
     """Runs (or continues) one run of a study and returns its run folder: what a local worker
     and a Ray task execute. Importable by name, so that Ray workers find it in the package."""
+    base = run["base"]
     if base["kind"] == "preset":
         _p2t.study_run_preset(out, run["setting"], run["seed"], quiet=quiet)
         return run["dir"]
@@ -131,32 +131,37 @@ def _count(n: int, thing: str) -> str:
     return f"{n} {thing}{'' if n == 1 else 's'}"
 
 
-def _base_name(plan: dict[str, Any]) -> str:
-    base = plan["base"]
-    return base["name"] if base["kind"] == "preset" else base["id"]
-
-
 def _workers(workers: Optional[int], pending: list[dict[str, Any]]) -> int:
     cores = os.cpu_count() or 1
     return max(1, min(workers or cores, len(pending) or 1))
 
 
 def _check_gymnasium(plan: dict[str, Any]) -> None:
-    """Every setting of a Gymnasium study checked as its runs will be, before any runs: the
-    environment id, each override, the frame skip against the time limit."""
+    """Every setting of a Gymnasium environment checked as its runs will be, before any runs:
+    the environment id, each override, the frame skip against the time limit."""
+    firsts = {}
+    for run in plan["runs"]:
+        if run["base"]["kind"] == "gymnasium":
+            firsts.setdefault(run["setting"], run)
+    ids = {run["base"]["id"] for run in firsts.values()}
+    for env_id in sorted(ids):
+        _check_settings_of(env_id, [r for r in firsts.values() if r["base"]["id"] == env_id])
+
+
+def _check_settings_of(env_id: str, runs: list[dict[str, Any]]) -> None:
+    """The first run of each of these settings, all of ``env_id``, checked as a dry run."""
     import gymnasium
 
     from .known import make
     from .learning import learn
 
-    base = plan["base"]
     try:
-        env = make(base["id"])
+        env = make(env_id)
     except gymnasium.error.Error as e:
-        raise ValueError(f"gymnasium = {base['id']!r}: {e}") from None
+        raise ValueError(f"gymnasium = {env_id!r}: {e}") from None
     try:
-        for setting in plan["settings"]:
-            run = next(r for r in plan["runs"] if r["setting"] == setting["name"])
+        for run in runs:
+            base = run["base"]
             try:
                 learn(
                     env,
@@ -165,12 +170,12 @@ def _check_gymnasium(plan: dict[str, Any]) -> None:
                     trials=run["trials"],
                     frame_skip=base["frame_skip"],
                     success_at=base["success_at"],
-                    overrides=setting["overrides"],
+                    overrides=run["overrides"],
                     quiet=True,
                     dry_run=True,
                 )
             except (ValueError, TypeError) as e:
-                raise type(e)(f"setting '{setting['name']}': {e}") from None
+                raise type(e)(f"setting '{run['setting']}': {e}") from None
     finally:
         env.close()
 
@@ -267,7 +272,7 @@ def _run_locally(
         for run in pending:
             error = None
             try:
-                run_one(plan["base"], str(out), run, quiet)
+                run_one(str(out), run, quiet)
             except KeyboardInterrupt:
                 raise
             except Exception as e:  # noqa: BLE001 - a failed run is reported, the rest go on
@@ -278,7 +283,7 @@ def _run_locally(
     context = multiprocessing.get_context("spawn")
     with concurrent.futures.ProcessPoolExecutor(workers, mp_context=context) as pool:
         futures = {
-            pool.submit(run_one, plan["base"], str(out), run, quiet): run for run in pending
+            pool.submit(run_one, str(out), run, quiet): run for run in pending
         }
         for future in concurrent.futures.as_completed(futures):
             run = futures[future]
@@ -299,7 +304,7 @@ def _run_on_ray(
     import ray
 
     task = ray.remote(num_cpus=1)(run_one)
-    refs = {task.remote(plan["base"], str(out), run, True): run for run in pending}
+    refs = {task.remote(str(out), run, True): run for run in pending}
     failures: list[tuple[str, int, str]] = []
     remaining = list(refs)
     while remaining:

@@ -25,13 +25,9 @@ fn read_study(path: &Path) -> PyResult<(String, Study)> {
     Study::read_with_text(path).map_err(to_py)
 }
 
-/// The plan of the study file `path` in the folder `out`, checked, with nothing written: its
-/// base, settings and runs, each run with its folder, trials and state (`new`, `partial`,
-/// `done`).
-#[pyfunction]
-pub fn study_plan(py: Python<'_>, path: PathBuf, out: PathBuf) -> PyResult<Py<PyAny>> {
-    let (_, study) = read_study(&path)?;
-    let base = match &study.base {
+/// A system as the plan gives it to Python.
+fn base_json(base: &Base) -> serde_json::Value {
+    match base {
         Base::Preset(preset) => serde_json::json!({"kind": "preset", "name": preset.name()}),
         Base::Gymnasium {
             id,
@@ -40,7 +36,15 @@ pub fn study_plan(py: Python<'_>, path: PathBuf, out: PathBuf) -> PyResult<Py<Py
         } => serde_json::json!({
             "kind": "gymnasium", "id": id, "frame_skip": frame_skip, "success_at": success_at,
         }),
-    };
+    }
+}
+
+/// The plan of the study file `path` in the folder `out`, checked, with nothing written: its
+/// systems' names, settings and runs, each run with its system, folder, trials and state
+/// (`new`, `partial`, `done`).
+#[pyfunction]
+pub fn study_plan(py: Python<'_>, path: PathBuf, out: PathBuf) -> PyResult<Py<PyAny>> {
+    let (_, study) = read_study(&path)?;
     let mut runs = Vec::new();
     for run in study.runs(&out) {
         let setting = study.setting(&run.setting).map_err(to_py)?;
@@ -57,11 +61,12 @@ pub fn study_plan(py: Python<'_>, path: PathBuf, out: PathBuf) -> PyResult<Py<Py
             "overrides": run.overrides,
             "trials": trials,
             "status": status,
+            "base": base_json(&run.base),
         }));
     }
     let plan = serde_json::json!({
         "description": study.file.description,
-        "base": base,
+        "base_name": study.base_name(),
         "trials": study.file.trials,
         "seeds": study.seeds,
         "settings": study.settings,

@@ -50,3 +50,5 @@ def test_a_dm_control_task_is_learned_and_continued_from_its_id(tmp_path: Path) 
     assert [t["env_steps"] for t in grown.summary["trials"]] == [200, 400]
     rows = list(csv.DictReader(open(out / "trials.csv")))
     assert len(rows) == 2
+    # The camera's thin pole: its frames are blurred before PCA.
+    assert "\npca_blur = 16.0\n" in (out / "config.toml").read_text()

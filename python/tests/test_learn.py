@@ -192,13 +192,13 @@ def test_an_interrupt_raised_while_progress_is_written_stops_the_run(
     assert state["completed_trials"] == 0, "the run stopped before its first trial"
 
 
-def test_pendulum_v1_is_learned_with_p2ts_settings_for_it(tiny_run: p2t.Run) -> None:
-    known = p2t.KNOWN["Pendulum-v1"]
-    assert known.overrides, "p2t has its own settings for Pendulum-v1"
+def test_pendulum_v1_is_learned_by_the_general_learner(tiny_run: p2t.Run) -> None:
+    assert p2t.KNOWN["Pendulum-v1"].frame_blur == 0.0, "its camera needs no blur"
     config = (tiny_run.out / "config.toml").read_text()
-    # p2t's settings apply where the caller sets nothing ...
-    for line in ["explore_hold = 5", "pca_include_target = true", "horizon = 6",
-                 "multi_start = true", "lr = 0.001\n", 'model_choice = "better-episodes"']:
+    # The general learner's settings apply where the caller sets nothing ...
+    for line in ["explore_hold = 5", "pca_include_target = true", "horizon = 8",
+                 "multi_start = true", "samples = 256", "sample_hold = 2", "lr = 0.001\n",
+                 'model_choice = "better-episodes"', "pca_blur = 0.0"]:
         assert f"\n{line}" in config, line
     # ... and the caller's own overrides win (TINY sets both of these).
     assert "\nmax_steps = 60\n" in config and "\ninit_probe_steps = 20\n" in config

@@ -156,3 +156,34 @@ def test_the_command_line_runs_a_study(tmp_path: Path) -> None:
     assert main(["study", str(path), "--out", str(tmp_path / "cli"), "--quiet"]) == 0
     assert len(numbers(tmp_path / "cli")) == 4
     assert (tmp_path / "cli" / "study.png").is_file()
+
+
+def test_one_study_runs_a_preset_and_a_gymnasium_environment_each_as_its_own_run(
+    tmp_path: Path,
+) -> None:
+    path = tmp_path / "suite.toml"
+    sets = ", ".join(f'"{s}"' for s in TINY)
+    path.write_text(
+        f'description = "two systems"\nlearner = "general"\nseeds = [2]\ntrials = 1\n'
+        f"set = [{sets}]\n\n"
+        '[[setting]]\nname = "pendulum"\nenv = "pendulum"\n\n'
+        '[[setting]]\nname = "Pendulum-v1"\ngymnasium = "Pendulum-v1"\n'
+    )
+    result = p2t.study(path, tmp_path / "suite", workers=1, quiet=True)
+    assert result.failures == []
+    # Each run is the one its own command makes: the preset's under the general learner ...
+    preset = tmp_path / "suite" / "pendulum" / "seed-2" / "config.toml"
+    assert 'name = "pendulum"' in preset.read_text() and "\nsamples = 256\n" in preset.read_text()
+    # ... and Pendulum-v1's as p2t.learn makes it.
+    alone = p2t.learn("Pendulum-v1", out=tmp_path / "alone", seed=2, trials=1, overrides=TINY,
+                      quiet=True)
+    assert alone is not None
+    gym = tmp_path / "suite" / "Pendulum-v1" / "seed-2"
+    assert result_columns((gym / "trials.csv").read_text()) == result_columns(
+        (alone.out / "trials.csv").read_text()
+    )
+    # Degrees and returns share no axis: a figure per measure, each system in its row.
+    assert "`pendulum` (a p2t preset), `Pendulum-v1` (Gymnasium)" in result.summary
+    assert "| pendulum | pendulum | error_deg (" in result.summary
+    figures = sorted(p.name for p in (tmp_path / "suite").glob("study*.png"))
+    assert figures == ["study-Pendulum-v1.png", "study-pendulum.png"]

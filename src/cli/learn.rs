@@ -7,8 +7,8 @@ use anyhow::{bail, Context, Result};
 
 use crate::env::Preset;
 use crate::learn::{
-    learn, parse_seeds, timestamp_utc, LearnConfig, ProgressDisplay, RunDir, RunProgress, RunState,
-    Summary,
+    learn, parse_seeds, timestamp_utc, LearnConfig, Learner, ProgressDisplay, RunDir, RunProgress,
+    RunState, Summary,
 };
 
 #[derive(Debug, clap::Args)]
@@ -17,6 +17,11 @@ pub struct Args {
     /// or cartpole-swingup.
     #[arg(long)]
     pub env: Option<String>,
+    /// Whose defaults: the preset's own (`preset`, the paper's settings and what was measured
+    /// on that system since) or `general`, the one learner of every system of one's own and
+    /// of Gymnasium's (docs/results.md, "The general learner").
+    #[arg(long, default_value = "preset", value_parser = ["preset", "general"], conflicts_with = "resume")]
+    pub learner: String,
     /// Seed of every random stream of the run.
     #[arg(long, conflicts_with = "seeds")]
     pub seed: Option<u64>,
@@ -81,17 +86,18 @@ fn resolve_config(args: &Args) -> Result<LearnConfig> {
         (None, Some(path)) => preset_of_file(path)?.unwrap_or(Preset::Pendulum),
         (None, None) => Preset::Pendulum,
     };
+    let learner: Learner = args.learner.parse()?;
     let mut sets = Vec::new();
     if let Some(path) = &args.config {
         let mut table: toml::Table = crate::config::read_toml(path)?;
         table.remove("preset");
         sets = flatten("", &toml::Value::Table(table));
         // The file's own errors name the file.
-        LearnConfig::for_preset_with(preset, &sets)
+        LearnConfig::for_preset_with(preset, learner, &sets)
             .with_context(|| format!("{}", path.display()))?;
     }
     sets.extend(args.overrides.iter().cloned());
-    let mut config = LearnConfig::for_preset_with(preset, &sets)?;
+    let mut config = LearnConfig::for_preset_with(preset, learner, &sets)?;
     if let Some(seed) = args.seed {
         config.seed = seed;
     }

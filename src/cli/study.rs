@@ -30,8 +30,12 @@ A study file names a base, the seeds and the settings (see studies/ for examples
   [grid]                          # optional: every value crossed with every setting
   \"nmpc.horizon\" = [8, 15]
 
+A setting may name its own system (an env or gymnasium key in its table), and
+learner = \"general\" gives the presets the general learner instead of their own defaults;
+studies/suite.toml runs the general learner over every system, each by its own measure.
+
 Running the same command again skips finished runs and continues unfinished ones.
-A Gymnasium base, or --ray, runs through the Python package (python -m p2t study):
+A Gymnasium environment, or --ray, runs through the Python package (python -m p2t study):
 set P2T_PYTHON to the interpreter that has it (default python3).")]
 pub struct Args {
     /// The study file (TOML).
@@ -67,7 +71,7 @@ pub fn run(args: Args) -> Result<()> {
         }
         return report(&saved, &args.out);
     }
-    if args.ray.is_some() || matches!(study.base, Base::Gymnasium { .. }) {
+    if args.ray.is_some() || study.needs_python() {
         return run_in_python(&args, &study);
     }
     prepare_folder(&text, &study, &args.out)?;
@@ -163,7 +167,7 @@ fn report(study: &Study, out: &Path) -> Result<()> {
     Ok(())
 }
 
-/// A Gymnasium base or a Ray cluster: the Python package runs the study (the environment, or
+/// A Gymnasium environment among its systems, or a Ray cluster: the Python package runs the study (the environment, or
 /// Ray, lives there), with the same folder and the same report.
 fn run_in_python(args: &Args, study: &Study) -> Result<()> {
     let python = std::env::var("P2T_PYTHON").unwrap_or_else(|_| "python3".to_string());
@@ -172,9 +176,19 @@ fn run_in_python(args: &Args, study: &Study) -> Result<()> {
     } else {
         "p2t"
     };
-    let why = match &study.base {
-        Base::Gymnasium { id, .. } => format!("a study of the Gymnasium environment {id}"),
-        Base::Preset(_) => "a study on Ray".to_string(),
+    let gymnasium: Vec<String> = study
+        .bases()
+        .into_iter()
+        .filter(|b| b.is_gymnasium())
+        .map(Base::name)
+        .collect();
+    let why = if gymnasium.is_empty() {
+        "a study on Ray".to_string()
+    } else {
+        format!(
+            "a study of the Gymnasium environment {}",
+            gymnasium.join(", ")
+        )
     };
     let found = Command::new(&python)
         .args(["-c", &format!("import {needs}")])

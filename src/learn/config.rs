@@ -8,6 +8,31 @@ use crate::ddm::{DdmConfig, TrainConfig};
 use crate::env::{Preset, SystemSpec};
 use crate::{Error, Result};
 
+/// Which defaults a preset is learned with: its own (the paper's settings and what was
+/// measured on that system since), or the general learner every other system gets
+/// ([`LearnConfig::for_system`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Learner {
+    #[default]
+    Preset,
+    General,
+}
+
+impl std::str::FromStr for Learner {
+    type Err = Error;
+
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "preset" => Ok(Learner::Preset),
+            "general" => Ok(Learner::General),
+            other => Err(Error::invalid(format!(
+                "unknown learner '{other}' (known: preset, general)"
+            ))),
+        }
+    }
+}
+
 fn one() -> usize {
     1
 }
@@ -101,23 +126,66 @@ pub struct LearnConfig {
 }
 
 impl LearnConfig {
-    /// The learner's defaults for a system of one's own: those of the `pendulum` preset (five
-    /// episodes of 100 steps per trial, the paper's single-pendulum networks), over `system`.
+    /// The general learner: p2t's one configuration for every system that is not a paper
+    /// preset, and for a preset run with [`Learner::General`]. Five episodes of 100 steps per
+    /// trial; random torques held for 5 periods and the target frame in the PCA (a system
+    /// under gravity is then seen near its goal); the paper's step size for 10 000 steps after
+    /// probes of 1 000; a plan of 8 decisions, each solve started from the best of 256 sampled
+    /// plans of torques held for 2 decisions, from the previous plan and from zero; each trial
+    /// keeps the previous model where its data episodes ended nearer the target frame
+    /// (design §8.5; docs/results.md, "The general learner").
     pub fn for_system(system: SystemSpec) -> Self {
+        let base = Preset::Pendulum;
         LearnConfig {
+            seed: 1,
+            trials: 10,
+            episodes_per_trial: 5,
+            episode_steps: 100,
+            test_steps: 100,
+            test_episodes: 1,
+            score_steps: 10,
+            explore_hold: 5,
+            pca_include_target: true,
+            warm_start: false,
+            model_choice: ModelChoiceRule::BetterEpisodes,
+            warm_max_steps: 10_000,
             system,
-            ..LearnConfig::for_preset(Preset::Pendulum)
+            ddm: DdmConfig {
+                previous_torque: true,
+                ..DdmConfig::for_preset(base)
+            },
+            train: TrainConfig {
+                max_steps: 10_000,
+                init_probe_steps: 1_000,
+                ..TrainConfig::for_preset(base)
+            },
+            nmpc: NmpcConfig {
+                horizon: 8,
+                multi_start: true,
+                samples: 256,
+                sample_hold: 2,
+                ..NmpcConfig::for_preset(base)
+            },
         }
     }
 
-    /// A preset's defaults under `key=value` overrides, with the system's summary fields
-    /// derived again from its (possibly overridden) physics: the configuration `p2t learn
-    /// --env PRESET --set …` runs, and each run of a study over that preset.
-    pub fn for_preset_with(preset: Preset, overrides: &[String]) -> Result<Self> {
-        let defaults = Self::for_preset(preset);
+    /// A preset's defaults under its `learner`, then `key=value` overrides, with the system's
+    /// summary fields derived again from its (possibly overridden) physics: the configuration
+    /// `p2t learn --env PRESET [--learner general] --set …` runs, and each run of a study over
+    /// that preset.
+    pub fn for_preset_with(preset: Preset, learner: Learner, overrides: &[String]) -> Result<Self> {
+        let defaults = Self::for_learner(preset, learner);
         let mut config = crate::config::apply_overrides(&defaults, overrides)?;
         config.system = config.system.rederived(&defaults.system)?;
         Ok(config)
+    }
+
+    /// A preset's system under the preset's own defaults or under the general learner.
+    pub fn for_learner(preset: Preset, learner: Learner) -> Self {
+        match learner {
+            Learner::Preset => Self::for_preset(preset),
+            Learner::General => Self::for_system(Self::for_preset(preset).system),
+        }
     }
 
     /// The defaults of a preset.

@@ -26,7 +26,7 @@ mod warm_start;
 
 pub(crate) use aggregate::quantile;
 pub use aggregate::{check_distinct_seeds, parse_seeds, parse_seeds_named, Aggregate, TrialStats};
-pub use config::LearnConfig;
+pub use config::{LearnConfig, Learner};
 pub use cost_agreement::{cost_agreement, rank_correlation};
 pub(crate) use episode::median;
 pub use episode::{controlled_episode, ControlledEpisode, PixelController};

@@ -6,7 +6,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use super::run::read_summary;
-use super::spec::{Base, PlannedRun, Study};
+use super::spec::{Base, PlannedRun, Setting, Study};
 use crate::env::Measure;
 use crate::learn::{write_atomic, Aggregate, Summary};
 use crate::report::{write_study_figure, SettingBands};
@@ -81,9 +81,9 @@ pub fn write_report(study: &Study, out: &Path) -> Result<Report> {
         .map(|(run, summary)| StudyRow::of(run, summary.as_ref()))
         .collect();
     write_atomic(&out.join("study.csv"), study_csv(&rows).as_bytes())?;
-    let measure = summaries.iter().flatten().map(|s| s.measure.clone()).next();
-    // Each setting's statistics across its seeds, for the per-trial table and the figure.
-    let per_setting: Vec<(String, Aggregate)> = study
+    // Each setting's statistics across its seeds, and its measure (its system's own), for
+    // the per-trial table and the figure.
+    let per_setting: Vec<SettingResults> = study
         .settings
         .iter()
         .map(|setting| {
@@ -93,22 +93,61 @@ pub fn write_report(study: &Study, out: &Path) -> Result<Report> {
                 .filter(|(run, _)| run.setting == setting.name)
                 .filter_map(|(_, s)| s.clone())
                 .collect();
-            (setting.name.clone(), Aggregate::from_summaries(&of_setting))
+            SettingResults {
+                measure: of_setting.first().map(|s| s.measure.clone()),
+                aggregate: Aggregate::from_summaries(&of_setting),
+                setting: setting.clone(),
+            }
         })
         .collect();
-    let summary_md = summary_markdown(study, &rows, measure.as_ref(), &per_setting);
+    let figures = figure_groups(&per_setting);
+    let summary_md = summary_markdown(study, &rows, &per_setting, &figures);
     write_atomic(&out.join("summary.md"), summary_md.as_bytes())?;
-    if let Some(measure) = &measure {
-        let bands: Vec<SettingBands> = per_setting
+    for (file, measure, members) in &figures {
+        let bands: Vec<SettingBands> = members
             .iter()
-            .map(|(name, aggregate)| SettingBands {
-                name: name.clone(),
-                bands: aggregate.bands(),
+            .map(|r| SettingBands {
+                name: r.setting.name.clone(),
+                bands: r.aggregate.bands(),
             })
             .collect();
-        write_study_figure(&out.join("study.png"), &bands, measure, &title(study))?;
+        write_study_figure(&out.join(file), &bands, measure, &title(study))?;
     }
     Ok(Report { rows, summary_md })
+}
+
+/// One setting's runs taken together.
+struct SettingResults {
+    setting: Setting,
+    /// Its system's measure, once a run has recorded a trial.
+    measure: Option<Measure>,
+    aggregate: Aggregate,
+}
+
+/// A figure and the settings it draws: `study.png` with every setting where they share one
+/// measure; else one figure per measure, `study-<first setting's folder>.png`, since scores
+/// in degrees, metres and returns share no axis.
+type FigureGroup<'a> = (String, Measure, Vec<&'a SettingResults>);
+
+fn figure_groups(per_setting: &[SettingResults]) -> Vec<FigureGroup<'_>> {
+    let mut groups: Vec<FigureGroup<'_>> = Vec::new();
+    for results in per_setting {
+        let Some(measure) = &results.measure else {
+            continue;
+        };
+        match groups.iter_mut().find(|(_, m, _)| m == measure) {
+            Some((_, _, members)) => members.push(results),
+            None => groups.push((
+                format!("study-{}.png", results.setting.folder),
+                measure.clone(),
+                vec![results],
+            )),
+        }
+    }
+    if let [(file, _, _)] = groups.as_mut_slice() {
+        *file = "study.png".to_string();
+    }
+    groups
 }
 
 fn title(study: &Study) -> String {
@@ -154,49 +193,105 @@ fn csv_field(text: &str) -> String {
     }
 }
 
+/// A system as the report names it.
+fn base_text(base: &Base) -> String {
+    match base {
+        Base::Preset(p) => format!("`{}` (a p2t preset)", p.name()),
+        Base::Gymnasium { id, .. } => format!("`{id}` (Gymnasium)"),
+    }
+}
+
 fn summary_markdown(
     study: &Study,
     rows: &[StudyRow],
-    measure: Option<&Measure>,
-    per_setting: &[(String, Aggregate)],
+    per_setting: &[SettingResults],
+    figures: &[FigureGroup<'_>],
 ) -> String {
     let mut md = format!("# {}\n\n", title(study));
-    let base = match &study.base {
-        Base::Preset(p) => format!("`{}` (a p2t preset)", p.name()),
-        Base::Gymnasium { id, .. } => format!("`{id}` (Gymnasium)"),
+    let bases = study.bases();
+    let systems = match bases.as_slice() {
+        [one] => format!("Base {}", base_text(one)),
+        many => format!(
+            "Systems {}",
+            many.iter()
+                .map(|b| base_text(b))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    };
+    let learner = match study.file.learner {
+        Some(crate::learn::Learner::General) => "; the presets under the general learner",
+        _ => "",
+    };
+    let default_trials = if bases.len() == 1 {
+        "the base's"
+    } else {
+        "each system's default of"
     };
     let trials = study
         .file
         .trials
-        .map_or("the base's".to_string(), |t| t.to_string());
+        .map_or(default_trials.to_string(), |t| t.to_string());
     let _ = writeln!(
         md,
-        "Base {base}; {trials} controlled trials a run; seeds {}.",
+        "{systems}{learner}; {trials} controlled trials a run; seeds {}.",
         seed_list(&study.seeds)
     );
     if !study.file.set.is_empty() {
         let _ = writeln!(md, "Every run: `{}`.", study.file.set.join("`, `"));
     }
-    let Some(measure) = measure else {
-        md.push_str("\nNo run has completed a trial yet.\n");
-        return md;
+    let measures: Vec<&Measure> = figures.iter().map(|(_, m, _)| m).collect();
+    let one_measure = match measures.as_slice() {
+        [] => {
+            md.push_str("\nNo run has completed a trial yet.\n");
+            return md;
+        }
+        [one] => Some(*one),
+        _ => None,
     };
-    let gym = matches!(study.base, Base::Gymnasium { .. });
-    let _ = writeln!(
-        md,
-        "Score: {}, success {}. A row's numbers are over the runs that have completed trials.\n",
-        measure.name(),
-        measure.success_rule()
-    );
-    let to_success = if gym { "env steps" } else { "frames" };
-    let _ = writeln!(
-        md,
-        "| setting | runs done | solved | first success per seed | median first success | \
-         median {to_success} to success | median final {} | stays solved after the first success |",
-        measure.name()
-    );
-    md.push_str("|---|---|---|---|---|---|---|---|\n");
-    for setting in &study.settings {
+    let gym_only = study.settings.iter().all(|s| s.base.is_gymnasium());
+    let preset_only = !study.needs_python();
+    let to_success = if gym_only {
+        "env steps"
+    } else if preset_only {
+        "frames"
+    } else {
+        "experience (frames of a preset, env steps of Gymnasium)"
+    };
+    match one_measure {
+        Some(measure) => {
+            let _ = writeln!(
+                md,
+                "Score: {}, success {}. A row's numbers are over the runs that have completed \
+                 trials.\n",
+                measure.name(),
+                measure.success_rule()
+            );
+            let _ = writeln!(
+                md,
+                "| setting | runs done | solved | first success per seed | median first success \
+                 | median {to_success} to success | median final {} | stays solved after the \
+                 first success |",
+                measure.name()
+            );
+            md.push_str("|---|---|---|---|---|---|---|---|\n");
+        }
+        None => {
+            md.push_str(
+                "Score: each system's own measure, named in its row. A row's numbers are over the \
+                 runs that have completed trials.\n\n",
+            );
+            let _ = writeln!(
+                md,
+                "| setting | system | score (success) | runs done | solved | first success per \
+                 seed | median first success | median {to_success} to success | median final \
+                 score | stays solved after the first success |"
+            );
+            md.push_str("|---|---|---|---|---|---|---|---|---|---|\n");
+        }
+    }
+    for results in per_setting {
+        let setting = &results.setting;
         let of: Vec<&StudyRow> = rows.iter().filter(|r| r.setting == setting.name).collect();
         let full = study.run_trials(setting, study.seeds[0]).ok();
         let done = of
@@ -224,7 +319,7 @@ fn summary_markdown(
         let costs: Vec<f64> = started
             .iter()
             .filter_map(|r| {
-                if gym {
+                if setting.base.is_gymnasium() {
                     r.env_steps_to_success
                 } else {
                     r.frames_to_success
@@ -251,9 +346,19 @@ fn summary_markdown(
         } else {
             format!("{} (`{}`)", setting.name, own.join("`, `"))
         };
+        let system = match (one_measure, &results.measure) {
+            (None, Some(measure)) => format!(
+                " {} | {} ({}) |",
+                setting.base.name(),
+                measure.name(),
+                measure.success_rule()
+            ),
+            (None, None) => format!(" {} | – |", setting.base.name()),
+            (Some(_), _) => String::new(),
+        };
         let _ = writeln!(
             md,
-            "| {name} | {done} of {} | {solved} of {} | {per_seed} | {} | {} | {} | {stays} |",
+            "| {name} |{system} {done} of {} | {solved} of {} | {per_seed} | {} | {} | {} | {stays} |",
             of.len(),
             started.len(),
             median_text(&firsts, 1),
@@ -263,11 +368,19 @@ fn summary_markdown(
     }
     md.push_str(
         "\n(first success per seed: the first controlled trial that succeeds; – none; · not \
-         started.)\n\nPer trial: median score [first, third quartile], seeds succeeding.\n\n",
+         started.)\n",
     );
+    if figures.len() > 1 {
+        let listed: Vec<String> = figures
+            .iter()
+            .map(|(file, measure, _)| format!("`{file}` ({})", measure.name()))
+            .collect();
+        let _ = writeln!(md, "\nFigures, one per measure: {}.", listed.join(", "));
+    }
+    md.push_str("\nPer trial: median score [first, third quartile], seeds succeeding.\n\n");
     let trials = per_setting
         .iter()
-        .map(|(_, a)| a.per_trial.len())
+        .map(|r| r.aggregate.per_trial.len())
         .max()
         .unwrap_or(0);
     md.push_str("| setting |");
@@ -277,9 +390,9 @@ fn summary_markdown(
     md.push_str("\n|---|");
     md.push_str(&"---|".repeat(trials));
     md.push('\n');
-    for (name, aggregate) in per_setting {
-        let _ = write!(md, "| {name} |");
-        for t in &aggregate.per_trial {
+    for results in per_setting {
+        let _ = write!(md, "| {} |", results.setting.name);
+        for t in &results.aggregate.per_trial {
             let successes = (t.success_rate * t.runs as f64).round() as usize;
             let _ = write!(
                 md,

@@ -1,4 +1,5 @@
-//! The study file (`STUDY.toml`): a base configuration, named settings and a grid of
+//! The study file (`STUDY.toml`): a base configuration (a system: a preset or a Gymnasium
+//! environment, which a setting may name for itself), named settings and a grid of
 //! overrides, and the seeds every setting runs with.
 
 use std::collections::BTreeMap;
@@ -7,7 +8,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::env::Preset;
-use crate::learn::{check_distinct_seeds, parse_seeds_named, LearnConfig};
+use crate::learn::{check_distinct_seeds, parse_seeds_named, LearnConfig, Learner};
 use crate::{Error, Result};
 
 /// The file as written. `[[setting]]` tables keep their order (the report's rows follow it);
@@ -30,6 +31,9 @@ use crate::{Error, Result};
 /// [grid]
 /// "nmpc.horizon" = [8, 15]
 /// ```
+///
+/// A setting may name its own system (`env = "…"` or `gymnasium = "…"` in its table), so
+/// that one study runs one learner over several systems (`studies/suite.toml`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StudyFile {
@@ -42,6 +46,11 @@ pub struct StudyFile {
     /// A Gymnasium environment id to study; its runs run in Python (`python -m p2t study`).
     #[serde(default)]
     pub gymnasium: Option<String>,
+    /// A preset's defaults: its own (`"preset"`, the default) or the general learner's
+    /// (`"general"`), as `p2t learn --learner`. A Gymnasium environment always has the
+    /// general learner's.
+    #[serde(default)]
+    pub learner: Option<Learner>,
     /// The seeds of every setting: `"1..20"` (inclusive), `"1,4,7"` or a list.
     pub seeds: Seeds,
     /// Controlled trials per run (default: the base's own).
@@ -79,6 +88,12 @@ pub struct SettingFile {
     pub name: String,
     #[serde(default)]
     pub set: Vec<String>,
+    /// This setting's system, a preset, instead of the study's.
+    #[serde(default)]
+    pub env: Option<String>,
+    /// This setting's system, a Gymnasium environment id, instead of the study's.
+    #[serde(default)]
+    pub gymnasium: Option<String>,
 }
 
 /// What every run of the study starts from.
@@ -92,13 +107,30 @@ pub enum Base {
     },
 }
 
-/// One setting: its name, the folder its runs live in, and all its overrides (the study's
-/// common ones first).
+impl Base {
+    /// The system's name, as reports write it.
+    pub fn name(&self) -> String {
+        match self {
+            Base::Preset(preset) => preset.name().to_string(),
+            Base::Gymnasium { id, .. } => id.clone(),
+        }
+    }
+
+    /// Whether its runs need the Python package (a Gymnasium environment's).
+    pub fn is_gymnasium(&self) -> bool {
+        matches!(self, Base::Gymnasium { .. })
+    }
+}
+
+/// One setting: its name, the folder its runs live in, all its overrides (the study's
+/// common ones first) and its system.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Setting {
     pub name: String,
     pub folder: String,
     pub overrides: Vec<String>,
+    #[serde(skip)]
+    pub base: Base,
 }
 
 /// One run of the study: a setting and a seed, in its own run folder.
@@ -108,13 +140,14 @@ pub struct PlannedRun {
     pub seed: u64,
     pub dir: PathBuf,
     pub overrides: Vec<String>,
+    #[serde(skip)]
+    pub base: Base,
 }
 
 /// A study, read and checked: everything about it that can be known before a run starts.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Study {
     pub file: StudyFile,
-    pub base: Base,
     pub seeds: Vec<u64>,
     pub settings: Vec<Setting>,
 }
@@ -144,15 +177,15 @@ impl Study {
             toml::from_str(text).map_err(|e| Error::invalid(e.message().trim().to_string()))?;
         let base = base_of(&file)?;
         let seeds = seeds_of(&file.seeds)?;
-        let settings = settings_of(&file)?;
+        let settings = settings_of(&file, base.as_ref())?;
+        check_gymnasium_only_keys(&file, &settings)?;
         let study = Study {
             file,
-            base,
             seeds,
             settings,
         };
-        if let Base::Preset(_) = study.base {
-            for setting in &study.settings {
+        for setting in &study.settings {
+            if let Base::Preset(_) = setting.base {
                 study.preset_config(setting, study.seeds[0])?;
             }
         }
@@ -163,7 +196,7 @@ impl Study {
     /// Gymnasium environment the study's `trials`, a `trials=` override, or the learner's
     /// default.
     pub fn run_trials(&self, setting: &Setting, seed: u64) -> Result<usize> {
-        if let Base::Preset(_) = self.base {
+        if let Base::Preset(_) = setting.base {
             return Ok(self.preset_config(setting, seed)?.trials);
         }
         let overridden = setting.overrides.iter().rev().find_map(|o| {
@@ -180,15 +213,20 @@ impl Study {
     /// The configuration of one run over a preset: exactly what `p2t learn --env PRESET
     /// --seed SEED --trials T --set …` runs.
     pub fn preset_config(&self, setting: &Setting, seed: u64) -> Result<LearnConfig> {
-        let Base::Preset(preset) = self.base else {
+        let Base::Preset(preset) = setting.base else {
             return Err(Error::invalid(format!(
-                "the study is of a Gymnasium environment ({}): its runs are configured in \
+                "setting '{}' is of a Gymnasium environment ({}): its runs are configured in \
                  Python",
-                self.base_name()
+                setting.name,
+                setting.base.name()
             )));
         };
-        let mut config = LearnConfig::for_preset_with(preset, &setting.overrides)
-            .map_err(|e| Error::invalid(format!("setting '{}': {e}", setting.name)))?;
+        let mut config = LearnConfig::for_preset_with(
+            preset,
+            self.file.learner.unwrap_or_default(),
+            &setting.overrides,
+        )
+        .map_err(|e| Error::invalid(format!("setting '{}': {e}", setting.name)))?;
         config.seed = seed;
         if let Some(trials) = self.file.trials {
             config.trials = trials;
@@ -209,6 +247,7 @@ impl Study {
                     seed,
                     dir: out.join(&setting.folder).join(format!("seed-{seed}")),
                     overrides: setting.overrides.clone(),
+                    base: setting.base.clone(),
                 })
             })
             .collect()
@@ -231,37 +270,78 @@ impl Study {
             })
     }
 
-    /// The base's name, as the report writes it.
-    pub fn base_name(&self) -> String {
-        match &self.base {
-            Base::Preset(preset) => preset.name().to_string(),
-            Base::Gymnasium { id, .. } => id.clone(),
+    /// The systems of the study's settings, each once, in the settings' order.
+    pub fn bases(&self) -> Vec<&Base> {
+        let mut bases: Vec<&Base> = Vec::new();
+        for setting in &self.settings {
+            if !bases.contains(&&setting.base) {
+                bases.push(&setting.base);
+            }
         }
+        bases
+    }
+
+    /// Whether some of its runs need the Python package (a Gymnasium environment's).
+    pub fn needs_python(&self) -> bool {
+        self.settings.iter().any(|s| s.base.is_gymnasium())
+    }
+
+    /// The systems' names, as the report writes them.
+    pub fn base_name(&self) -> String {
+        self.bases()
+            .iter()
+            .map(|b| b.name())
+            .collect::<Vec<_>>()
+            .join(", ")
     }
 }
 
-fn base_of(file: &StudyFile) -> Result<Base> {
-    let gym_only = file.frame_skip.is_some() || file.success_at.is_some();
-    match (&file.env, &file.gymnasium) {
-        (Some(name), None) if gym_only => Err(Error::invalid(format!(
-            "frame_skip and success_at are for a Gymnasium environment, not the preset {name}"
+/// A system named by `env` (a preset) or `gymnasium` (an environment id), if either is;
+/// `whose` says where, in errors. The study's `frame_skip` and `success_at` go with a
+/// Gymnasium environment.
+fn named_base(
+    file: &StudyFile,
+    env: &Option<String>,
+    gymnasium: &Option<String>,
+    whose: &str,
+) -> Result<Option<Base>> {
+    match (env, gymnasium) {
+        (Some(name), None) => Ok(Some(Base::Preset(name.parse()?))),
+        (None, Some(id)) if id.trim().is_empty() => Err(Error::invalid(format!(
+            "{whose}gymnasium names no environment id"
         ))),
-        (Some(name), None) => Ok(Base::Preset(name.parse()?)),
-        (None, Some(id)) if id.trim().is_empty() => {
-            Err(Error::invalid("gymnasium names no environment id"))
-        }
-        (None, Some(id)) => Ok(Base::Gymnasium {
+        (None, Some(id)) if file.learner == Some(Learner::Preset) => Err(Error::invalid(format!(
+            "{id} has no preset's defaults: a Gymnasium environment is learned with the general \
+             learner (leave learner out)"
+        ))),
+        (None, Some(id)) => Ok(Some(Base::Gymnasium {
             id: id.clone(),
             frame_skip: file.frame_skip,
             success_at: file.success_at,
-        }),
-        (Some(_), Some(_)) => Err(Error::invalid(
-            "a study has one base: env (a preset) or gymnasium (an environment id), not both",
-        )),
-        (None, None) => Err(Error::invalid(
-            "a study needs a base: env = \"pendulum\" (a preset) or gymnasium = \"Pendulum-v1\"",
-        )),
+        })),
+        (Some(_), Some(_)) => Err(Error::invalid(format!(
+            "{whose}one system: env (a preset) or gymnasium (an environment id), not both"
+        ))),
+        (None, None) => Ok(None),
     }
+}
+
+/// The study's own system, which every setting that names none of its own runs.
+fn base_of(file: &StudyFile) -> Result<Option<Base>> {
+    named_base(file, &file.env, &file.gymnasium, "a study has ")
+}
+
+/// `frame_skip` and `success_at` describe a Gymnasium environment: a study that runs none
+/// is told so.
+fn check_gymnasium_only_keys(file: &StudyFile, settings: &[Setting]) -> Result<()> {
+    let gym_only = file.frame_skip.is_some() || file.success_at.is_some();
+    if gym_only && !settings.iter().any(|s| s.base.is_gymnasium()) {
+        return Err(Error::invalid(
+            "frame_skip and success_at are for a Gymnasium environment, and the study runs \
+             only presets",
+        ));
+    }
+    Ok(())
 }
 
 fn seeds_of(seeds: &Seeds) -> Result<Vec<u64>> {
@@ -286,19 +366,33 @@ fn seeds_of(seeds: &Seeds) -> Result<Vec<u64>> {
 }
 
 /// The settings, each named setting crossed with every combination of the grid.
-fn settings_of(file: &StudyFile) -> Result<Vec<Setting>> {
+fn settings_of(file: &StudyFile, study_base: Option<&Base>) -> Result<Vec<Setting>> {
     if file.settings.is_empty() && file.grid.is_empty() {
+        if study_base.is_none() {
+            return Err(no_base(""));
+        }
         return Err(Error::invalid(
             "the study has no settings: add [[setting]] tables (name, set) or a [grid]",
         ));
     }
-    let named: Vec<(String, Vec<String>)> = if file.settings.is_empty() {
-        vec![(String::new(), Vec::new())]
+    let named: Vec<(String, Vec<String>, Base)> = if file.settings.is_empty() {
+        vec![(
+            String::new(),
+            Vec::new(),
+            study_base.cloned().ok_or_else(|| no_base(""))?,
+        )]
     } else {
         file.settings
             .iter()
-            .map(|s| (s.name.trim().to_string(), s.set.clone()))
-            .collect()
+            .map(|s| {
+                let name = s.name.trim().to_string();
+                let own = named_base(file, &s.env, &s.gymnasium, &format!("setting '{name}': "))?;
+                let base = own
+                    .or_else(|| study_base.cloned())
+                    .ok_or_else(|| no_base(&name))?;
+                Ok((name, s.set.clone(), base))
+            })
+            .collect::<Result<_>>()?
     };
     let mut combinations: Vec<(String, Vec<String>)> = vec![(String::new(), Vec::new())];
     for (key, values) in &file.grid {
@@ -330,7 +424,7 @@ fn settings_of(file: &StudyFile) -> Result<Vec<Setting>> {
             .collect();
     }
     let mut settings = Vec::new();
-    for (name, own) in &named {
+    for (name, own, base) in &named {
         if !file.settings.is_empty() && name.is_empty() {
             return Err(Error::invalid("a [[setting]] has an empty name"));
         }
@@ -351,6 +445,7 @@ fn settings_of(file: &StudyFile) -> Result<Vec<Setting>> {
                 folder: folder_name(&full),
                 name: full,
                 overrides,
+                base: base.clone(),
             });
         }
     }
@@ -363,6 +458,18 @@ fn settings_of(file: &StudyFile) -> Result<Vec<Setting>> {
         }
     }
     Ok(settings)
+}
+
+/// The error of a study, or of its setting `name`, that names no system.
+fn no_base(name: &str) -> Error {
+    let whose = if name.is_empty() {
+        "a study".to_string()
+    } else {
+        format!("setting '{name}' runs no system: it, or the study,")
+    };
+    Error::invalid(format!(
+        "{whose} needs a base: env = \"pendulum\" (a preset) or gymnasium = \"Pendulum-v1\""
+    ))
 }
 
 /// A setting's name as a folder name: letters, digits and `._=,+-` kept, anything else `_`.
@@ -465,14 +572,96 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("cartpole"), "{err}");
+        let err = Study::parse(
+            "gymnasium = \"Pendulum-v1\"\nlearner = \"preset\"\nseeds = \"1\"\n[grid]\nexplore_hold = [1]\n",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("general learner"), "{err}");
+        let err = Study::parse("env = \"pendulum\"\nlearner = \"paper\"\nseeds = \"1\"\n")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("expected `preset` or `general`"), "{err}");
+    }
+
+    #[test]
+    fn a_setting_may_name_its_own_system() {
+        let text = "seeds = \"1\"\nset = [\"trials=2\"]\n\
+                    [[setting]]\nname = \"arm\"\nenv = \"pendulum\"\n\
+                    [[setting]]\nname = \"gym\"\ngymnasium = \"Pendulum-v1\"\n\
+                    [[setting]]\nname = \"cart\"\nenv = \"cartpole-swingup\"\n";
+        let study = Study::parse(text).unwrap();
+        let names: Vec<String> = study.bases().iter().map(|b| b.name()).collect();
+        assert_eq!(names, ["pendulum", "Pendulum-v1", "cartpole-swingup"]);
+        assert!(study.needs_python());
+        assert_eq!(study.base_name(), "pendulum, Pendulum-v1, cartpole-swingup");
+        let cart = study.setting("cart").unwrap();
+        assert_eq!(
+            study.preset_config(cart, 1).unwrap().system.name,
+            "cartpole-swingup"
+        );
+        let err = study
+            .preset_config(study.setting("gym").unwrap(), 1)
+            .unwrap_err();
+        assert!(err.to_string().contains("setting 'gym'"), "{err}");
+        // A study's own system is the default of settings that name none.
+        let study = Study::parse(
+            "env = \"pendulum-gravity\"\nseeds = \"1\"\n[[setting]]\nname = \"a\"\n\
+             [[setting]]\nname = \"b\"\nenv = \"pendulum\"\n",
+        )
+        .unwrap();
+        let systems: Vec<String> = study.settings.iter().map(|s| s.base.name()).collect();
+        assert_eq!(systems, ["pendulum-gravity", "pendulum"]);
+        assert!(!study.needs_python());
+        for (text, expected) in [
+            (
+                "seeds = \"1\"\n[[setting]]\nname = \"a\"\nenv = \"pendulum\"\n[[setting]]\nname = \"b\"\n",
+                "setting 'b' runs no system",
+            ),
+            (
+                "seeds = \"1\"\n[[setting]]\nname = \"a\"\nenv = \"pendulum\"\ngymnasium = \"Pendulum-v1\"\n",
+                "setting 'a': one system",
+            ),
+            (
+                "seeds = \"1\"\nframe_skip = 2\n[[setting]]\nname = \"a\"\nenv = \"pendulum\"\n",
+                "runs only presets",
+            ),
+            (
+                "seeds = \"1\"\nlearner = \"preset\"\n[[setting]]\nname = \"a\"\ngymnasium = \"Pendulum-v1\"\n",
+                "general learner",
+            ),
+        ] {
+            let err = Study::parse(text).unwrap_err().to_string();
+            assert!(err.contains(expected), "{text}: {err}");
+        }
+    }
+
+    #[test]
+    fn a_study_of_a_preset_under_the_general_learner_runs_the_general_learner() {
+        let text = "env = \"double-pendulum\"\nlearner = \"general\"\nseeds = \"3\"\n\
+                    [[setting]]\nname = \"general\"\n";
+        let study = Study::parse(text).unwrap();
+        let config = study.preset_config(&study.settings[0], 3).unwrap();
+        let mut expected =
+            LearnConfig::for_system(LearnConfig::for_preset(Preset::DoublePendulum).system);
+        expected.seed = 3;
+        assert_eq!(config, expected);
+        assert_ne!(
+            config.nmpc,
+            LearnConfig::for_preset(Preset::DoublePendulum).nmpc
+        );
     }
 
     #[test]
     fn a_preset_run_is_configured_as_p2t_learn_configures_it() {
         let study = parse("[[setting]]\nname = \"k8\"\nset = [\"nmpc.horizon=8\"]\n").unwrap();
         let config = study.preset_config(&study.settings[0], 2).unwrap();
-        let mut expected =
-            LearnConfig::for_preset_with(Preset::Pendulum, &["nmpc.horizon=8".into()]).unwrap();
+        let mut expected = LearnConfig::for_preset_with(
+            Preset::Pendulum,
+            Learner::Preset,
+            &["nmpc.horizon=8".into()],
+        )
+        .unwrap();
         expected.seed = 2;
         expected.trials = 1;
         assert_eq!(config, expected);

@@ -320,6 +320,34 @@ fn many_seeds_write_an_aggregate() {
 }
 
 #[test]
+fn a_preset_under_the_general_learner_runs_the_general_learners_settings() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    assert_success(&learn(
+        &out,
+        &["--env", "pendulum-gravity", "--learner", "general"],
+    ));
+    let config = read(&out.join("config.toml"));
+    for line in [
+        "horizon = 8",
+        "samples = 256",
+        "multi_start = true",
+        "explore_hold = 5",
+    ] {
+        assert!(config.contains(&format!("\n{line}\n")), "{line}: {config}");
+    }
+    // The preset's own learner is otherwise: one start, no sampled plans.
+    let own = dir.path().join("own");
+    assert_success(&learn(&own, &["--env", "pendulum-gravity"]));
+    assert!(read(&own.join("config.toml")).contains("\nsamples = 0\n"));
+
+    let refused = learn(&dir.path().join("x"), &["--learner", "paper"]);
+    assert!(!refused.status.success());
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert!(err.contains("[possible values: preset, general]"), "{err}");
+}
+
+#[test]
 fn bad_input_is_refused_with_one_line_and_nothing_is_overwritten() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
@@ -604,7 +632,12 @@ fn episodes_side_by_side_give_what_they_give_one_after_another() {
         .map(|pair| pair[1].to_string())
         .chain(["episodes_per_trial=5".to_string(), "trials=2".to_string()])
         .collect();
-    let config = LearnConfig::for_preset_with(p2t::env::Preset::Pendulum, &overrides).unwrap();
+    let config = LearnConfig::for_preset_with(
+        p2t::env::Preset::Pendulum,
+        p2t::learn::Learner::Preset,
+        &overrides,
+    )
+    .unwrap();
     let dir = tempfile::tempdir().unwrap();
     let run = |name: &str, copyable: bool| {
         let env = p2t::env::make(&config.system).unwrap();

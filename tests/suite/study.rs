@@ -244,3 +244,42 @@ fn bad_studies_are_refused_in_one_line_before_anything_runs() {
     assert!(stderr.contains("holds another study"), "{stderr}");
     assert_eq!(std::fs::read_dir(&out).unwrap().count(), 1);
 }
+
+#[test]
+fn a_study_over_two_systems_reports_each_by_its_own_measure() {
+    let dir = tempfile::tempdir().unwrap();
+    let set: Vec<String> = TINY.iter().map(|s| format!("\"{s}\"")).collect();
+    let file = dir.path().join("two.toml");
+    std::fs::write(
+        &file,
+        format!(
+            "seeds = \"1\"\ntrials = 1\nset = [{}]\n[[setting]]\nname = \"arm\"\n\
+             env = \"pendulum\"\n[[setting]]\nname = \"cart\"\nenv = \"cartpole-swingup\"\n",
+            set.join(", ")
+        ),
+    )
+    .unwrap();
+    let out = dir.path().join("study");
+    assert_success(&study(&file, &out, &["--workers", "1"]));
+    let summary = read(&out.join("summary.md"));
+    assert!(
+        summary.contains("Systems `pendulum` (a p2t preset), `cartpole-swingup` (a p2t preset)"),
+        "{summary}"
+    );
+    assert!(
+        summary.contains("| arm | pendulum | error_deg ("),
+        "{summary}"
+    );
+    assert!(
+        summary.contains("| cart | cartpole-swingup | tip_distance_m ("),
+        "{summary}"
+    );
+    assert!(out.join("study-arm.png").is_file() && out.join("study-cart.png").is_file());
+    assert!(
+        !out.join("study.png").exists(),
+        "degrees and metres share no axis"
+    );
+    // Each run is the one `p2t learn` makes of its own system.
+    let cart = json(&out.join("cart/seed-1/summary.json"));
+    assert_eq!(cart["system"], "cartpole-swingup", "{cart}");
+}
