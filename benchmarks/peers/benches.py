@@ -57,8 +57,8 @@ class Bench:
         return self.env_id.replace("/", "-")
 
 
-# p2t's settings are its own for each (p2t.KNOWN): dm_control's pendulum gets Pendulum-v1's,
-# as a new user would try it. The zoo's SAC for Pendulum-v1: 20 000 steps,
+# p2t learns each with its general learner, as it learns any Gymnasium environment (p2t.KNOWN
+# describes the environment: frame skip, goal, dm_control's blur). The zoo's SAC for Pendulum-v1: 20 000 steps,
 # learning rate 1e-3; it has none for dm_control, where SAC keeps SB3's defaults.
 BENCHES = {
     "Pendulum-v1": Bench(

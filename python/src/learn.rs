@@ -162,7 +162,7 @@ pub fn saved_system(py: Python<'_>, out: PathBuf) -> PyResult<Option<Py<PyAny>>>
 
 /// The learner's defaults for a Gymnasium environment, then `overrides`, then `trials`.
 ///
-/// Beyond the pendulum's learner ([`LearnConfig::for_system`]): episodes as long as the
+/// Beyond the general learner ([`LearnConfig::for_system`]): episodes as long as the
 /// environment's own (its time limit over the frame skip), for data and evaluation alike,
 /// and 10 evaluation episodes, whose mean return is a trial's score.
 fn fresh_config(

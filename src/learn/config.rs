@@ -37,8 +37,8 @@ fn one() -> usize {
     1
 }
 
-/// The loop's training of the one-link arm in the plane (`pendulum`, and a system of one's
-/// own): twice the paper's step size, 4 000 steps, probes of 250, for about the paper's loss
+/// The loop's training of the one-link arm in the plane (`pendulum`): twice the paper's step
+/// size, 4 000 steps, probes of 250, for about the paper's loss
 /// at a fifth of the time (design §8.2, "step size and cap"; docs/results.md, the departures).
 fn fast_training(preset: Preset) -> TrainConfig {
     TrainConfig {
@@ -73,7 +73,8 @@ fn double_training(preset: Preset) -> TrainConfig {
 
 /// Everything that decides a learning run: with the same configuration (seed included) and the
 /// same system the same machine produces the same numbers. Defaults come from the preset
-/// (design §2's table, §7), or for a system of one's own from the `pendulum` preset's learner.
+/// (design §2's table, §7), or for every other system from the general learner
+/// ([`LearnConfig::for_system`]).
 ///
 /// ## Reference
 /// Algorithm 1 and §5 of the paper; design §7.

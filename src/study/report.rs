@@ -403,6 +403,8 @@ fn summary_markdown(
                 t.runs
             );
         }
+        // A setting with fewer trials so far (or none) keeps the table's columns.
+        md.push_str(&" · |".repeat(trials - results.aggregate.per_trial.len()));
         md.push('\n');
     }
     md
