@@ -2,9 +2,10 @@
 
 A study file (TOML, see ``p2t study --help`` or docs/guide.md) names a base — a p2t preset
 (``env = "pendulum"``) or a Gymnasium environment (``gymnasium = "Pendulum-v1"``), which a
-setting may name for itself, so that one study covers several systems — named settings of configuration overrides (``[[setting]]``) and an optional ``[grid]``, and the
-seeds. Every setting × seed is one ordinary run folder, ``OUT/<setting>/seed-<N>``, exactly as
-``p2t learn`` (or :func:`p2t.learn`) writes it; the runs are independent, so they fan out:
+setting may name for itself, so that one study covers several systems — named settings of
+configuration overrides (``[[setting]]``) and an optional ``[grid]``, and the seeds. Every
+setting × seed is one ordinary run folder, ``OUT/<setting>/seed-<N>``, exactly as ``p2t
+learn`` (or :func:`p2t.learn`) writes it; the runs are independent, so they fan out:
 over this machine's cores (a process pool) or, with ``ray=``, one Ray task each. A task's
 only result is its run folder, which must therefore be on storage every node shares. Calling
 the study again skips finished runs and continues unfinished ones; the report

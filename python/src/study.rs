@@ -61,7 +61,7 @@ pub fn study_plan(py: Python<'_>, path: PathBuf, out: PathBuf) -> PyResult<Py<Py
             "overrides": run.overrides,
             "trials": trials,
             "status": status,
-            "base": base_json(&run.base),
+            "base": base_json(&setting.base),
         }));
     }
     let plan = serde_json::json!({

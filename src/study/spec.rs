@@ -140,8 +140,6 @@ pub struct PlannedRun {
     pub seed: u64,
     pub dir: PathBuf,
     pub overrides: Vec<String>,
-    #[serde(skip)]
-    pub base: Base,
 }
 
 /// A study, read and checked: everything about it that can be known before a run starts.
@@ -247,7 +245,6 @@ impl Study {
                     seed,
                     dir: out.join(&setting.folder).join(format!("seed-{seed}")),
                     overrides: setting.overrides.clone(),
-                    base: setting.base.clone(),
                 })
             })
             .collect()
