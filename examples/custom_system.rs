@@ -21,10 +21,10 @@ use std::path::PathBuf;
 use anyhow::{bail, Context, Result};
 use rand::{Rng, RngCore};
 
+use p2t::cli::{ProgressDisplay, RunProgress};
 use p2t::env::{rk4_step, Env, Measure, Step, SystemSpec};
-use p2t::learn::{
-    learn, summary_table, LearnConfig, ProgressDisplay, RunDir, RunProgress, RunState,
-};
+use p2t::learn::{learn, summary_table, LearnConfig};
+use p2t::runs::{open_or_continue, OpenedRun};
 
 /// Frame side in pixels.
 const SIDE: usize = 40;
@@ -211,19 +211,15 @@ fn config(spec: SystemSpec, o: &Options) -> Result<LearnConfig> {
 fn main() -> Result<()> {
     let o = options()?;
     let mut cart = Cart::new();
-    // A folder with a run in it is continued from its saved settings; otherwise a run starts.
-    let (run, mut config) = if o.out.join("config.toml").is_file() {
-        let run = RunDir::open(&o.out, "config.toml")?;
-        let config = RunState::saved_config(&run)?;
-        (run, config)
-    } else {
-        (RunDir::create(&o.out)?, config(cart.spec().clone(), &o)?)
-    };
-    if let Some(trials) = o.trials {
-        config.trials = trials;
-    }
+    // The same arguments on a folder holding their run continue it (p2t's one rule).
+    let OpenedRun {
+        run,
+        config,
+        continued,
+    } = open_or_continue(&o.out, config(cart.spec().clone(), &o)?, o.trials.is_some())?;
+    let verb = if continued { "continuing" } else { "learning" };
     eprintln!(
-        "custom_system: {} seed {} -> {}",
+        "custom_system: {verb} {} seed {} -> {}",
         cart.spec(),
         config.seed,
         o.out.display()

@@ -22,6 +22,7 @@
 //!   exploration, and the oracle check that drives it with the true dynamics.
 //! - [`learn`]: the adaptive loop of Algorithm 1 over any `Env`, its run folders, resume,
 //!   scoring by the system's own measure, and statistics.
+//! - [`runs`]: run management for every front end: a run's folder, continuing it, seed lists.
 //! - [`config`]: configuration files and `--set key=value` overrides.
 //! - [`report`]: images, animations, learning curves and the model's figures.
 //!
@@ -40,6 +41,7 @@ pub mod learn;
 pub mod nn;
 pub mod pca;
 pub mod report;
+pub mod runs;
 pub mod study;
 
 pub use error::{Error, Result};

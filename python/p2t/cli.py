@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Optional, Sequence
 
+from . import _p2t
 from .known import KNOWN
 
 if TYPE_CHECKING:
@@ -259,27 +260,10 @@ def _also_at(env_id: str) -> list[float]:
 
 
 def seed_table(runs: Sequence["Run"], also_at: Sequence[float] = ()) -> list[str]:
-    """Lines of a table, one per run: the environment steps behind the first trial whose
-    score is a success and, for returns, whose score reaches each of ``also_at``; the final
-    score; wall time."""
-    lines = [float(x) for x in also_at]
-    head = ["seed"] + [f"steps to >= {x:g}" for x in lines] + ["steps to success", "final", "wall (s)"]
-    rows = [head]
-    for run in runs:
-        s = run.summary
-        trials = s["trials"]
-        cells = [str(s["seed"])]
-        for x in lines:
-            hit = next((t["env_steps"] for t in trials if t["score"] >= x), None)
-            cells.append("-" if hit is None else str(hit))
-        steps = s.get("env_steps_to_success")
-        cells.append("-" if steps is None else str(steps))
-        final = s.get("final_score")
-        cells.append("-" if final is None else f"{final:.1f}")
-        cells.append(f"{s['wall_seconds']:.0f}")
-        rows.append(cells)
-    widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
-    return ["  ".join(c.rjust(w) for c, w in zip(r, widths)) for r in rows]
+    """Lines of the table ``p2t learn --seeds`` prints, one per run: the first successful
+    trial, the environment steps behind it and, for returns, behind the first trial reaching
+    each of ``also_at``; the final score; wall time."""
+    return _p2t.seed_table([str(r.out) for r in runs], also_at=[float(x) for x in also_at]).splitlines()
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:

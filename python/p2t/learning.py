@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Optional, Sequence, Union
@@ -111,9 +110,7 @@ def learn(
     if defaults is not None and defaults.frame_blur > 0:
         overrides = [f"ddm.pca_blur={defaults.frame_blur:g}", *overrides]
     if out is None:
-        name = (env_id or type(env.unwrapped).__name__).replace("/", "-")
-        stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
-        out = Path("runs") / f"{name}-seed{seed}-{stamp}"
+        out = _p2t.default_out(env_id or type(env.unwrapped).__name__, [seed])
     result = _p2t.learn(
         env,
         out=str(out),
@@ -136,23 +133,7 @@ def learn(
 
 def parse_seeds(text: str) -> list[int]:
     """A seed list as a person writes it: ``1..5`` (inclusive), ``1..=5`` or ``1,4,7``."""
-    bad = ValueError(f"--seeds expects a range like 1..5 or a list like 1,4,7, got {text!r}")
-    try:
-        if ".." in text:
-            a, b = text.split("..", 1)
-            first, last = int(a), int(b.lstrip("="))
-            if last < first:
-                raise ValueError(f"--seeds range {text} is empty (the end is below the start)")
-            seeds = list(range(first, last + 1))
-        else:
-            seeds = [int(part) for part in text.split(",")]
-    except ValueError as e:
-        raise (e if "empty" in str(e) else bad) from None
-    if len(set(seeds)) != len(seeds):
-        raise ValueError(f"--seeds lists a seed twice: {text!r}")
-    if not seeds or min(seeds) < 0:
-        raise bad
-    return seeds
+    return list(_p2t.parse_seeds(text))
 
 
 @dataclass(frozen=True)
@@ -208,9 +189,7 @@ def learn_seeds(
     first_env = fresh()
     env_id = first_env.spec.id if first_env.spec is not None else None
     if out is None:
-        name = (env_id or type(first_env.unwrapped).__name__).replace("/", "-")
-        stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
-        out = Path("runs") / f"{name}-seeds{seeds[0]}-{seeds[-1]}-{stamp}"
+        out = _p2t.default_out(env_id or type(first_env.unwrapped).__name__, seeds)
     out = Path(out)
     runs = []
     for i, seed in enumerate(seeds):

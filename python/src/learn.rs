@@ -2,13 +2,14 @@
 //! or the same run continued), and the loop itself, with the interpreter released while Rust
 //! works.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use p2t::env::{Env, SystemSpec};
-use p2t::learn::{summary_table, LearnConfig, RunDir, RunState};
+use p2t::learn::{summary_table, LearnConfig, RunDir, RunState, CONFIG_FILE};
+use p2t::runs::open_or_continue;
 
 use crate::errors::{to_py, to_py_in, ErrorSlot};
 use crate::gym_env::{GymEnv, Target, View};
@@ -20,9 +21,6 @@ const DEFAULT_SIDE: usize = 40;
 /// Evaluation episodes per trial for an environment with random starts, as the RL Zoo
 /// evaluates (10 episodes, the mean return).
 const TEST_EPISODES: usize = 10;
-
-/// The configuration file of a run folder (its presence marks a run to continue).
-const CONFIG_FILE: &str = "config.toml";
 
 /// Learns `env` from its frames: see the Python `p2t.learn` for the arguments. Returns the
 /// run's summary (as `summary.json` holds it) and its table; with `dry_run`, checks every
@@ -62,9 +60,18 @@ pub fn learn(
         return Ok(None);
     }
     // Everything is checked: only now is the folder created or opened.
-    let (run, config, resumed) = open_run(&out, fresh, trials.is_some())?;
+    let opened = open_or_continue(&out, fresh, trials.is_some()).map_err(to_py)?;
     let label = label.unwrap_or_else(|| format!("seed {seed}"));
-    run_loop(py, gym, &run, &config, resumed, (quiet, label), errors).map(Some)
+    run_loop(
+        py,
+        gym,
+        &opened.run,
+        &opened.config,
+        opened.continued,
+        (quiet, label),
+        errors,
+    )
+    .map(Some)
 }
 
 /// Continues the run in `out` on `env`, the environment it records, made again, with the
@@ -236,73 +243,27 @@ fn check_time_limit(config: &LearnConfig, limit: Option<usize>) -> PyResult<()> 
     Ok(())
 }
 
-/// The run folder: a new one for a folder without a run, or the run in it continued, if
-/// `fresh` is the configuration it was started with (up to the number of trials, which a
-/// continuation may raise when `trials_given`).
-fn open_run(
-    out: &Path,
-    mut fresh: LearnConfig,
-    trials_given: bool,
-) -> PyResult<(RunDir, LearnConfig, bool)> {
-    let in_out = |e: p2t::Error| to_py_in(&out.display().to_string(), e);
-    if !out.join(CONFIG_FILE).is_file() {
-        return Ok((RunDir::create(out).map_err(to_py)?, fresh, false));
+/// The summaries of finished run folders, in the order of their seeds.
+fn read_summaries(runs: &[PathBuf]) -> PyResult<Vec<p2t::learn::Summary>> {
+    let mut summaries = Vec::with_capacity(runs.len());
+    for run in runs {
+        let path = run.join("summary.json");
+        let text = std::fs::read_to_string(&path).map_err(|e| to_py(p2t::Error::io(&path, e)))?;
+        let summary: p2t::learn::Summary = serde_json::from_str(&text).map_err(|e| {
+            PyValueError::new_err(format!("{}: not a run's summary: {e}", path.display()))
+        })?;
+        summaries.push(summary);
     }
-    let run = RunDir::open(out, CONFIG_FILE).map_err(to_py)?;
-    let mut saved = RunState::saved_config(&run).map_err(in_out)?;
-    if trials_given {
-        saved.trials = fresh.trials;
-    } else {
-        fresh.trials = saved.trials;
-    }
-    let as_tree = |c: &LearnConfig| {
-        toml::Value::try_from(c).map_err(|e| PyValueError::new_err(format!("configuration: {e}")))
-    };
-    if let Some((key, there, here)) = first_difference(&as_tree(&saved)?, &as_tree(&fresh)?, "") {
-        return Err(PyValueError::new_err(format!(
-            "{} holds a run whose {key} is {there}, not {here}: call again with the arguments it \
-             was started with to continue it, or choose another out",
-            out.display()
-        )));
-    }
-    Ok((run, saved, true))
+    summaries.sort_by_key(|s| s.seed);
+    Ok(summaries)
 }
 
-/// The first dotted key whose values differ between two TOML trees, with both values.
-fn first_difference(
-    a: &toml::Value,
-    b: &toml::Value,
-    prefix: &str,
-) -> Option<(String, String, String)> {
-    let key = |k: &str| {
-        if prefix.is_empty() {
-            k.to_string()
-        } else {
-            format!("{prefix}.{k}")
-        }
-    };
-    match (a, b) {
-        (toml::Value::Table(ta), toml::Value::Table(tb)) => {
-            let keys = ta.keys().chain(tb.keys().filter(|k| !ta.contains_key(*k)));
-            for k in keys {
-                match (ta.get(k), tb.get(k)) {
-                    (Some(va), Some(vb)) => {
-                        if let Some(found) = first_difference(va, vb, &key(k)) {
-                            return Some(found);
-                        }
-                    }
-                    (va, vb) => {
-                        let text =
-                            |v: Option<&toml::Value>| v.map_or("unset".into(), |v| v.to_string());
-                        return Some((key(k), text(va), text(vb)));
-                    }
-                }
-            }
-            None
-        }
-        _ if a == b => None,
-        _ => Some((prefix.to_string(), a.to_string(), b.to_string())),
-    }
+/// The table of several seeds' runs (`runs`, finished run folders), as `p2t learn --seeds`
+/// prints it, with a column for the steps to each score of `also_at`.
+#[pyfunction]
+#[pyo3(signature = (runs, also_at=Vec::new()))]
+pub fn seed_table(runs: Vec<PathBuf>, also_at: Vec<f64>) -> PyResult<String> {
+    Ok(p2t::runs::seed_table(&read_summaries(&runs)?, &also_at))
 }
 
 /// Writes the multi-seed report of the runs in `runs` (each a finished run folder) into
@@ -320,16 +281,7 @@ pub fn write_seeds_report(
     if runs.is_empty() {
         return Err(PyValueError::new_err("no runs to report on"));
     }
-    let mut summaries = Vec::with_capacity(runs.len());
-    for run in &runs {
-        let path = run.join("summary.json");
-        let text = std::fs::read_to_string(&path).map_err(|e| to_py(p2t::Error::io(&path, e)))?;
-        let summary: p2t::learn::Summary = serde_json::from_str(&text).map_err(|e| {
-            PyValueError::new_err(format!("{}: not a run's summary: {e}", path.display()))
-        })?;
-        summaries.push(summary);
-    }
-    summaries.sort_by_key(|s| s.seed);
+    let summaries = read_summaries(&runs)?;
     std::fs::create_dir_all(&out).map_err(|e| to_py(p2t::Error::io(&out, e)))?;
     let aggregate = py
         .detach(|| p2t::learn::write_seeds_report(&out, &summaries, &lines))
@@ -337,4 +289,22 @@ pub fn write_seeds_report(
     let json = serde_json::to_string(&aggregate)
         .map_err(|e| PyValueError::new_err(format!("cannot read the aggregate: {e}")))?;
     Ok(py.import("json")?.call_method1("loads", (json,))?.unbind())
+}
+
+/// `runs/<system>-seed<N>-<time>`, or with several `seeds` `runs/<system>-seeds<first>-<last>-<time>`:
+/// where a run goes unless told, named as the command line names it.
+#[pyfunction]
+#[pyo3(signature = (system, seeds))]
+pub fn default_out(system: &str, seeds: Vec<u64>) -> PyResult<PathBuf> {
+    match seeds.as_slice() {
+        [] => Err(PyValueError::new_err("no seeds to name a folder for")),
+        [seed] => Ok(p2t::runs::default_run_dir(system, *seed)),
+        many => Ok(p2t::runs::default_seeds_dir(system, many)),
+    }
+}
+
+/// A seed list as a person writes it: `1..5` (inclusive), `1..=5` or `1,4,7`.
+#[pyfunction]
+pub fn parse_seeds(text: &str) -> PyResult<Vec<u64>> {
+    p2t::runs::parse_seeds(text).map_err(to_py)
 }

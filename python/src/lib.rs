@@ -39,6 +39,9 @@ fn _p2t(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(learn::resume, m)?)?;
     m.add_function(wrap_pyfunction!(learn::saved_system, m)?)?;
     m.add_function(wrap_pyfunction!(learn::write_seeds_report, m)?)?;
+    m.add_function(wrap_pyfunction!(learn::default_out, m)?)?;
+    m.add_function(wrap_pyfunction!(learn::parse_seeds, m)?)?;
+    m.add_function(wrap_pyfunction!(learn::seed_table, m)?)?;
     m.add_function(wrap_pyfunction!(study::study_plan, m)?)?;
     m.add_function(wrap_pyfunction!(study::study_prepare, m)?)?;
     m.add_function(wrap_pyfunction!(study::study_run_preset, m)?)?;

@@ -5,7 +5,8 @@
 use pyo3::exceptions::PyException;
 use pyo3::prelude::*;
 
-use p2t::learn::{Event, LineSink, Observer, ProgressDisplay, Quiet, RunProgress};
+use p2t::cli::{LineSink, ProgressDisplay, RunProgress};
+use p2t::learn::{Event, Observer, Quiet};
 
 use crate::errors::ErrorSlot;
 

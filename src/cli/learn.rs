@@ -1,14 +1,14 @@
 //! `p2t learn`: the adaptive loop from pixels, one seed or many.
 
 use std::path::{Path, PathBuf};
-use std::time::SystemTime;
 
 use anyhow::{bail, Context, Result};
 
+use super::{ProgressDisplay, RunProgress};
 use crate::env::Preset;
-use crate::learn::{
-    learn, parse_seeds, timestamp_utc, LearnConfig, Learner, ProgressDisplay, RunDir, RunProgress,
-    RunState, Summary,
+use crate::learn::{learn, LearnConfig, Learner, RunDir, RunState, Summary};
+use crate::runs::{
+    default_run_dir, default_seeds_dir, on_workers, open_or_continue, parse_seeds, seed_table,
 };
 
 #[derive(Debug, clap::Args)]
@@ -31,7 +31,8 @@ pub struct Args {
     /// Controlled trials after the random one (preset default: 10, or 7 for two links).
     #[arg(long)]
     pub trials: Option<usize>,
-    /// Run folder (created if missing; must be empty). Default: runs/<env>-seed<N>-<time>/.
+    /// Run folder: a new or empty one, or one holding a run of these same arguments, which
+    /// then continues (a larger --trials extends it). Default: runs/<env>-seed<N>-<time>/.
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// A TOML file with any part of the run configuration (see a run's config.toml).
@@ -52,25 +53,40 @@ pub fn run(args: Args) -> Result<()> {
         return resume(dir, args.trials);
     }
     let config = resolve_config(&args)?;
+    let trials_given = args.trials.is_some();
     match &args.seeds {
-        Some(text) => run_seeds(config, &parse_seeds(text)?, args.out.as_deref()),
+        Some(text) => run_seeds(
+            config,
+            &parse_seeds(text)?,
+            args.out.as_deref(),
+            trials_given,
+        ),
         None => {
-            let out = args.out.clone().unwrap_or_else(|| {
-                default_dir(&format!("{}-seed{}", config.system.name, config.seed))
-            });
+            let out = args
+                .out
+                .clone()
+                .unwrap_or_else(|| default_run_dir(&config.system.name, config.seed));
             let mut env = crate::env::make(&config.system)?;
-            let run = RunDir::create(&out)?;
+            let opened = open_or_continue(&out, config, trials_given)?;
+            let verb = if opened.continued {
+                "continuing"
+            } else {
+                "learning"
+            };
             eprintln!(
-                "p2t learn: {} seed {} -> {}",
-                config.system,
-                config.seed,
+                "p2t learn: {verb} {} seed {} -> {}",
+                opened.config.system,
+                opened.config.seed,
                 out.display()
             );
             let summary = learn(
-                &config,
-                &run,
+                &opened.config,
+                &opened.run,
                 env.as_mut(),
-                &mut RunProgress::new(format!("seed {}", config.seed), ProgressDisplay::auto()),
+                &mut RunProgress::new(
+                    format!("seed {}", opened.config.seed),
+                    ProgressDisplay::auto(),
+                ),
             )
             .with_context(|| format!("run {}", out.display()))?;
             print_summary(&summary, &out);
@@ -173,18 +189,19 @@ fn resume(dir: &Path, trials: Option<usize>) -> Result<()> {
     Ok(())
 }
 
-/// Runs each seed in its own sub-folder, as many at a time as there are cores, then writes
-/// `aggregate.json` and `learning_curves.png` in the parent folder.
-fn run_seeds(config: LearnConfig, seeds: &[u64], out: Option<&Path>) -> Result<()> {
-    let out = out.map(Path::to_path_buf).unwrap_or_else(|| {
-        default_dir(&format!(
-            "{}-seeds{}-{}",
-            config.system.name,
-            seeds[0],
-            seeds[seeds.len() - 1]
-        ))
-    });
-    let parent = RunDir::create(&out)?;
+/// Runs each seed in its own sub-folder `seed-N`, as many at a time as there are cores, then
+/// writes `aggregate.json` and `learning_curves.png` in the parent folder. A seed whose folder
+/// holds its run already continues it (the rule of [`crate::runs`]).
+fn run_seeds(
+    config: LearnConfig,
+    seeds: &[u64],
+    out: Option<&Path>,
+    trials_given: bool,
+) -> Result<()> {
+    let out = out
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| default_seeds_dir(&config.system.name, seeds));
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let workers = std::thread::available_parallelism()
         .map_or(1, |n| n.get())
         .min(seeds.len());
@@ -198,18 +215,18 @@ fn run_seeds(config: LearnConfig, seeds: &[u64], out: Option<&Path>) -> Result<(
         out.display()
     );
     let display = ProgressDisplay::auto();
-    let results = crate::study::on_workers(seeds, workers, |&seed| {
+    let results = on_workers(seeds, workers, |&seed| {
         let mut seed_config = config.clone();
         seed_config.seed = seed;
         // One core per seed: splitting each minibatch as well would only
         // oversubscribe the cores (results are identical either way).
         seed_config.train.parallel = workers == 1 && config.train.parallel;
-        let result = RunDir::create(&parent.join(format!("seed-{seed}")))
-            .and_then(|run| {
-                let mut env = crate::env::make(&seed_config.system)?;
+        let result = open_or_continue(&out.join(format!("seed-{seed}")), seed_config, trials_given)
+            .and_then(|opened| {
+                let mut env = crate::env::make(&opened.config.system)?;
                 learn(
-                    &seed_config,
-                    &run,
+                    &opened.config,
+                    &opened.run,
                     env.as_mut(),
                     &mut RunProgress::new(format!("seed {seed}"), display.clone()),
                 )
@@ -228,7 +245,7 @@ fn run_seeds(config: LearnConfig, seeds: &[u64], out: Option<&Path>) -> Result<(
     if summaries.is_empty() {
         bail!("every seed failed");
     }
-    crate::learn::write_seeds_report(parent.root(), &summaries, &[])?;
+    crate::learn::write_seeds_report(&out, &summaries, &[])?;
     print_seed_table(&summaries, &out);
     if summaries.len() < seeds.len() {
         bail!(
@@ -240,10 +257,6 @@ fn run_seeds(config: LearnConfig, seeds: &[u64], out: Option<&Path>) -> Result<(
     Ok(())
 }
 
-fn default_dir(name: &str) -> PathBuf {
-    PathBuf::from("runs").join(format!("{name}-{}", timestamp_utc(SystemTime::now())))
-}
-
 fn print_summary(summary: &Summary, out: &Path) {
     println!(
         "{}; results in {}",
@@ -253,17 +266,6 @@ fn print_summary(summary: &Summary, out: &Path) {
 }
 
 fn print_seed_table(summaries: &[Summary], out: &Path) {
-    let measure = summaries.first().map_or("score", |s| s.measure.name());
-    println!("seed  first success  final {measure:>11}  wall (s)");
-    for s in summaries {
-        let first = s
-            .first_success_trial
-            .map_or("-".to_string(), |k| k.to_string());
-        let last = s.final_score.map_or("-".to_string(), |e| format!("{e:.2}"));
-        println!(
-            "{:>4}  {:>13}  {:>17}  {:>8.0}",
-            s.seed, first, last, s.wall_seconds
-        );
-    }
+    println!("{}", seed_table(summaries, &[]));
     println!("aggregate in {}", out.join("aggregate.json").display());
 }

@@ -7,10 +7,13 @@ mod info;
 mod latent;
 mod learn;
 mod predict;
+mod progress;
 mod render;
 mod simulate;
 mod study;
 mod train;
+
+pub use progress::{LineSink, ProgressDisplay, RunProgress};
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};

@@ -6,7 +6,8 @@ use std::process::Command;
 
 use anyhow::{bail, Context, Result};
 
-use crate::learn::{ProgressDisplay, RunProgress, Summary};
+use super::{ProgressDisplay, RunProgress};
+use crate::learn::Summary;
 use crate::study::{
     prepare_folder, run_local, saved_study, write_report, Base, PlannedRun, Study, STUDY_FILE,
 };

@@ -123,6 +123,14 @@ fn decide<R: Rng + ?Sized>(
     Ok(action)
 }
 
+/// The greedy (ε = 0) controller of a model with the settings `nmpc`: latent NMPC toward
+/// `z_ref`, the target frame's feature.
+pub fn greedy_controller(nmpc: &NmpcConfig, ddm: &Ddm, z_ref: Vec<f32>) -> Result<NmpcController> {
+    let mut controller = NmpcController::from_predictor(ddm.predictor(), ddm.u_max(), z_ref, nmpc)?;
+    controller.set_epsilon(0.0)?;
+    Ok(controller)
+}
+
 /// A learned model's greedy controller driven one camera frame at a time, for a loop of
 /// one's own (a rig, another simulator): give it each new frame, apply the torques it
 /// returns for one control period. It keeps what the learning loop's episodes keep between
@@ -141,7 +149,7 @@ impl PixelController {
     /// plan (design §6).
     pub fn new(ddm: Ddm, nmpc: &NmpcConfig, target: &[f32], seed: u64) -> Result<Self> {
         check_frame(&ddm, target, "the target frame")?;
-        let controller = super::greedy_controller(nmpc, &ddm, ddm.encode(target))?;
+        let controller = greedy_controller(nmpc, &ddm, ddm.encode(target))?;
         Ok(PixelController {
             ddm,
             controller,

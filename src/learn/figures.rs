@@ -2,9 +2,9 @@
 //! prediction strip (Fig. 3) and the test GIF; the latent figure (Fig. 4) only where the system
 //! can draw a pose by its link angles. The plotting itself lives in [`crate::report`].
 
-use super::aggregate::Aggregate;
 use super::episode::ControlledEpisode;
-use super::records::{Summary, TrialRecord};
+use super::store::{write_atomic, Aggregate, RunDir, Summary, TrialRecord};
+use super::LearnConfig;
 use crate::data::Dataset;
 use crate::ddm::Ddm;
 use crate::env::{Env, Measure};
@@ -107,7 +107,7 @@ pub fn write_seeds_report(
     let aggregate = Aggregate::from_summaries(summaries);
     let json = serde_json::to_string_pretty(&aggregate)
         .map_err(|e| crate::Error::invalid(format!("cannot write aggregate.json: {e}")))?;
-    super::write_atomic(&parent.join("aggregate.json"), json.as_bytes())?;
+    write_atomic(&parent.join("aggregate.json"), json.as_bytes())?;
     write_learning_curves(&parent.join("learning_curves.png"), summaries, &aggregate)?;
     if matches!(aggregate.measure, Measure::Return { .. }) {
         write_step_curves(&parent.join("returns.png"), summaries, extra_lines)?;
@@ -119,8 +119,8 @@ pub fn write_seeds_report(
 /// `prediction.png` (paper Fig. 3, from the last recorded episode), `test_trial.gif`, and
 /// `latent.png` (Fig. 4) where `env` can draw poses by link angles.
 pub fn write_run_figures(
-    run: &super::RunDir,
-    config: &super::LearnConfig,
+    run: &RunDir,
+    config: &LearnConfig,
     records: &[TrialRecord],
     ddm: &Ddm,
     data: &Dataset,

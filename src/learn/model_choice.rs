@@ -17,8 +17,14 @@ use std::ops::Range;
 
 use serde::{Deserialize, Serialize};
 
+use super::episode::greedy_controller;
+use super::observer::Observer;
+use super::schedule::Trial;
+use super::store::ModelChoice;
 use crate::data::{Dataset, Episode};
 use crate::ddm::Ddm;
+use crate::env::Env;
+use crate::Result;
 
 /// How a trial picks its model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -33,27 +39,132 @@ pub enum ModelChoiceRule {
     BetterEpisodes,
 }
 
-/// What a choice saw: both models' errors under the rule, and which was kept.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct ModelChoice {
-    /// The retrained model's error: the mean squared pixel error of its open-loop
-    /// predictions (`better-prediction`), or its episodes' mean squared pixel distance to the
-    /// target frame over their last frames (`better-episodes`).
-    pub retrained_error: f64,
-    /// The same for the previous model, where there is one.
-    pub previous_error: Option<f64>,
-    /// Whether the previous model was used (its error was the lower).
-    pub kept_previous: bool,
+impl ModelChoiceRule {
+    /// The rule as the loop applies it.
+    pub(crate) fn strategy(self) -> &'static dyn ChooseModel {
+        match self {
+            ModelChoiceRule::Retrained => &UseRetrained,
+            ModelChoiceRule::BetterPrediction => &ByPrediction,
+            ModelChoiceRule::BetterEpisodes => &ByEpisodes,
+        }
+    }
 }
 
-impl ModelChoice {
-    /// The error of the model the trial used.
-    pub fn used_error(&self) -> Option<f64> {
-        if self.kept_previous {
-            self.previous_error
-        } else {
-            Some(self.retrained_error)
-        }
+/// What a rule may look at to compare the models: the trial (its settings and streams), the
+/// data so far, the target frame and the system itself.
+pub(crate) struct Evidence<'a> {
+    pub trial: &'a Trial<'a>,
+    pub data: &'a Dataset,
+    pub target: &'a [f32],
+    pub env: &'a mut dyn Env,
+    pub observer: &'a mut dyn Observer,
+}
+
+/// The model a trial uses, with the trial's ε-greedy episodes where the rule ran them already
+/// as its evidence, and what the comparison saw.
+pub(crate) struct Chosen {
+    pub ddm: Ddm,
+    pub explored: Option<Vec<Episode>>,
+    pub choice: Option<ModelChoice>,
+}
+
+/// A way of choosing between the retrained model and the one in use before it.
+pub(crate) trait ChooseModel {
+    /// Whether the rule looks at the previous model (the loop keeps a copy of it only then).
+    fn needs_previous(&self) -> bool {
+        true
+    }
+
+    fn choose(
+        &self,
+        retrained: Ddm,
+        previous: Option<Ddm>,
+        evidence: Evidence<'_>,
+    ) -> Result<Chosen>;
+}
+
+/// `retrained`: every trial uses its retrained model (the paper).
+struct UseRetrained;
+
+impl ChooseModel for UseRetrained {
+    fn needs_previous(&self) -> bool {
+        false
+    }
+
+    fn choose(&self, retrained: Ddm, _: Option<Ddm>, _: Evidence<'_>) -> Result<Chosen> {
+        Ok(Chosen {
+            ddm: retrained,
+            explored: None,
+            choice: None,
+        })
+    }
+}
+
+/// `better-prediction`.
+struct ByPrediction;
+
+impl ChooseModel for ByPrediction {
+    fn choose(
+        &self,
+        retrained: Ddm,
+        previous: Option<Ddm>,
+        evidence: Evidence<'_>,
+    ) -> Result<Chosen> {
+        let config = evidence.trial.config;
+        let (ddm, choice) = choose_by_prediction(
+            retrained,
+            previous,
+            evidence.data,
+            config.episodes_per_trial,
+            config.nmpc.horizon,
+        );
+        Ok(Chosen {
+            ddm,
+            explored: None,
+            choice,
+        })
+    }
+}
+
+/// `better-episodes`: the retrained model explores first; its episodes are the evidence.
+struct ByEpisodes;
+
+impl ChooseModel for ByEpisodes {
+    fn choose(
+        &self,
+        retrained: Ddm,
+        previous: Option<Ddm>,
+        evidence: Evidence<'_>,
+    ) -> Result<Chosen> {
+        let Evidence {
+            trial,
+            target,
+            env,
+            observer,
+            ..
+        } = evidence;
+        let config = trial.config;
+        let mut explorer = greedy_controller(&config.nmpc, &retrained, retrained.encode(target))?;
+        explorer.set_epsilon(config.nmpc.epsilon)?;
+        let fresh = trial.explore(&retrained, &mut explorer, env, observer)?;
+        let used_before = trial
+            .state
+            .records
+            .last()
+            .and_then(|r| r.model_choice)
+            .and_then(|c| c.used_error());
+        let (ddm, choice) = choose_by_episodes(
+            retrained,
+            previous.map(|p| (p, used_before)),
+            &fresh,
+            target,
+            config.score_steps,
+        );
+        Ok(Chosen {
+            ddm,
+            explored: Some(fresh),
+            choice,
+        })
     }
 }
 
@@ -126,7 +237,7 @@ pub fn newest_episodes(data: &Dataset, count: usize) -> Vec<Range<usize>> {
 
 /// `better-prediction`: `retrained`, unless `previous` predicts the newest `episodes` open
 /// loop over `horizon` periods (fewer, where episodes are shorter) strictly better.
-pub fn choose_by_prediction(
+fn choose_by_prediction(
     retrained: Ddm,
     previous: Option<Ddm>,
     data: &Dataset,
@@ -147,7 +258,7 @@ pub fn choose_by_prediction(
 /// `better-episodes`: `retrained`, unless the model in use before it (`previous`, whose
 /// episodes' distance to the target the last trial recorded as `previous_error`) ended its
 /// episodes strictly nearer the target than `retrained` ended `fresh`.
-pub fn choose_by_episodes(
+fn choose_by_episodes(
     retrained: Ddm,
     previous: Option<(Ddm, Option<f64>)>,
     fresh: &[Episode],

@@ -14,7 +14,7 @@ mod spec;
 
 pub use report::{study_csv, write_report, Report, StudyRow, STUDY_CSV_HEADER};
 pub use run::{
-    on_workers, prepare_folder, read_summary, run_local, run_preset, run_status, saved_study,
-    LocalOutcome, RunStatus,
+    prepare_folder, read_summary, run_local, run_preset, run_status, saved_study, LocalOutcome,
+    RunStatus,
 };
 pub use spec::{Base, PlannedRun, Seeds, Setting, SettingFile, Study, StudyFile, STUDY_FILE};

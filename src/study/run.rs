@@ -2,12 +2,11 @@
 //! run, and the local executor (as many runs at a time as there are cores).
 
 use std::path::Path;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
 use std::time::Instant;
 
 use super::spec::{PlannedRun, Study, STUDY_FILE};
-use crate::learn::{learn, Observer, RunDir, RunState, Summary};
+use crate::learn::{learn, Observer, RunDir, Summary};
+use crate::runs::{on_workers, open_or_continue};
 use crate::{Error, Result};
 
 /// Where a run of the study stands.
@@ -97,22 +96,10 @@ pub fn saved_study(out: &Path) -> Result<Study> {
 pub fn run_preset(study: &Study, run: &PlannedRun, observer: &mut dyn Observer) -> Result<Summary> {
     let setting = study.setting(&run.setting)?;
     let config = study.preset_config(setting, run.seed)?;
-    let dir = if run.dir.join("config.toml").is_file() {
-        let dir = RunDir::open(&run.dir, "config.toml")?;
-        if RunState::saved_config(&dir)? != config {
-            return Err(Error::invalid(format!(
-                "{} holds a run of another configuration than setting '{}' seed {}",
-                run.dir.display(),
-                run.setting,
-                run.seed
-            )));
-        }
-        dir
-    } else {
-        RunDir::create(&run.dir)?
-    };
-    let mut env = crate::env::make(&config.system)?;
-    learn(&config, &dir, env.as_mut(), observer)
+    let opened = open_or_continue(&run.dir, config, true)
+        .map_err(|e| Error::invalid(format!("setting '{}' seed {}: {e}", run.setting, run.seed)))?;
+    let mut env = crate::env::make(&opened.config.system)?;
+    learn(&opened.config, &opened.run, env.as_mut(), observer)
 }
 
 /// What the local executor did: the runs it skipped as done, and the failures.
@@ -156,34 +143,6 @@ pub fn run_local(
         ran: pending.len(),
         failures: results.into_iter().flatten().collect(),
     })
-}
-
-/// `job` on every item, `workers` threads taking the next item as each finishes; the results
-/// in the items' order. How independent runs share the cores (a study's, `p2t learn --seeds`).
-pub fn on_workers<T: Sync, R: Send>(
-    items: &[T],
-    workers: usize,
-    job: impl Fn(&T) -> R + Sync,
-) -> Vec<R> {
-    let next = AtomicUsize::new(0);
-    let done = Mutex::new(Vec::with_capacity(items.len()));
-    std::thread::scope(|scope| {
-        for _ in 0..workers.max(1) {
-            scope.spawn(|| loop {
-                let i = next.fetch_add(1, Ordering::SeqCst);
-                if i >= items.len() {
-                    break;
-                }
-                let result = job(&items[i]);
-                if let Ok(mut done) = done.lock() {
-                    done.push((i, result));
-                }
-            });
-        }
-    });
-    let mut done = done.into_inner().unwrap_or_else(|e| e.into_inner());
-    done.sort_by_key(|(i, _)| *i);
-    done.into_iter().map(|(_, r)| r).collect()
 }
 
 #[cfg(test)]

@@ -8,7 +8,8 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::env::Preset;
-use crate::learn::{check_distinct_seeds, parse_seeds_named, LearnConfig, Learner};
+use crate::learn::{LearnConfig, Learner};
+use crate::runs::{check_distinct_seeds, parse_seeds_named};
 use crate::{Error, Result};
 
 /// The file as written. `[[setting]]` tables keep their order (the report's rows follow it);

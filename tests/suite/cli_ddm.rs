@@ -5,18 +5,12 @@ use std::path::Path;
 
 use assert_cmd::Command;
 
+use crate::run_support::one_line_error;
+
 fn p2t(dir: &Path) -> Command {
     let mut cmd = Command::cargo_bin("p2t").unwrap();
     cmd.current_dir(dir);
     cmd
-}
-
-fn one_line_error(output: &std::process::Output) -> String {
-    assert!(!output.status.success());
-    let stderr = String::from_utf8_lossy(&output.stderr).to_string();
-    assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
-    assert!(stderr.starts_with("error: "), "{stderr}");
-    stderr
 }
 
 fn is_png(path: &Path) -> bool {
@@ -117,7 +111,7 @@ fn collect_train_predict_latent_on_a_tiny_budget() {
         ])
         .output()
         .unwrap();
-    assert!(one_line_error(&bad_key).contains("unknown key 'train.learning_rate'"));
+    assert!(one_line_error(bad_key).contains("unknown key 'train.learning_rate'"));
     // A key without its section, as `p2t train` once took them, is told the one it means.
     let flat = p2t(d)
         .args([
@@ -131,7 +125,7 @@ fn collect_train_predict_latent_on_a_tiny_budget() {
         ])
         .output()
         .unwrap();
-    assert!(one_line_error(&flat).contains("did you mean train.max_steps?"));
+    assert!(one_line_error(flat).contains("did you mean train.max_steps?"));
     let bad_value = p2t(d)
         .args([
             "train",
@@ -144,19 +138,19 @@ fn collect_train_predict_latent_on_a_tiny_budget() {
         ])
         .output()
         .unwrap();
-    assert!(one_line_error(&bad_value).contains("batch_size must be at least 1"));
+    assert!(one_line_error(bad_value).contains("batch_size must be at least 1"));
     let missing = p2t(d)
         .args(["train", "--data", "nowhere", "--out", "m2"])
         .output()
         .unwrap();
-    assert!(one_line_error(&missing).contains("nowhere"));
+    assert!(one_line_error(missing).contains("nowhere"));
     let no_model = p2t(d)
         .args([
             "predict", "--model", "nowhere", "--data", "data", "--out", "x.png",
         ])
         .output()
         .unwrap();
-    assert!(one_line_error(&no_model).contains("nowhere"));
+    assert!(one_line_error(no_model).contains("nowhere"));
     let bad_start = p2t(d)
         .args([
             "predict", "--model", "model", "--data", "data", "--start", "0",
@@ -164,7 +158,7 @@ fn collect_train_predict_latent_on_a_tiny_budget() {
         .args(["--out", "x.png"])
         .output()
         .unwrap();
-    assert!(one_line_error(&bad_start).contains("--start 0"));
+    assert!(one_line_error(bad_start).contains("--start 0"));
 }
 
 #[test]

@@ -1,27 +1,12 @@
 //! `p2t simulate`, `p2t render` and `p2t info` end to end, including their bad-input errors.
 
-use crate::run_support::p2t;
-use assert_cmd::Command;
+use crate::run_support::{one_line_error, p2t};
 use std::path::Path;
 
 fn write(dir: &Path, name: &str, text: &str) -> std::path::PathBuf {
     let path = dir.join(name);
     std::fs::write(&path, text).unwrap();
     path
-}
-
-/// Runs a command that must fail and returns its stderr, checking it is one line and no panic.
-fn one_line_error(cmd: &mut Command) -> String {
-    let out = cmd.output().unwrap();
-    assert!(!out.status.success(), "expected failure");
-    let stderr = String::from_utf8(out.stderr).unwrap();
-    assert!(!stderr.contains("panicked"), "panic: {stderr}");
-    assert_eq!(
-        stderr.trim_end().lines().count(),
-        1,
-        "not one line: {stderr}"
-    );
-    stderr
 }
 
 #[test]
@@ -254,7 +239,7 @@ fn bad_input_gets_a_one_line_error() {
             cmd = p2t();
             cmd.args(&args);
         }
-        let err = one_line_error(&mut cmd);
+        let err = one_line_error(cmd.output().unwrap());
         assert!(
             err.contains(expected),
             "{args:?}: expected '{expected}' in: {err}"
@@ -309,7 +294,9 @@ fn the_cartpole_is_simulated_rendered_described_and_controlled() {
             .args(["render", "--env", "pendulum", "--trajectory"])
             .arg(&traj)
             .arg("--out")
-            .arg(dir.path().join("no.gif")),
+            .arg(dir.path().join("no.gif"))
+            .output()
+            .unwrap(),
     );
     assert!(err.contains("on a cart"), "{err}");
 
@@ -334,7 +321,9 @@ fn the_cartpole_is_simulated_rendered_described_and_controlled() {
                 "render", "--env", "pendulum", "--angles", "1", "--cart", "0.5",
             ])
             .arg("--out")
-            .arg(dir.path().join("no.png")),
+            .arg(dir.path().join("no.png"))
+            .output()
+            .unwrap(),
     );
     assert!(err.contains("has no cart"), "{err}");
 

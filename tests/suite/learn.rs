@@ -276,6 +276,16 @@ fn resuming_a_finished_run_extends_it() {
         .unwrap();
     assert_success(&more);
     assert_eq!(read(&out.join("trials.csv")).lines().count(), 3);
+
+    // The same arguments on the folder continue its run; a larger --trials extends it.
+    let again = tiny_run(&out, 3, 2);
+    assert_success(&again);
+    assert!(String::from_utf8_lossy(&again.stderr).contains("continuing"));
+    assert_eq!(read(&out.join("trials.csv")).lines().count(), 4);
+    // Other arguments are refused, naming the first setting that differs.
+    let err = one_line_error(tiny_run(&out, 3, 7));
+    assert!(err.contains("whose seed is 2, not 7"), "{err}");
+    assert_eq!(read(&out.join("trials.csv")).lines().count(), 4);
 }
 
 #[test]
@@ -370,7 +380,7 @@ fn bad_input_is_refused_with_one_line_and_nothing_is_overwritten() {
     std::fs::write(out.join("keep.txt"), "mine").unwrap();
     let err = one_line_error(learn(&out, &[]));
     assert!(
-        err.contains("not empty") && err.contains("--resume"),
+        err.contains("not empty") && err.contains("holds no p2t run"),
         "{err}"
     );
     assert_eq!(read(&out.join("keep.txt")), "mine");

@@ -29,6 +29,7 @@ pub fn one_line_error(output: std::process::Output) -> String {
         1,
         "not one line: {stderr}"
     );
+    assert!(stderr.starts_with("error: "), "{stderr}");
     stderr
 }
 

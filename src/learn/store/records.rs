@@ -3,13 +3,37 @@
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 
-use super::episode::ControlledEpisode;
-use super::model_choice::ModelChoice;
-use super::score::{max_angles_deg, EpisodeScore};
 use crate::data::Dataset;
 use crate::ddm::{Ddm, LossTerms, TrainReport};
 use crate::env::Measure;
+use crate::learn::cost_agreement::cost_agreement;
+use crate::learn::episode::ControlledEpisode;
+use crate::learn::score::{max_angles_deg, EpisodeScore};
 use crate::nn::MatmulKernels;
+
+/// What a choice saw: both models' errors under the rule, and which was kept.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ModelChoice {
+    /// The retrained model's error: the mean squared pixel error of its open-loop
+    /// predictions (`better-prediction`), or its episodes' mean squared pixel distance to the
+    /// target frame over their last frames (`better-episodes`).
+    pub retrained_error: f64,
+    /// The same for the previous model, where there is one.
+    pub previous_error: Option<f64>,
+    /// Whether the previous model was used (its error was the lower).
+    pub kept_previous: bool,
+}
+
+impl ModelChoice {
+    /// The error of the model the trial used.
+    pub fn used_error(&self) -> Option<f64> {
+        if self.kept_previous {
+            self.previous_error
+        } else {
+            Some(self.retrained_error)
+        }
+    }
+}
 
 /// One controlled trial: the model trained on everything before it, and its greedy test.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -65,7 +89,7 @@ pub struct TrialRecord {
     pub control_cost_mean: f64,
     /// Whether the controller's cost agrees with the task on the frames trained on: Spearman's
     /// ρ of each frame's feature distance to the goal with its task cost (+1: the same order;
-    /// [`cost_agreement`](super::cost_agreement::cost_agreement)). None where the data hold no
+    /// [`cost_agreement`](crate::learn::cost_agreement)). None where the data hold no
     /// task cost; absent from runs written before it existed.
     #[serde(default)]
     pub cost_agreement: Option<f64>,
@@ -76,7 +100,7 @@ pub struct TrialRecord {
 }
 
 /// Header of `trials.csv` for a system scored by `measure` with `links` link angles.
-pub fn trials_csv_header(measure: &Measure, links: usize) -> String {
+fn trials_csv_header(measure: &Measure, links: usize) -> String {
     let mut cols: Vec<String> = [
         "trial",
         "frames",
@@ -341,7 +365,7 @@ pub(crate) fn trial_record(
 ) -> TrialRecord {
     let (iterations, evaluations) = test.solver_effort_median();
     let z = ddm.encode_batch(data.frames());
-    let agreement = super::cost_agreement::cost_agreement(data, &z, z_ref, measure);
+    let agreement = cost_agreement(data, &z, z_ref, measure);
     TrialRecord {
         trial,
         frames: data.len(),

@@ -5,51 +5,6 @@ use serde::{Deserialize, Serialize};
 use super::records::Summary;
 use crate::env::Measure;
 use crate::report::CurveBand;
-use crate::{Error, Result};
-
-/// Parses a seed list: `1..10` (inclusive, as a person reads it), `1..=10`, or `1,4,7`.
-pub fn parse_seeds(text: &str) -> Result<Vec<u64>> {
-    parse_seeds_named(text, "--seeds")
-}
-
-/// [`parse_seeds`], its errors naming the list `name` (an option, a key of a file).
-pub fn parse_seeds_named(text: &str, name: &str) -> Result<Vec<u64>> {
-    let bad = || {
-        Error::invalid(format!(
-            "{name} expects a range like 1..10 or a list like 1,4,7, got '{text}'"
-        ))
-    };
-    let number = |s: &str| s.trim().parse::<u64>().map_err(|_| bad());
-    let seeds: Vec<u64> = if let Some((a, b)) = text.split_once("..") {
-        let (a, b) = (number(a)?, number(b.trim_start_matches('='))?);
-        if b < a {
-            return Err(Error::invalid(format!(
-                "{name} range {text} is empty (the end is below the start)"
-            )));
-        }
-        (a..=b).collect()
-    } else {
-        text.split(',').map(number).collect::<Result<_>>()?
-    };
-    if seeds.is_empty() {
-        return Err(bad());
-    }
-    check_distinct_seeds(&seeds, name, text)?;
-    Ok(seeds)
-}
-
-/// Refuses a seed list that names a seed twice (`shown` is the list as the user wrote it).
-pub fn check_distinct_seeds(seeds: &[u64], name: &str, shown: &str) -> Result<()> {
-    let mut sorted = seeds.to_vec();
-    sorted.sort_unstable();
-    sorted.dedup();
-    if sorted.len() != seeds.len() {
-        return Err(Error::invalid(format!(
-            "{name} lists a seed twice: '{shown}'"
-        )));
-    }
-    Ok(())
-}
 
 /// Score statistics of one trial index across seeds.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -150,16 +105,6 @@ pub(crate) fn quantile(sorted: &[f64], q: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn seed_lists_and_ranges() {
-        assert_eq!(parse_seeds("1..3").unwrap(), vec![1, 2, 3]);
-        assert_eq!(parse_seeds("1..=3").unwrap(), vec![1, 2, 3]);
-        assert_eq!(parse_seeds("5, 2").unwrap(), vec![5, 2]);
-        assert!(parse_seeds("3..1").is_err());
-        assert!(parse_seeds("1,1").is_err());
-        assert!(parse_seeds("a..b").is_err());
-    }
 
     #[test]
     fn quantiles_interpolate() {

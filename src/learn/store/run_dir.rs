@@ -4,7 +4,6 @@
 use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::time::{SystemTime, UNIX_EPOCH};
 
 use crate::{Error, Result};
 
@@ -16,7 +15,7 @@ pub struct RunDir {
 
 impl RunDir {
     /// Creates `root` for a new run. A missing or empty folder is fine; a non-empty one is
-    /// refused, never overwritten — continuing a run is what resuming is for.
+    /// refused, never written into (continuing a run is [`crate::runs::open_or_continue`]).
     pub fn create(root: &Path) -> Result<Self> {
         if root.exists() {
             if !root.is_dir() {
@@ -28,8 +27,7 @@ impl RunDir {
             let mut entries = fs::read_dir(root).map_err(|e| Error::io(root, e))?;
             if entries.next().is_some() {
                 return Err(Error::invalid(format!(
-                    "{} is not empty; choose a new folder, or continue that run with --resume {}",
-                    root.display(),
+                    "{} is not empty and holds no p2t run: choose a new folder",
                     root.display()
                 )));
             }
@@ -99,49 +97,9 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
 }
 
-/// A UTC timestamp `YYYYMMDD-HHMMSS` for naming run folders.
-pub fn timestamp_utc(time: SystemTime) -> String {
-    let secs = time
-        .duration_since(UNIX_EPOCH)
-        .map(|d| d.as_secs())
-        .unwrap_or(0);
-    let (days, rem) = ((secs / 86_400) as i64, secs % 86_400);
-    let (y, m, d) = civil_from_days(days);
-    format!(
-        "{y:04}{m:02}{d:02}-{:02}{:02}{:02}",
-        rem / 3600,
-        (rem / 60) % 60,
-        rem % 60
-    )
-}
-
-/// Days since 1970-01-01 to a proleptic Gregorian date (Howard Hinnant's algorithm).
-fn civil_from_days(days: i64) -> (i64, u32, u32) {
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = (doy - (153 * mp + 2) / 5 + 1) as u32;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
-    let y = yoe + era * 400 + i64::from(m <= 2);
-    (y, m, d)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::time::Duration;
-
-    #[test]
-    fn timestamps_are_calendar_dates() {
-        assert_eq!(timestamp_utc(UNIX_EPOCH), "19700101-000000");
-        let t = UNIX_EPOCH + Duration::from_secs(1_797_210_061);
-        assert_eq!(timestamp_utc(t), "20261214-010101");
-        let leap = UNIX_EPOCH + Duration::from_secs(951_782_400);
-        assert_eq!(timestamp_utc(leap), "20000229-000000");
-    }
 
     #[test]
     fn a_non_empty_folder_is_refused() {

@@ -9,20 +9,20 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::config::LearnConfig;
-use super::episode::ControlledEpisode;
 use super::records::{trials_csv, Summary, TrialRecord};
 use super::run_dir::RunDir;
 use crate::data::Dataset;
 use crate::ddm::Ddm;
+use crate::learn::config::LearnConfig;
+use crate::learn::episode::ControlledEpisode;
 use crate::{Error, Result};
 
 /// Layout version of a run folder; a resume refuses any other (2: the system's spec in
 /// `config.toml`, scores under the system's measure).
-pub const RUN_FORMAT_VERSION: u32 = 2;
+const RUN_FORMAT_VERSION: u32 = 2;
 
 const STATE_FILE: &str = "state.json";
-const CONFIG_FILE: &str = "config.toml";
+pub const CONFIG_FILE: &str = "config.toml";
 const DATASET_DIR: &str = "dataset";
 
 /// The purposes random draws serve; each gets its own ChaCha stream per trial, so that a
@@ -44,7 +44,7 @@ pub enum Stream {
 }
 
 /// The generator for `stream` of `trial` (and its `index`-th episode), from the run's seed.
-pub fn stream_rng(seed: u64, stream: Stream, trial: usize, index: u64) -> ChaCha8Rng {
+pub(crate) fn stream_rng(seed: u64, stream: Stream, trial: usize, index: u64) -> ChaCha8Rng {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(((trial as u64) << 32) | (index << 8) | stream as u64);
     rng
@@ -261,7 +261,7 @@ fn first_episodes(data: &Dataset, n: usize) -> Result<Dataset> {
 }
 
 /// Folder of trial `trial`'s checkpoint.
-pub fn checkpoint_dir(run: &RunDir, trial: usize) -> std::path::PathBuf {
+fn checkpoint_dir(run: &RunDir, trial: usize) -> std::path::PathBuf {
     run.join(format!("checkpoints/trial-{trial}"))
 }
 

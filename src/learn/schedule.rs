@@ -1,0 +1,191 @@
+//! The episodes of a trial, each from its own seeded streams so that a resumed trial runs
+//! what an uninterrupted one would: the random trial's, the greedy tests, and the ε-greedy
+//! data episodes (side by side on the cores where the system can be copied).
+
+use crate::control::NmpcController;
+use crate::data::{collect_random_held, Dataset, Episode};
+use crate::ddm::Ddm;
+use crate::env::Env;
+use crate::{Error, Result};
+
+use super::episode::{controlled_episode, ControlledEpisode};
+use super::observer::{tell, Event, Observer};
+use super::store::{stream_rng, RunState, Stream};
+use super::LearnConfig;
+
+/// Trial 0: `episodes_per_trial` episodes of random torques, each held `explore_hold`
+/// periods.
+pub(crate) fn random_trial(
+    config: &LearnConfig,
+    env: &mut dyn Env,
+    observer: &mut dyn Observer,
+) -> Result<Dataset> {
+    let mut data = Dataset::for_env(env, config.seed)?;
+    let mut rng = stream_rng(config.seed, Stream::Explore, 0, 0);
+    let mut start = stream_rng(config.seed, Stream::Start, 0, 0);
+    let episodes: Vec<Episode> = collect_random_held(
+        env,
+        config.episodes_per_trial,
+        config.episode_steps,
+        config.explore_hold,
+        &mut rng,
+        &mut start,
+    )?;
+    data.extend(episodes)?;
+    tell(
+        observer,
+        Event::Note {
+            message: &format!("trial 0: {} frames under random torques", data.len()),
+        },
+    )?;
+    Ok(data)
+}
+
+/// One controlled trial's episodes: the run's settings, its committed state (the streams)
+/// and the trial's number.
+pub(crate) struct Trial<'a> {
+    pub config: &'a LearnConfig,
+    pub state: &'a RunState,
+    pub number: usize,
+}
+
+impl Trial<'_> {
+    /// The first `count` greedy test episodes of the trial (a replay needs only the first).
+    pub fn tests(
+        &self,
+        ddm: &Ddm,
+        controller: &mut NmpcController,
+        env: &mut dyn Env,
+        count: usize,
+        observer: &mut dyn Observer,
+    ) -> Result<Vec<ControlledEpisode>> {
+        let steps = self.config.test_steps;
+        (0..count as u64)
+            .map(|i| {
+                controlled_episode(
+                    env,
+                    ddm,
+                    controller,
+                    steps,
+                    &mut self.state.rng(Stream::Test, self.number, i),
+                    &mut self.state.rng(Stream::TestStart, self.number, i),
+                    |step| episode_progress(observer, "test", step, steps),
+                )
+            })
+            .collect()
+    }
+
+    /// The trial's `episodes_per_trial` ε-greedy episodes under `controller`: the data the
+    /// next trial trains on. Where the system can be copied ([`Env::replica`]) they run side
+    /// by side, as many at a time as there are threads, each under its own copy of
+    /// `controller`; since every episode starts from `reset` with its own streams and a reset
+    /// controller, they give what they give one after another.
+    pub fn explore(
+        &self,
+        ddm: &Ddm,
+        controller: &mut NmpcController,
+        env: &mut dyn Env,
+        observer: &mut dyn Observer,
+    ) -> Result<Vec<Episode>> {
+        let width = rayon::current_num_threads().min(self.config.episodes_per_trial);
+        if width > 1 {
+            if let Some(mut replicas) = (0..width)
+                .map(|_| env.replica())
+                .collect::<Option<Vec<_>>>()
+            {
+                return self.side_by_side(ddm, controller, &mut replicas, observer);
+            }
+        }
+        self.in_turn(ddm, controller, env, observer)
+    }
+
+    /// ε-greedy episode `e`, from its own streams.
+    fn episode(
+        &self,
+        ddm: &Ddm,
+        controller: &mut NmpcController,
+        env: &mut dyn Env,
+        e: usize,
+        on_step: impl FnMut(usize) -> Result<()>,
+    ) -> Result<ControlledEpisode> {
+        controlled_episode(
+            env,
+            ddm,
+            controller,
+            self.config.episode_steps,
+            &mut self.state.rng(Stream::Explore, self.number, e as u64),
+            &mut self.state.rng(Stream::Start, self.number, e as u64),
+            on_step,
+        )
+    }
+
+    /// The episodes one after another on `env`, progress told at every step.
+    fn in_turn(
+        &self,
+        ddm: &Ddm,
+        controller: &mut NmpcController,
+        env: &mut dyn Env,
+        observer: &mut dyn Observer,
+    ) -> Result<Vec<Episode>> {
+        let steps = self.config.episode_steps;
+        (0..self.config.episodes_per_trial)
+            .map(|e| {
+                let run_e = self.episode(ddm, controller, env, e, |step| {
+                    episode_progress(observer, "ε-greedy", step, steps)
+                })?;
+                Ok(run_e.episode)
+            })
+            .collect()
+    }
+
+    /// The episodes in rounds of one per replica, run on the cores at once; progress is told
+    /// after each round, in steps of all the trial's episodes.
+    fn side_by_side(
+        &self,
+        ddm: &Ddm,
+        controller: &NmpcController,
+        replicas: &mut [Box<dyn Env>],
+        observer: &mut dyn Observer,
+    ) -> Result<Vec<Episode>> {
+        use rayon::prelude::*;
+        let (n, steps) = (self.config.episodes_per_trial, self.config.episode_steps);
+        let mut fresh = Vec::with_capacity(n);
+        let indices: Vec<usize> = (0..n).collect();
+        for round in indices.chunks(replicas.len()) {
+            let done: Vec<Result<ControlledEpisode>> = round
+                .par_iter()
+                .zip(replicas.par_iter_mut())
+                .map(|(&e, env)| {
+                    self.episode(ddm, &mut controller.clone(), env.as_mut(), e, |_| Ok(()))
+                })
+                .collect();
+            for run_e in done {
+                fresh.push(run_e?.episode);
+            }
+            episode_progress(
+                observer,
+                "ε-greedy episodes",
+                fresh.len() * steps,
+                n * steps,
+            )?;
+        }
+        Ok(fresh)
+    }
+}
+
+/// The first test episode: the one a trial's records, CSV and GIF show.
+pub(crate) fn first(tests: Vec<ControlledEpisode>) -> Result<ControlledEpisode> {
+    tests
+        .into_iter()
+        .next()
+        .ok_or_else(|| Error::invalid("test_episodes must be at least 1, got 0"))
+}
+
+fn episode_progress(
+    observer: &mut dyn Observer,
+    label: &str,
+    step: usize,
+    steps: usize,
+) -> Result<()> {
+    tell(observer, Event::Episode { label, step, steps })
+}
