@@ -11,7 +11,7 @@ use std::path::Path;
 use crate::{Error, Result};
 
 /// Reads a TOML configuration file into `T`.
-pub fn read_toml<T: DeserializeOwned>(path: &Path) -> Result<T> {
+pub(crate) fn read_toml<T: DeserializeOwned>(path: &Path) -> Result<T> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     toml::from_str(&text).map_err(|e| Error::Parse {
         path: path.to_path_buf(),
@@ -21,7 +21,7 @@ pub fn read_toml<T: DeserializeOwned>(path: &Path) -> Result<T> {
 }
 
 /// Renders `value` as TOML.
-pub fn to_toml<T: Serialize>(value: &T) -> Result<String> {
+pub(crate) fn to_toml<T: Serialize>(value: &T) -> Result<String> {
     toml::to_string_pretty(value)
         .map_err(|e| Error::invalid(format!("cannot write configuration: {e}")))
 }

@@ -152,7 +152,7 @@ impl Pca {
 
     /// The same projection applied to frames blurred by `blur` pixels and scaled by `gain`,
     /// for parts that were fitted to such frames (a checkpoint of [`Pca::fit_blurred`]).
-    pub fn with_blur(mut self, blur: f32, gain: f32) -> Result<Self> {
+    pub(crate) fn with_blur(mut self, blur: f32, gain: f32) -> Result<Self> {
         if blur == 0.0 {
             self.blur = 0.0;
             self.blur_gain = 1.0;
@@ -215,7 +215,7 @@ impl Pca {
     }
 
     /// Number of pixels of a frame, `d`.
-    pub fn input_dim(&self) -> usize {
+    pub(crate) fn input_dim(&self) -> usize {
         self.dim
     }
 
@@ -266,11 +266,6 @@ impl Pca {
                 .for_each(|(y, m)| *y -= m);
         }
         out
-    }
-
-    /// Maps one point of PCA space back to a frame: `Cᵀ y + μ`.
-    pub fn inverse(&self, y: &[f32]) -> Vec<f32> {
-        self.inverse_batch(y)
     }
 
     /// Maps `n` points (`n × k`) back to `n × d` frames.

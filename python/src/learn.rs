@@ -18,10 +18,6 @@ use crate::observer::{write_line, PyObserver};
 /// Side of the learner's frames unless a configuration says otherwise (the pendulum's, §2.3).
 const DEFAULT_SIDE: usize = 40;
 
-/// Evaluation episodes per trial for an environment with random starts, as the RL Zoo
-/// evaluates (10 episodes, the mean return).
-const TEST_EPISODES: usize = 10;
-
 /// Learns `env` from its frames: see the Python `p2t.learn` for the arguments. Returns the
 /// run's summary (as `summary.json` holds it) and its table; with `dry_run`, checks every
 /// argument, writes nothing and returns `None` (how a study checks its settings before any
@@ -167,11 +163,9 @@ pub fn saved_system(py: Python<'_>, out: PathBuf) -> PyResult<Option<Py<PyAny>>>
     ))
 }
 
-/// The learner's defaults for a Gymnasium environment, then `overrides`, then `trials`.
-///
-/// Beyond the general learner ([`LearnConfig::for_system`]): episodes as long as the
-/// environment's own (its time limit over the frame skip), for data and evaluation alike,
-/// and 10 evaluation episodes, whose mean return is a trial's score.
+/// The learner's defaults for a Gymnasium environment
+/// ([`LearnConfig::for_episodic_system`]: the general learner with the environment's own
+/// episodes), then `overrides`, then `trials`.
 fn fresh_config(
     gym: &GymEnv,
     seed: u64,
@@ -179,21 +173,9 @@ fn fresh_config(
     overrides: &[String],
 ) -> PyResult<LearnConfig> {
     let spec = gym.spec();
-    let mut config = LearnConfig::for_system(spec.clone());
+    let mut config =
+        LearnConfig::for_episodic_system(spec.clone(), gym.max_episode_steps()).map_err(to_py)?;
     config.seed = seed;
-    config.test_episodes = TEST_EPISODES;
-    if let Some(limit) = gym.max_episode_steps() {
-        let decisions = limit / spec.steps_per_decision;
-        if decisions == 0 {
-            return Err(PyValueError::new_err(format!(
-                "frame_skip {} exceeds {}'s whole episode of {limit} steps",
-                spec.steps_per_decision, spec.name
-            )));
-        }
-        config.episode_steps = decisions;
-        config.test_steps = decisions;
-        config.score_steps = config.score_steps.min(decisions);
-    }
     let mut config = p2t::config::apply_overrides(&config, overrides).map_err(to_py)?;
     if let Some(trials) = trials {
         config.trials = trials;

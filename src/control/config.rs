@@ -70,7 +70,7 @@ pub const REAL_TIME_MAX_ITER: usize = 20;
 /// trials to a first success in all, against 29), and 45 of their 46 later trials stayed
 /// within 10° (`studies/double_iterations.toml`; docs/results.md, "The double pendulum"). A decision
 /// takes about 2 ms more: seed 1's run took 3 min 42 s against 3 min 23 s.
-pub const DOUBLE_PENDULUM_MAX_ITER: usize = 40;
+pub(crate) const DOUBLE_PENDULUM_MAX_ITER: usize = 40;
 
 impl Default for NmpcConfig {
     fn default() -> Self {

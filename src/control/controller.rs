@@ -177,7 +177,7 @@ impl<M: LatentModel> NmpcController<M> {
     }
 
     /// [`NmpcController::act`] for `f64` features (e.g. the oracle's exact ones).
-    pub fn act_f64<R: Rng + ?Sized>(
+    pub(crate) fn act_f64<R: Rng + ?Sized>(
         &mut self,
         z_prev: &[f64],
         z_now: &[f64],

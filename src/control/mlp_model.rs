@@ -293,11 +293,6 @@ impl MlpPredictor {
         self.input.uses_previous_torque()
     }
 
-    /// Whether the AVX2+FMA kernel is in use.
-    pub fn uses_simd(&self) -> bool {
-        self.kernel != Kernel::Portable
-    }
-
     /// Where layer `layer`'s input starts inside a tape; `layers.len()` gives the tape length.
     fn input_offset(&self, layer: usize) -> usize {
         self.layers[..layer].iter().map(|l| l.n_in).sum()

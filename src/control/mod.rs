@@ -24,13 +24,10 @@ mod oracle;
 mod problem;
 mod solver;
 
-pub use config::{NmpcConfig, DOUBLE_PENDULUM_MAX_ITER, REAL_TIME_MAX_ITER};
+pub use config::{NmpcConfig, REAL_TIME_MAX_ITER};
 pub use controller::{Action, NmpcController, Plan};
 pub use mlp_model::{MlpPredictor, MlpTape};
 pub use model::LatentModel;
-pub use oracle::{
-    oracle_episode, OracleEpisode, SimulatorModel, SimulatorTape, ORACLE_CARTPOLE_RATE_WEIGHT,
-    ORACLE_CART_WEIGHT, ORACLE_RATE_WEIGHT,
-};
+pub use oracle::{oracle_episode, OracleEpisode, SimulatorModel, SimulatorTape};
 pub use problem::NmpcProblem;
 pub use solver::{minimize_bounded, Objective, Solution, SolveReport, SolveStop, SolverSettings};

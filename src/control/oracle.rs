@@ -277,17 +277,17 @@ fn tail_mean(values: &[f64]) -> f64 {
 /// The rate term is a cost the learned features of a single frame do not have, and it makes
 /// the oracle stricter than the learner on short plans: on `pendulum-swingup` it cannot pump
 /// with a horizon of 6 periods or fewer, which with a weight of 0.01 it does from 3 (design §6).
-pub const ORACLE_RATE_WEIGHT: f64 = 0.3;
+pub(crate) const ORACLE_RATE_WEIGHT: f64 = 0.3;
 
 /// The cart-pole's rate weight. Its 0.6-m pole passes the bottom of a swing that reaches the
 /// top at √(6g/l) ≈ 9.9 rad/s, where a weight of 0.3 costs 8.8, more than hanging still (4):
 /// with it the oracle leaves the pole hanging (tip 1.2 m from its goal), with 0.1 it swings it
 /// up and holds it from each of 10 first sequences (design §6).
-pub const ORACLE_CARTPOLE_RATE_WEIGHT: f64 = 0.1;
+pub(crate) const ORACLE_CARTPOLE_RATE_WEIGHT: f64 = 0.1;
 
 /// Weight of a cart's position in the oracle features: a cart 1 m from its mark costs 0.25,
 /// as much as a pole 29° from upright.
-pub const ORACLE_CART_WEIGHT: f64 = 0.5;
+pub(crate) const ORACLE_CART_WEIGHT: f64 = 0.5;
 
 /// Features of `links` links, and of a cart's position and velocity where there is one.
 fn feature_count(links: usize, cart: bool) -> usize {

@@ -106,7 +106,7 @@ impl<M: LatentModel> NmpcProblem<M> {
     }
 
     /// Sets the target feature `z_ref` (the encoding of the target frame).
-    pub fn set_reference(&mut self, z_ref: &[f64]) -> Result<()> {
+    pub(crate) fn set_reference(&mut self, z_ref: &[f64]) -> Result<()> {
         self.check_feature(z_ref, "z_ref")?;
         self.z_ref.copy_from_slice(z_ref);
         Ok(())

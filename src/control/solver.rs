@@ -93,7 +93,7 @@ pub struct SolveReport {
 }
 
 mod seconds {
-    pub fn serialize<S: serde::Serializer>(
+    pub(crate) fn serialize<S: serde::Serializer>(
         d: &std::time::Duration,
         s: S,
     ) -> Result<S::Ok, S::Error> {

@@ -22,7 +22,7 @@ use crate::{Error, Result};
 
 /// Version of the on-disk dataset layout; bumped on any incompatible change (2: the system's
 /// spec instead of a preset, rewards and link angles).
-pub const DATASET_FORMAT_VERSION: u32 = 2;
+pub(crate) const DATASET_FORMAT_VERSION: u32 = 2;
 
 /// What `meta.json` records about a dataset.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -69,7 +69,7 @@ impl Episode {
     }
 
     /// The return: the sum of the rewards.
-    pub fn total_reward(&self) -> f64 {
+    pub(crate) fn total_reward(&self) -> f64 {
         self.rewards.iter().sum()
     }
 }
@@ -224,7 +224,7 @@ impl Dataset {
     }
 
     /// An empty dataset with the same metadata.
-    pub fn empty_like(&self) -> Dataset {
+    pub(crate) fn empty_like(&self) -> Dataset {
         Dataset::with_meta(self.meta.clone())
     }
 

@@ -48,7 +48,7 @@ pub struct Array<T> {
 }
 
 /// Writes `data` (C order) with `shape` as a `.npy` file of `<f4`.
-pub fn write_f32(path: &Path, shape: &[usize], data: &[f32]) -> Result<()> {
+pub(crate) fn write_f32(path: &Path, shape: &[usize], data: &[f32]) -> Result<()> {
     let bytes = data
         .iter()
         .flat_map(|v| v.to_le_bytes())
@@ -66,7 +66,7 @@ pub fn write_f64(path: &Path, shape: &[usize], data: &[f64]) -> Result<()> {
 }
 
 /// Writes `data` (C order) with `shape` as a `.npy` file of `<i8`.
-pub fn write_i64(path: &Path, shape: &[usize], data: &[i64]) -> Result<()> {
+pub(crate) fn write_i64(path: &Path, shape: &[usize], data: &[i64]) -> Result<()> {
     let bytes = data
         .iter()
         .flat_map(|v| v.to_le_bytes())
@@ -82,7 +82,7 @@ pub fn read_f32(path: &Path) -> Result<Array<f32>> {
 }
 
 /// Reads a `.npy` file of `<f8`.
-pub fn read_f64(path: &Path) -> Result<Array<f64>> {
+pub(crate) fn read_f64(path: &Path) -> Result<Array<f64>> {
     read(path, Dtype::F64, |b| {
         f64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]])
     })

@@ -18,7 +18,7 @@ use crate::{Error, Result};
 
 /// Version of the checkpoint layout; bumped on any incompatible change (2: the system's spec
 /// instead of a preset, image side and torque limits).
-pub const MODEL_FORMAT_VERSION: u32 = 2;
+pub(crate) const MODEL_FORMAT_VERSION: u32 = 2;
 
 const WEIGHTS: &str = "weights.safetensors";
 const META: &str = "model.json";

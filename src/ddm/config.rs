@@ -98,12 +98,12 @@ impl DdmConfig {
     }
 
     /// Encoder widths `pca_dim × hidden × hidden × z_dim`.
-    pub fn encoder_sizes(&self) -> [usize; 4] {
+    pub(crate) fn encoder_sizes(&self) -> [usize; 4] {
         [self.pca_dim, self.hidden, self.hidden, self.z_dim]
     }
 
     /// Decoder widths `z_dim × hidden × hidden × pca_dim`.
-    pub fn decoder_sizes(&self) -> [usize; 4] {
+    pub(crate) fn decoder_sizes(&self) -> [usize; 4] {
         [self.z_dim, self.hidden, self.hidden, self.pca_dim]
     }
 
@@ -122,7 +122,7 @@ impl DdmConfig {
     /// The predictor's input layout for `n_u` controls: `(z_{t−1}, z_t, u_t / u_max)`
     /// (eq. 3c), with `u_{t−1} / u_max` before `u_t` when
     /// [`previous_torque`](Self::previous_torque) is on.
-    pub fn predictor_input(&self, n_u: usize) -> PredictorInput {
+    pub(crate) fn predictor_input(&self, n_u: usize) -> PredictorInput {
         PredictorInput::new(self.z_dim, n_u, self.previous_torque)
     }
 
@@ -258,7 +258,7 @@ impl TrainConfig {
 
     /// The step size of Adam step `step` (0-based): `lr` falling to `lr · lr_final` along a
     /// half cosine over `max_steps`.
-    pub fn lr_at(&self, step: usize) -> f32 {
+    pub(crate) fn lr_at(&self, step: usize) -> f32 {
         if self.lr_final >= 1.0 {
             return self.lr;
         }
@@ -269,7 +269,7 @@ impl TrainConfig {
     }
 
     /// The most Adam steps a cold start takes: every initialisation probe, then `max_steps`.
-    pub fn cold_start_budget(&self) -> usize {
+    pub(crate) fn cold_start_budget(&self) -> usize {
         let probes = if self.init_candidates > 1 {
             self.init_candidates * self.init_probe_steps
         } else {

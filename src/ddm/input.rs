@@ -39,7 +39,7 @@ impl PredictorInput {
     /// `2·n_z + n_u` inputs are the paper's `[z_prev, z_now, u]`, `2·n_z + 2·n_u` are
     /// `[z_prev, z_now, u_prev, u]`. Fails on any other width, and on `n_u = 0`, for which
     /// the two cannot be told apart.
-    pub fn from_widths(n_in: usize, n_z: usize, n_u: usize) -> Result<Self> {
+    pub(crate) fn from_widths(n_in: usize, n_z: usize, n_u: usize) -> Result<Self> {
         if n_u == 0 {
             return Err(Error::invalid(
                 "a predictor needs at least one torque input, got 0",
@@ -79,7 +79,7 @@ impl PredictorInput {
 
     /// Width of the control block: `n_u`, or `2·n_u` with the previous torque.
     #[inline]
-    pub fn control_width(&self) -> usize {
+    pub(crate) fn control_width(&self) -> usize {
         if self.previous_torque {
             2 * self.n_u
         } else {
@@ -128,7 +128,7 @@ impl PredictorInput {
     ///
     /// Separate from [`PredictorInput::write`] because training stores control blocks apart
     /// from the features, which exist only once the encoder has run.
-    pub fn extend_controls<T: Copy>(&self, u_prev: &[T], u: &[T], out: &mut Vec<T>) {
+    pub(crate) fn extend_controls<T: Copy>(&self, u_prev: &[T], u: &[T], out: &mut Vec<T>) {
         debug_assert_eq!(u.len(), self.n_u);
         if self.previous_torque {
             debug_assert_eq!(u_prev.len(), self.n_u);

@@ -27,7 +27,7 @@ impl LossTerms {
     }
 
     /// Every term times `factor` (with 1/n, sums to means).
-    pub fn scaled(&self, factor: f64) -> LossTerms {
+    pub(crate) fn scaled(&self, factor: f64) -> LossTerms {
         LossTerms {
             reconstruction: self.reconstruction * factor,
             prediction: self.prediction * factor,

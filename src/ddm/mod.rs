@@ -24,10 +24,10 @@ mod loss;
 mod model;
 mod train;
 
-pub use checkpoint::MODEL_FORMAT_VERSION;
 pub use config::{DdmConfig, TrainConfig};
 pub use input::PredictorInput;
-pub use latent::{latent_sweep, principal_plane, winding_number, LatentSweep};
+pub(crate) use latent::principal_plane;
+pub use latent::{latent_sweep, winding_number, LatentSweep};
 pub use loss::{JointLoss, LossOptions, LossTerms, TripleBatch};
 pub use model::{Ddm, DdmNets};
 pub use train::{train, train_fresh, ColdStartProgress, EpochReport, TrainReport, TrainingStop};

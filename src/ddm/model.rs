@@ -96,7 +96,7 @@ impl DdmNets {
     }
 
     /// The layout of the predictor's input row.
-    pub fn predictor_input(&self) -> PredictorInput {
+    pub(crate) fn predictor_input(&self) -> PredictorInput {
         self.input
     }
 
@@ -232,7 +232,7 @@ impl Ddm {
     /// Replaces the PCA (e.g. refitted on more data) keeping the networks; its shape must
     /// match. A refit basis may rotate or flip components, so weights trained on the old one
     /// are a starting point only.
-    pub fn set_pca(&mut self, pca: Pca) -> Result<()> {
+    pub(crate) fn set_pca(&mut self, pca: Pca) -> Result<()> {
         if pca.n_components() != self.pca.n_components() || pca.input_dim() != self.pca.input_dim()
         {
             return Err(Error::invalid(format!(
@@ -267,7 +267,7 @@ impl Ddm {
     }
 
     /// The layout of the predictor's input row.
-    pub fn predictor_input(&self) -> PredictorInput {
+    pub(crate) fn predictor_input(&self) -> PredictorInput {
         self.nets.predictor_input()
     }
 
@@ -318,7 +318,7 @@ impl Ddm {
     }
 
     /// Decodes `n` features (`n × z_dim`) to `n × side²` frames.
-    pub fn decode_batch(&self, z: &[f32]) -> Vec<f32> {
+    pub(crate) fn decode_batch(&self, z: &[f32]) -> Vec<f32> {
         let n = z.len() / self.config.z_dim;
         let mut ws = MlpWorkspace::new();
         let coefficients = self.nets.decoder().forward_batch(z, n, &mut ws);
@@ -326,7 +326,7 @@ impl Ddm {
     }
 
     /// The predictor's control input: each torque divided by its limit.
-    pub fn normalize_control(&self, u: &[f64]) -> Vec<f32> {
+    pub(crate) fn normalize_control(&self, u: &[f64]) -> Vec<f32> {
         u.iter()
             .zip(&self.system.u_max)
             .map(|(u, m)| (u / m) as f32)
@@ -341,7 +341,7 @@ impl Ddm {
     /// The predictor's control input for torques in N·m: `u_t / u_max`, preceded by
     /// `u_{t−1} / u_max` when the model reads the previous torque
     /// ([`PredictorInput::extend_controls`]).
-    pub fn control_input(&self, u_prev: &[f64], u: &[f64]) -> Vec<f32> {
+    pub(crate) fn control_input(&self, u_prev: &[f64], u: &[f64]) -> Vec<f32> {
         let layout = self.predictor_input();
         let mut input = Vec::with_capacity(layout.control_width());
         let (u_prev, u) = (self.normalize_control(u_prev), self.normalize_control(u));
@@ -366,7 +366,7 @@ impl Ddm {
     /// Open-loop prediction: from frames `x_{t−1}`, `x_t`, the torque `u_prev` applied
     /// between them, and torques `u_t … u_{t+K−1}`, the predicted features
     /// `ẑ_{t+1} … ẑ_{t+K}` (each fed back as input; paper Fig. 3).
-    pub fn rollout_latent(
+    pub(crate) fn rollout_latent(
         &self,
         frame_prev: &[f32],
         frame_now: &[f32],

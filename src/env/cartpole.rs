@@ -110,7 +110,7 @@ impl CartPole {
 
     /// Distance of the pole's tip to where it stands upright above the mark, metres: the
     /// quantity PILCO's cost is a function of, and the task measure (design §7).
-    pub fn tip_distance(&self) -> f64 {
+    pub(crate) fn tip_distance(&self) -> f64 {
         let l = self.config.length[0];
         let [theta, _, x, _] = self.state;
         let dx = x + l * theta.sin();

@@ -164,11 +164,11 @@ pub struct CartConfig {
 }
 
 /// Stiffness of the rail's stops, N/m: a cart at 3 m/s is stopped within about 7 cm.
-pub const STOP_STIFFNESS: f64 = 2_000.0;
+pub(crate) const STOP_STIFFNESS: f64 = 2_000.0;
 
 /// Damping of the rail's stops, N per m/s: about critical for the cart-pole's 1 kg, so a cart
 /// that hits a stop stays against it instead of bouncing back.
-pub const STOP_DAMPING: f64 = 90.0;
+pub(crate) const STOP_DAMPING: f64 = 90.0;
 
 impl EnvConfig {
     fn single_link(gravity: f64) -> Self {
@@ -290,7 +290,7 @@ impl EnvConfig {
 
     /// The state the method starts every episode from: at rest, hanging "down" (the cart at
     /// its mark).
-    pub fn rest_state(&self) -> Vec<f64> {
+    pub(crate) fn rest_state(&self) -> Vec<f64> {
         vec![0.0; self.state_dim()]
     }
 }

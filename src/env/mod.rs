@@ -21,13 +21,14 @@ mod single;
 mod spec;
 
 pub use cartpole::CartPole;
-pub use config::{CartConfig, EnvConfig, Preset, STOP_DAMPING, STOP_STIFFNESS};
+pub use config::{CartConfig, EnvConfig, Preset};
 pub use double::DoublePendulum;
 pub use image::{frame_from_image, CameraImage, Pixels};
-pub use render::{render_links, Renderer};
+pub use render::Renderer;
 pub use rk4::rk4_step;
 pub use single::Pendulum;
-pub use spec::{Measure, SystemSpec, PRESET_MAKER, SUCCESS_DEG, TIP_SUCCESS_M};
+pub(crate) use spec::PRESET_MAKER;
+pub use spec::{Measure, SystemSpec};
 
 use rand::RngCore;
 
@@ -179,7 +180,7 @@ pub fn angle_errors_deg(env: &dyn Env) -> Vec<f64> {
 }
 
 /// Distance of `angle` (radians) to `target` (radians) on the circle, in degrees in `[0, 180]`.
-pub fn wrapped_error_deg(angle: f64, target: f64) -> f64 {
+pub(crate) fn wrapped_error_deg(angle: f64, target: f64) -> f64 {
     let d = (angle - target).rem_euclid(std::f64::consts::TAU);
     d.min(std::f64::consts::TAU - d).to_degrees()
 }

@@ -68,7 +68,7 @@ impl Renderer {
 
     /// The frame for the given absolute link angles with a cart-pole's cart at `cart_position`
     /// metres from the mark (ignored for an arm on a fixed base).
-    pub fn render_at(&self, absolute_angles: &[f64], cart_position: f64) -> Vec<f32> {
+    pub(crate) fn render_at(&self, absolute_angles: &[f64], cart_position: f64) -> Vec<f32> {
         let Some(view) = &self.cart else {
             return render_links(self.side, self.link_px, self.line_width, absolute_angles);
         };
@@ -128,7 +128,7 @@ fn draw_block(frame: &mut [f32], side: usize, centre: (f64, f64), half: (f64, f6
 }
 
 /// Renders a chain of equal links of `link_px` pixels into a `side × side` row-major image.
-pub fn render_links(
+pub(crate) fn render_links(
     side: usize,
     link_px: f64,
     line_width: f64,

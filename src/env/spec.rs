@@ -16,7 +16,7 @@ fn is_one_step(steps: &usize) -> bool {
 }
 
 /// The maker of p2t's own systems; any other maker names a system defined outside the crate.
-pub const PRESET_MAKER: &str = "preset";
+pub(crate) const PRESET_MAKER: &str = "preset";
 
 /// Everything the learner may know about a system before it has seen a frame, and what
 /// recreates it: a name, how it was made, the controls and their limits, the control period,
@@ -76,12 +76,12 @@ impl SystemSpec {
     }
 
     /// Whether p2t itself can build this system again.
-    pub fn is_preset(&self) -> bool {
+    pub(crate) fn is_preset(&self) -> bool {
         self.maker == PRESET_MAKER
     }
 
     /// For a preset spec: its preset and physics. Errors for an external system.
-    pub fn preset_parts(&self) -> Result<(Preset, EnvConfig)> {
+    pub(crate) fn preset_parts(&self) -> Result<(Preset, EnvConfig)> {
         if !self.is_preset() {
             return Err(Error::CannotRecreate {
                 name: self.name.clone(),
@@ -105,7 +105,7 @@ impl SystemSpec {
     /// `measure`) derived again from `params`, for a preset whose physics were overridden.
     /// A summary field edited by hand, that its params contradict, is an error that names it:
     /// a preset's physics live in `params` only.
-    pub fn rederived(&self, before: &SystemSpec) -> Result<SystemSpec> {
+    pub(crate) fn rederived(&self, before: &SystemSpec) -> Result<SystemSpec> {
         if !self.is_preset() {
             return Ok(self.clone());
         }
@@ -258,19 +258,19 @@ pub enum Measure {
 }
 
 /// The angle error that counts as success (paper Fig. 5: the dashed 10° line).
-pub const SUCCESS_DEG: f64 = 10.0;
+pub(crate) const SUCCESS_DEG: f64 = 10.0;
 
 /// The cart-pole's success: the pole's tip within 10 cm of where it stands upright above the
 /// mark, on average over the last steps (design §7). For the 0.6-m pole that is the pole
 /// within about 10° of upright with the cart on its mark (the chord of 10° is 10.5 cm), or
 /// upright with the cart within 10 cm.
-pub const TIP_SUCCESS_M: f64 = 0.1;
+pub(crate) const TIP_SUCCESS_M: f64 = 0.1;
 
 impl Measure {
     /// The measure of p2t's system `config`: the angle error for an arm, the pole tip's
     /// distance to its goal for a cart-pole (the angle alone would score a pole balanced at
     /// the end of the rail as a success).
-    pub fn of_config(config: &EnvConfig) -> Measure {
+    pub(crate) fn of_config(config: &EnvConfig) -> Measure {
         if config.cart.is_some() {
             Measure::FinalCost {
                 name: "tip_distance_m".into(),
@@ -292,7 +292,7 @@ impl Measure {
     }
 
     /// Whether smaller scores are better (errors and costs) or larger (returns).
-    pub fn lower_is_better(&self) -> bool {
+    pub(crate) fn lower_is_better(&self) -> bool {
         !matches!(self, Measure::Return { .. })
     }
 
@@ -324,7 +324,7 @@ impl Measure {
     }
 
     /// The success rule in words, e.g. "< 10°".
-    pub fn success_rule(&self) -> String {
+    pub(crate) fn success_rule(&self) -> String {
         match (self.threshold(), self.lower_is_better()) {
             (Some(t), true) if *self == Measure::AngleError => format!("< {t}°"),
             (Some(t), true) => format!("< {t}"),

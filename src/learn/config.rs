@@ -170,6 +170,30 @@ impl LearnConfig {
         }
     }
 
+    /// The general learner for an environment with episodes of its own (a Gymnasium
+    /// environment): episodes as long as the environment's own, `time_limit` steps of its
+    /// clock over the decision's `steps_per_decision`, for data and evaluation alike, and 10
+    /// evaluation episodes from its random starts, whose mean return is a trial's score (as
+    /// the RL Zoo evaluates). `None` keeps the general learner's 100-decision episodes.
+    pub fn for_episodic_system(system: SystemSpec, time_limit: Option<usize>) -> Result<Self> {
+        let mut config = Self::for_system(system);
+        config.test_episodes = 10;
+        if let Some(limit) = time_limit {
+            let skip = config.system.steps_per_decision;
+            let decisions = limit / skip.max(1);
+            if decisions == 0 {
+                return Err(Error::invalid(format!(
+                    "frame_skip {skip} exceeds {}'s whole episode of {limit} steps",
+                    config.system.name
+                )));
+            }
+            config.episode_steps = decisions;
+            config.test_steps = decisions;
+            config.score_steps = config.score_steps.min(decisions);
+        }
+        Ok(config)
+    }
+
     /// A preset's defaults under its `learner`, then `key=value` overrides, with the system's
     /// summary fields derived again from its (possibly overridden) physics: the configuration
     /// `p2t learn --env PRESET [--learner general] --set …` runs, and each run of a study over
@@ -182,7 +206,7 @@ impl LearnConfig {
     }
 
     /// A preset's system under the preset's own defaults or under the general learner.
-    pub fn for_learner(preset: Preset, learner: Learner) -> Self {
+    pub(crate) fn for_learner(preset: Preset, learner: Learner) -> Self {
         match learner {
             Learner::Preset => Self::for_preset(preset),
             Learner::General => Self::for_system(Self::for_preset(preset).system),

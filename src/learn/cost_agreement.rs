@@ -56,7 +56,7 @@ pub fn cost_agreement(data: &Dataset, z: &[f32], z_ref: &[f32], measure: &Measur
 
 /// Spearman's ρ of two samples: the Pearson correlation of their ranks, ties given the mean of
 /// the ranks they span. NaN for fewer than two pairs or a constant sample.
-pub fn rank_correlation(a: &[f64], b: &[f64]) -> f64 {
+pub(crate) fn rank_correlation(a: &[f64], b: &[f64]) -> f64 {
     if a.len() != b.len() || a.len() < 2 {
         return f64::NAN;
     }

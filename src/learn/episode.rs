@@ -53,7 +53,7 @@ impl ControlledEpisode {
     }
 
     /// Mean final cost of the planned decisions.
-    pub fn mean_cost(&self) -> f64 {
+    pub(crate) fn mean_cost(&self) -> f64 {
         if self.costs.is_empty() {
             0.0
         } else {
@@ -125,7 +125,11 @@ fn decide<R: Rng + ?Sized>(
 
 /// The greedy (ε = 0) controller of a model with the settings `nmpc`: latent NMPC toward
 /// `z_ref`, the target frame's feature.
-pub fn greedy_controller(nmpc: &NmpcConfig, ddm: &Ddm, z_ref: Vec<f32>) -> Result<NmpcController> {
+pub(crate) fn greedy_controller(
+    nmpc: &NmpcConfig,
+    ddm: &Ddm,
+    z_ref: Vec<f32>,
+) -> Result<NmpcController> {
     let mut controller = NmpcController::from_predictor(ddm.predictor(), ddm.u_max(), z_ref, nmpc)?;
     controller.set_epsilon(0.0)?;
     Ok(controller)

@@ -26,7 +26,7 @@ fn points(records: &[TrialRecord]) -> Vec<CurvePoint> {
 }
 
 /// `learning_curve.png` of a run's records.
-pub fn write_learning_curve(
+pub(crate) fn write_learning_curve(
     path: &Path,
     records: &[TrialRecord],
     measure: &Measure,
@@ -36,7 +36,7 @@ pub fn write_learning_curve(
 }
 
 /// `learning_curves.png` of several seeds' summaries.
-pub fn write_learning_curves(
+pub(crate) fn write_learning_curves(
     path: &Path,
     summaries: &[Summary],
     aggregate: &Aggregate,
@@ -68,7 +68,11 @@ pub fn write_learning_curves(
 /// The multi-seed figure against environment steps (`returns.png` of a Gymnasium
 /// environment's seeds): one curve per seed, with dashed lines at the measure's success
 /// threshold and at each of `extra_lines`.
-pub fn write_step_curves(path: &Path, summaries: &[Summary], extra_lines: &[f64]) -> Result<()> {
+pub(crate) fn write_step_curves(
+    path: &Path,
+    summaries: &[Summary],
+    extra_lines: &[f64],
+) -> Result<()> {
     let measure = summaries
         .first()
         .map_or(Measure::AngleError, |s| s.measure.clone());
@@ -118,7 +122,7 @@ pub fn write_seeds_report(
 /// Every figure of a finished run, from its last model: `learning_curve.png`,
 /// `prediction.png` (paper Fig. 3, from the last recorded episode), `test_trial.gif`, and
 /// `latent.png` (Fig. 4) where `env` can draw poses by link angles.
-pub fn write_run_figures(
+pub(crate) fn write_run_figures(
     run: &RunDir,
     config: &LearnConfig,
     records: &[TrialRecord],

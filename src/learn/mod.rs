@@ -24,23 +24,21 @@ mod store;
 mod warm_start;
 
 pub use config::{LearnConfig, Learner};
-pub use cost_agreement::{cost_agreement, rank_correlation};
+pub use cost_agreement::cost_agreement;
+pub(crate) use episode::greedy_controller;
 pub(crate) use episode::median;
-pub use episode::{controlled_episode, greedy_controller, ControlledEpisode, PixelController};
-pub use figures::{
-    write_learning_curve, write_learning_curves, write_run_figures, write_seeds_report,
-    write_step_curves,
-};
-pub use model_choice::{distance_to_target, newest_episodes, open_loop_error, ModelChoiceRule};
+pub use episode::{controlled_episode, ControlledEpisode, PixelController};
+pub(crate) use figures::write_run_figures;
+pub use figures::write_seeds_report;
+pub use model_choice::ModelChoiceRule;
 pub use observer::{Event, Observer, Quiet};
 pub use score::{score_episodes, EpisodeScore};
 pub(crate) use store::quantile;
+pub(crate) use store::write_atomic;
 pub use store::{
-    latest_checkpoint, summary_table, trials_csv, write_atomic, Aggregate, ModelChoice,
-    ModelSource, RunDir, RunState, Stream, Summary, TrialRecord, TrialStats, TrialSummary,
-    CONFIG_FILE,
+    summary_table, Aggregate, ModelChoice, ModelSource, RunDir, RunState, Stream, Summary,
+    TrialRecord, TrialStats, TrialSummary, CONFIG_FILE,
 };
-pub use warm_start::carry_across_pca;
 
 use std::time::Instant;
 

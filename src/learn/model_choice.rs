@@ -53,19 +53,19 @@ impl ModelChoiceRule {
 /// What a rule may look at to compare the models: the trial (its settings and streams), the
 /// data so far, the target frame and the system itself.
 pub(crate) struct Evidence<'a> {
-    pub trial: &'a Trial<'a>,
-    pub data: &'a Dataset,
-    pub target: &'a [f32],
-    pub env: &'a mut dyn Env,
-    pub observer: &'a mut dyn Observer,
+    pub(crate) trial: &'a Trial<'a>,
+    pub(crate) data: &'a Dataset,
+    pub(crate) target: &'a [f32],
+    pub(crate) env: &'a mut dyn Env,
+    pub(crate) observer: &'a mut dyn Observer,
 }
 
 /// The model a trial uses, with the trial's ε-greedy episodes where the rule ran them already
 /// as its evidence, and what the comparison saw.
 pub(crate) struct Chosen {
-    pub ddm: Ddm,
-    pub explored: Option<Vec<Episode>>,
-    pub choice: Option<ModelChoice>,
+    pub(crate) ddm: Ddm,
+    pub(crate) explored: Option<Vec<Episode>>,
+    pub(crate) choice: Option<ModelChoice>,
 }
 
 /// A way of choosing between the retrained model and the one in use before it.
@@ -171,7 +171,7 @@ impl ChooseModel for ByEpisodes {
 /// The mean squared pixel error of `ddm`'s open-loop predictions, 1 to `horizon` periods
 /// ahead under the recorded torques, from every start of `episodes` that has the frames; NaN
 /// if none has.
-pub fn open_loop_error(
+pub(crate) fn open_loop_error(
     ddm: &Ddm,
     data: &Dataset,
     episodes: &[Range<usize>],
@@ -199,7 +199,7 @@ pub fn open_loop_error(
 
 /// The mean squared pixel distance of the last `last` frames of each episode to `target`,
 /// averaged over the episodes: how near the target they ended, as the camera saw it.
-pub fn distance_to_target(episodes: &[Episode], target: &[f32], last: usize) -> f64 {
+pub(crate) fn distance_to_target(episodes: &[Episode], target: &[f32], last: usize) -> f64 {
     let d = target.len();
     let distances: Vec<f64> = episodes
         .iter()
@@ -230,7 +230,7 @@ fn mean(values: &[f64]) -> f64 {
 }
 
 /// The rows of the last `count` episodes of `data`: the newest experience.
-pub fn newest_episodes(data: &Dataset, count: usize) -> Vec<Range<usize>> {
+pub(crate) fn newest_episodes(data: &Dataset, count: usize) -> Vec<Range<usize>> {
     let all: Vec<Range<usize>> = data.episodes().collect();
     all[all.len().saturating_sub(count)..].to_vec()
 }

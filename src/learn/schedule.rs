@@ -44,9 +44,9 @@ pub(crate) fn random_trial(
 /// One controlled trial's episodes: the run's settings, its committed state (the streams)
 /// and the trial's number.
 pub(crate) struct Trial<'a> {
-    pub config: &'a LearnConfig,
-    pub state: &'a RunState,
-    pub number: usize,
+    pub(crate) config: &'a LearnConfig,
+    pub(crate) state: &'a RunState,
+    pub(crate) number: usize,
 }
 
 impl Trial<'_> {
@@ -80,7 +80,7 @@ impl Trial<'_> {
     /// by side, as many at a time as there are threads, each under its own copy of
     /// `controller`; since every episode starts from `reset` with its own streams and a reset
     /// controller, they give what they give one after another.
-    pub fn explore(
+    pub(crate) fn explore(
         &self,
         ddm: &Ddm,
         controller: &mut NmpcController,

@@ -16,7 +16,7 @@ use faer::{Accum, MatMut, MatRef, Par};
 
 /// Replaces `ddm`'s PCA by `new`, rewriting the encoder's first and the decoder's last layer so
 /// that encodings and decodings of frames stay (almost) what they were.
-pub fn carry_across_pca(ddm: &mut Ddm, new: Pca) -> Result<()> {
+pub(crate) fn carry_across_pca(ddm: &mut Ddm, new: Pca) -> Result<()> {
     let old = ddm.pca().clone();
     let (k, d) = (old.n_components(), old.input_dim());
     let t = basis_change(&old, &new); // k × k, row-major: T[i][j] = c_old_i · c_new_j

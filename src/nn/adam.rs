@@ -85,7 +85,7 @@ impl Adam {
     }
 
     /// Changes the step size from the next update on (a schedule).
-    pub fn set_lr(&mut self, lr: f32) {
+    pub(crate) fn set_lr(&mut self, lr: f32) {
         self.config.lr = lr;
     }
 

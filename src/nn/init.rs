@@ -10,7 +10,11 @@ use super::Mlp;
 /// A `rows × cols` matrix with orthonormal rows (if `rows ≤ cols`) or columns (otherwise),
 /// row-major: the Q factor of a Gaussian matrix's QR decomposition, signs fixed by `diag(R)`
 /// so that the result is uniformly (Haar) distributed, as PyTorch's `orthogonal_` does.
-pub fn orthogonal_matrix<R: Rng + ?Sized>(rows: usize, cols: usize, rng: &mut R) -> Vec<f32> {
+pub(crate) fn orthogonal_matrix<R: Rng + ?Sized>(
+    rows: usize,
+    cols: usize,
+    rng: &mut R,
+) -> Vec<f32> {
     let (tall, wide) = (rows.max(cols), rows.min(cols));
     let gaussian = Mat::<f64>::from_fn(tall, wide, |_, _| rng.sample(StandardNormal));
     let qr = gaussian.qr();

@@ -23,5 +23,4 @@ pub use adam::{Adam, AdamConfig};
 pub use batch::MlpWorkspace;
 pub(crate) use gemm::sgemm_f32;
 pub use gemm::MatmulKernels;
-pub use init::orthogonal_matrix;
 pub use mlp::{Linear, Mlp};

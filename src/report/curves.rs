@@ -98,7 +98,7 @@ impl Axis {
 
 /// `learning_curve.png`: a run's score per trial with the frames trained on and the success
 /// line of its measure.
-pub fn write_learning_curve(
+pub(crate) fn write_learning_curve(
     path: &Path,
     points: &[CurvePoint],
     measure: &Measure,
@@ -252,7 +252,7 @@ pub(super) fn draw_legend<'a, DB: DrawingBackend + 'a, Y: Ranged<ValueType = f64
 
 /// `learning_curves.png`: every seed's curve, the median with its inter-quartile band, and the
 /// success rate per trial.
-pub fn write_learning_curves(
+pub(crate) fn write_learning_curves(
     path: &Path,
     seeds: &[Vec<CurvePoint>],
     band: &[CurveBand],
@@ -427,7 +427,7 @@ pub struct StepCurve {
 /// per seed, a dot per trial (filled where it is a success), and a dashed horizontal line at
 /// each of `lines`: black for the measure's success threshold, grey for any other (e.g. a
 /// looser bar), labelled with its value.
-pub fn write_step_curves(
+pub(crate) fn write_step_curves(
     path: &Path,
     seeds: &[StepCurve],
     measure: &Measure,

@@ -10,7 +10,7 @@ use crate::Result;
 
 /// `test_trial.gif`: each frame the agent saw (left) beside the frame its model predicted one
 /// step earlier for that moment (right; the first is the reconstruction of the start frame).
-pub fn write_test_gif(path: &Path, ddm: &Ddm, test: &Episode, dt: f64) -> Result<()> {
+pub(crate) fn write_test_gif(path: &Path, ddm: &Ddm, test: &Episode, dt: f64) -> Result<()> {
     let side = ddm.image_side();
     let frame_len = side * side;
     let frames = &test.frames;

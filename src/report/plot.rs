@@ -19,11 +19,11 @@ use crate::{Error, Result};
 static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
 
 /// The family name figures use for text.
-pub const FONT_FAMILY: &str = "sans-serif";
+pub(crate) const FONT_FAMILY: &str = "sans-serif";
 
 /// Colours for curves told apart by colour alone (seeds, a study's settings): distinct hues,
 /// readable on white; they repeat after ten.
-pub const CATEGORY_COLOURS: [RGBColor; 10] = [
+pub(crate) const CATEGORY_COLOURS: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
@@ -38,7 +38,7 @@ pub const CATEGORY_COLOURS: [RGBColor; 10] = [
 
 /// Registers the bundled font under [`FONT_FAMILY`] (once per process). Failure would mean a
 /// broken bundled file, which the tests would catch; it is reported, not panicked on.
-pub fn ensure_font() -> Result<()> {
+pub(crate) fn ensure_font() -> Result<()> {
     static REGISTER: Once = Once::new();
     let mut result = Ok(());
     REGISTER.call_once(|| {
@@ -69,13 +69,20 @@ impl Canvas {
     }
 
     /// A `plotters` backend drawing into this canvas.
-    pub fn backend(&mut self) -> BitMapBackend<'_> {
+    pub(crate) fn backend(&mut self) -> BitMapBackend<'_> {
         BitMapBackend::with_buffer(&mut self.rgb, (self.width, self.height))
     }
 
     /// Pastes a grayscale image (values in `[0, 1]`) enlarged `scale` times with its top-left
     /// corner at `(x, y)`.
-    pub fn paste_gray(&mut self, pixels: &[f32], side: usize, scale: usize, x: usize, y: usize) {
+    pub(crate) fn paste_gray(
+        &mut self,
+        pixels: &[f32],
+        side: usize,
+        scale: usize,
+        x: usize,
+        y: usize,
+    ) {
         for row in 0..side * scale {
             for col in 0..side * scale {
                 let (cx, cy) = (x + col, y + row);
@@ -91,7 +98,7 @@ impl Canvas {
     }
 
     /// Writes the canvas as an 8-bit RGB PNG.
-    pub fn write_png(&self, path: &Path) -> Result<()> {
+    pub(crate) fn write_png(&self, path: &Path) -> Result<()> {
         let file = File::create(path).map_err(|e| Error::io(path, e))?;
         let mut encoder = png::Encoder::new(BufWriter::new(file), self.width, self.height);
         encoder.set_color(png::ColorType::Rgb);
@@ -104,13 +111,13 @@ impl Canvas {
 }
 
 /// A drawing error as a library error naming the figure.
-pub fn drawing_error(path: &Path, e: impl std::fmt::Display) -> Error {
+pub(crate) fn drawing_error(path: &Path, e: impl std::fmt::Display) -> Error {
     Error::invalid(format!("drawing {}: {e}", path.display()))
 }
 
 /// The colour of an angle on a cyclic hue wheel, so that 0° and 360° meet: red at 0°, green at
 /// 120°, blue at 240°.
-pub fn angle_colour(degrees: f64) -> RGBColor {
+pub(crate) fn angle_colour(degrees: f64) -> RGBColor {
     let h = degrees.rem_euclid(360.0) / 60.0;
     let x = 1.0 - (h % 2.0 - 1.0).abs();
     let (r, g, b) = match h as u32 {

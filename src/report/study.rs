@@ -23,7 +23,7 @@ pub struct SettingBands {
 
 /// Writes the study figure: median and inter-quartile band of the score per setting (upper),
 /// success rate per setting (lower), against the controlled trial.
-pub fn write_study_figure(
+pub(crate) fn write_study_figure(
     path: &Path,
     settings: &[SettingBands],
     measure: &Measure,

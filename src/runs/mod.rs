@@ -13,5 +13,6 @@ mod seeds;
 mod workers;
 
 pub use folder::{default_run_dir, default_seeds_dir, open_or_continue, OpenedRun};
-pub use seeds::{check_distinct_seeds, parse_seeds, parse_seeds_named, seed_table};
-pub use workers::on_workers;
+pub(crate) use seeds::{check_distinct_seeds, parse_seeds_named};
+pub use seeds::{parse_seeds, seed_table};
+pub(crate) use workers::on_workers;

@@ -9,7 +9,7 @@ pub fn parse_seeds(text: &str) -> Result<Vec<u64>> {
 }
 
 /// [`parse_seeds`], its errors naming the list `name` (an option, a key of a file).
-pub fn parse_seeds_named(text: &str, name: &str) -> Result<Vec<u64>> {
+pub(crate) fn parse_seeds_named(text: &str, name: &str) -> Result<Vec<u64>> {
     let bad = || {
         Error::invalid(format!(
             "{name} expects a range like 1..10 or a list like 1,4,7, got '{text}'"
@@ -35,7 +35,7 @@ pub fn parse_seeds_named(text: &str, name: &str) -> Result<Vec<u64>> {
 }
 
 /// Refuses a seed list that names a seed twice (`shown` is the list as the user wrote it).
-pub fn check_distinct_seeds(seeds: &[u64], name: &str, shown: &str) -> Result<()> {
+pub(crate) fn check_distinct_seeds(seeds: &[u64], name: &str, shown: &str) -> Result<()> {
     let mut sorted = seeds.to_vec();
     sorted.sort_unstable();
     sorted.dedup();

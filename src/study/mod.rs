@@ -12,9 +12,8 @@ mod report;
 mod run;
 mod spec;
 
-pub use report::{study_csv, write_report, Report, StudyRow, STUDY_CSV_HEADER};
-pub use run::{
-    prepare_folder, read_summary, run_local, run_preset, run_status, saved_study, LocalOutcome,
-    RunStatus,
-};
-pub use spec::{Base, PlannedRun, Seeds, Setting, SettingFile, Study, StudyFile, STUDY_FILE};
+pub use report::{write_report, Report, StudyRow};
+pub(crate) use run::run_local;
+pub use run::{prepare_folder, run_preset, run_status, saved_study, LocalOutcome, RunStatus};
+pub(crate) use spec::STUDY_FILE;
+pub use spec::{Base, PlannedRun, Seeds, Setting, SettingFile, Study, StudyFile};

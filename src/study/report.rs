@@ -45,7 +45,7 @@ impl StudyRow {
     }
 
     /// The fraction of trials after the first success that succeed too.
-    pub fn stays_solved(&self) -> Option<f64> {
+    pub(crate) fn stays_solved(&self) -> Option<f64> {
         let (kept, after) = self.stayed;
         (after > 0).then(|| kept as f64 / after as f64)
     }
@@ -159,11 +159,11 @@ fn title(study: &Study) -> String {
 }
 
 /// The header of `study.csv`.
-pub const STUDY_CSV_HEADER: &str = "setting,seed,trials_done,first_success_trial,\
+pub(crate) const STUDY_CSV_HEADER: &str = "setting,seed,trials_done,first_success_trial,\
 frames_to_success,env_steps_to_success,final_score,stays_solved,wall_seconds";
 
 /// `study.csv`: one row per setting × seed; empty cells where a run has no such number.
-pub fn study_csv(rows: &[StudyRow]) -> String {
+pub(crate) fn study_csv(rows: &[StudyRow]) -> String {
     let mut csv = format!("{STUDY_CSV_HEADER}\n");
     let opt = |v: Option<String>| v.unwrap_or_default();
     for r in rows {

@@ -34,7 +34,7 @@ pub fn run_status(dir: &Path, trials: usize) -> Result<RunStatus> {
 }
 
 /// A run folder's `summary.json`, if it has one yet.
-pub fn read_summary(dir: &Path) -> Result<Option<Summary>> {
+pub(crate) fn read_summary(dir: &Path) -> Result<Option<Summary>> {
     let path = dir.join("summary.json");
     if !path.is_file() {
         return Ok(None);
@@ -113,7 +113,7 @@ pub struct LocalOutcome {
 /// Runs every unfinished run of a preset study, `workers` at a time, each on its own thread
 /// (the training's parallel parts share one pool, so results are the same as alone).
 /// `observer_for` makes each run's progress display; `finished` hears of each run that ends.
-pub fn run_local(
+pub(crate) fn run_local(
     study: &Study,
     out: &Path,
     workers: usize,

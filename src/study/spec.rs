@@ -118,7 +118,7 @@ impl Base {
     }
 
     /// Whether its runs need the Python package (a Gymnasium environment's).
-    pub fn is_gymnasium(&self) -> bool {
+    pub(crate) fn is_gymnasium(&self) -> bool {
         matches!(self, Base::Gymnasium { .. })
     }
 }
@@ -153,7 +153,7 @@ pub struct Study {
 
 /// The copy of the study file a study folder keeps, so that running it again continues the
 /// same study (and a different one is refused).
-pub const STUDY_FILE: &str = "study.toml";
+pub(crate) const STUDY_FILE: &str = "study.toml";
 
 impl Study {
     /// Reads and checks a study file.
@@ -211,7 +211,7 @@ impl Study {
 
     /// The configuration of one run over a preset: exactly what `p2t learn --env PRESET
     /// --seed SEED --trials T --set …` runs.
-    pub fn preset_config(&self, setting: &Setting, seed: u64) -> Result<LearnConfig> {
+    pub(crate) fn preset_config(&self, setting: &Setting, seed: u64) -> Result<LearnConfig> {
         let Base::Preset(preset) = setting.base else {
             return Err(Error::invalid(format!(
                 "setting '{}' is of a Gymnasium environment ({}): its runs are configured in \
@@ -269,7 +269,7 @@ impl Study {
     }
 
     /// The systems of the study's settings, each once, in the settings' order.
-    pub fn bases(&self) -> Vec<&Base> {
+    pub(crate) fn bases(&self) -> Vec<&Base> {
         let mut bases: Vec<&Base> = Vec::new();
         for setting in &self.settings {
             if !bases.contains(&&setting.base) {
@@ -280,7 +280,7 @@ impl Study {
     }
 
     /// Whether some of its runs need the Python package (a Gymnasium environment's).
-    pub fn needs_python(&self) -> bool {
+    pub(crate) fn needs_python(&self) -> bool {
         self.settings.iter().any(|s| s.base.is_gymnasium())
     }
 

@@ -6,10 +6,11 @@ mod run_dir;
 mod state;
 mod stats;
 
-pub use records::{summary_table, trials_csv, ModelChoice, Summary, TrialRecord, TrialSummary};
+pub use records::{summary_table, ModelChoice, Summary, TrialRecord, TrialSummary};
 pub(crate) use records::{trial_record, TrialTimes};
-pub use run_dir::{write_atomic, RunDir};
+pub(crate) use run_dir::write_atomic;
+pub use run_dir::RunDir;
 pub(crate) use state::stream_rng;
-pub use state::{latest_checkpoint, ModelSource, RunState, Stream, CONFIG_FILE};
+pub use state::{ModelSource, RunState, Stream, CONFIG_FILE};
 pub(crate) use stats::quantile;
 pub use stats::{Aggregate, TrialStats};

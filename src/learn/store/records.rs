@@ -26,7 +26,7 @@ pub struct ModelChoice {
 
 impl ModelChoice {
     /// The error of the model the trial used.
-    pub fn used_error(&self) -> Option<f64> {
+    pub(crate) fn used_error(&self) -> Option<f64> {
         if self.kept_previous {
             self.previous_error
         } else {
@@ -145,7 +145,7 @@ fn trials_csv_header(measure: &Measure, links: usize) -> String {
 }
 
 /// `trials.csv`: one row per controlled trial, its score in the column the measure names.
-pub fn trials_csv(records: &[TrialRecord], measure: &Measure, links: usize) -> String {
+pub(crate) fn trials_csv(records: &[TrialRecord], measure: &Measure, links: usize) -> String {
     let mut out = trials_csv_header(measure, links);
     out.push('\n');
     for r in records {
@@ -258,7 +258,7 @@ pub struct Summary {
 
 impl Summary {
     /// The summary of `records` of a run of `system` scored by `measure`.
-    pub fn from_records(
+    pub(crate) fn from_records(
         system: &str,
         measure: &Measure,
         seed: u64,

@@ -68,7 +68,7 @@ impl RunDir {
     }
 
     /// Creates a sub-folder (and its parents) if missing.
-    pub fn ensure_dir(&self, relative: impl AsRef<Path>) -> Result<PathBuf> {
+    pub(crate) fn ensure_dir(&self, relative: impl AsRef<Path>) -> Result<PathBuf> {
         let path = self.join(relative);
         fs::create_dir_all(&path).map_err(|e| Error::io(&path, e))?;
         Ok(path)
@@ -83,7 +83,7 @@ impl RunDir {
 /// Writes `bytes` to `path` so that readers see the old content or the new, never a part: the
 /// data go to a temporary file beside it, are flushed to disk, and the file is renamed over
 /// `path` (a rename within a folder is atomic on POSIX file systems).
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let file_name = path
         .file_name()
         .ok_or_else(|| Error::invalid(format!("{} is not a file path", path.display())))?;

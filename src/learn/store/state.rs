@@ -80,7 +80,7 @@ pub struct RunState {
 
 impl RunState {
     /// The committed state of `run`, or a new one (writing `config.toml`) for a fresh folder.
-    pub fn load_or_start(run: &RunDir, config: &LearnConfig) -> Result<Self> {
+    pub(crate) fn load_or_start(run: &RunDir, config: &LearnConfig) -> Result<Self> {
         let path = run.join(STATE_FILE);
         if path.is_file() {
             let text = fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
@@ -140,7 +140,7 @@ impl RunState {
 
     /// The dataset as committed, or `None` before the random trial was committed. Rows that a
     /// crashed trial appended after the last commit are dropped.
-    pub fn load_dataset(&self, run: &RunDir) -> Result<Option<Dataset>> {
+    pub(crate) fn load_dataset(&self, run: &RunDir) -> Result<Option<Dataset>> {
         if self.dataset_rows == 0 {
             return Ok(None);
         }
@@ -165,7 +165,7 @@ impl RunState {
     }
 
     /// The model of the last completed trial, if any.
-    pub fn load_model(&self, run: &RunDir) -> Result<Option<Ddm>> {
+    pub(crate) fn load_model(&self, run: &RunDir) -> Result<Option<Ddm>> {
         if self.completed_trials == 0 {
             return Ok(None);
         }
@@ -173,7 +173,7 @@ impl RunState {
     }
 
     /// Commits the random trial's data.
-    pub fn commit_random_trial(
+    pub(crate) fn commit_random_trial(
         &mut self,
         run: &RunDir,
         data: &Dataset,
@@ -188,7 +188,7 @@ impl RunState {
     /// Commits a controlled trial: its checkpoint, its test episode, the grown dataset, then
     /// (the commit point) the state, then the derived tables.
     #[allow(clippy::too_many_arguments)]
-    pub fn commit_trial(
+    pub(crate) fn commit_trial(
         &mut self,
         run: &RunDir,
         config: &LearnConfig,
@@ -220,7 +220,7 @@ impl RunState {
     }
 
     /// `trials.csv` and `summary.json`, derived from the records.
-    pub fn write_tables(&self, run: &RunDir) -> Result<()> {
+    pub(crate) fn write_tables(&self, run: &RunDir) -> Result<()> {
         let config = RunState::saved_config(run)?;
         let links = self
             .records
@@ -302,7 +302,7 @@ impl ModelSource {
 
 /// The checkpoint of the last completed trial of the run in `root` (the `trial-K` folder
 /// with the largest K).
-pub fn latest_checkpoint(root: &Path) -> Result<PathBuf> {
+pub(crate) fn latest_checkpoint(root: &Path) -> Result<PathBuf> {
     let dir = root.join("checkpoints");
     let none_yet = || {
         Error::invalid(format!(

@@ -40,7 +40,7 @@ pub struct Aggregate {
 
 impl Aggregate {
     /// Statistics over the summaries of several seeds.
-    pub fn from_summaries(summaries: &[Summary]) -> Self {
+    pub(crate) fn from_summaries(summaries: &[Summary]) -> Self {
         let trials = summaries.iter().map(|s| s.trials.len()).max().unwrap_or(0);
         let per_trial = (0..trials)
             .map(|i| {
@@ -80,7 +80,7 @@ impl Aggregate {
 
 impl Aggregate {
     /// The per-trial statistics as the figures draw them.
-    pub fn bands(&self) -> Vec<CurveBand> {
+    pub(crate) fn bands(&self) -> Vec<CurveBand> {
         self.per_trial
             .iter()
             .map(|t| CurveBand {
