@@ -109,7 +109,7 @@ pub fn run(args: Args) -> Result<()> {
 /// simulator's own dynamics, so that it checks the controller `p2t learn` would run.
 fn oracle(args: &Args) -> Result<(String, NmpcConfig, Outcome)> {
     let (preset, env) = super::env_config(args.env.as_deref().unwrap_or("pendulum"))?;
-    let nmpc = nmpc_config(&NmpcConfig::for_preset(preset), &args.set)?;
+    let nmpc = nmpc_config(&crate::learn::preset_nmpc(preset), &args.set)?;
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
     let episode = oracle_episode(&env, &nmpc, args.steps as usize, &mut rng)
         .with_context(|| format!("oracle NMPC on {preset}"))?;
@@ -145,13 +145,13 @@ fn learned(args: &Args, model: &Path) -> Result<(String, NmpcConfig, Outcome)> {
     // Without a run's own settings, the preset's learner settings (the library's for a
     // system made outside p2t).
     let preset_nmpc = |spec: &crate::env::SystemSpec| match spec.preset_parts() {
-        Ok((preset, _)) => NmpcConfig::for_preset(preset),
+        Ok((preset, _)) => crate::learn::preset_nmpc(preset),
         Err(_) => NmpcConfig::default(),
     };
     let (mut env, base_nmpc) = match (&args.env, &source.run_config) {
         (Some(name), _) => {
             let (preset, config) = super::env_config(name)?;
-            (make_env(&config)?, NmpcConfig::for_preset(preset))
+            (make_env(&config)?, crate::learn::preset_nmpc(preset))
         }
         (None, Some(run)) => (crate::env::make(&run.system)?, run.nmpc.clone()),
         (None, None) => (crate::env::make(ddm.system())?, preset_nmpc(ddm.system())),

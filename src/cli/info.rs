@@ -44,7 +44,7 @@ pub fn run(args: Args) -> Result<()> {
         "image         {0}×{0} grayscale, values in [0, 1]",
         c.image_side
     );
-    let ddm = crate::ddm::DdmConfig::for_preset(preset);
+    let ddm = crate::learn::paper_ddm(preset);
     let widths = |s: &[usize]| {
         s.iter()
             .map(|w| w.to_string())

@@ -42,8 +42,8 @@ pub fn run(args: Args) -> Result<()> {
         Err(_) => Preset::Pendulum,
     };
     let defaults = Settings {
-        ddm: DdmConfig::for_preset(preset),
-        train: TrainConfig::for_preset(preset),
+        ddm: crate::learn::paper_ddm(preset),
+        train: TrainConfig::default(),
     };
     let Settings {
         ddm: ddm_config,

@@ -3,7 +3,6 @@
 use serde::{Deserialize, Serialize};
 
 use super::SolverSettings;
-use crate::env::Preset;
 use crate::{Error, Result};
 
 /// Settings of the latent NMPC controller; independent of any seed (the random draws come
@@ -14,8 +13,8 @@ use crate::{Error, Result};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct NmpcConfig {
-    /// Prediction horizon K in control periods (paper: 15; 8 for `pendulum-swingup`, see
-    /// [`NmpcConfig::for_preset`]).
+    /// Prediction horizon K in control periods (paper: 15; each preset's in the table of
+    /// presets, `learn/presets.rs`).
     pub horizon: usize,
     /// Weight λ of the torque penalty λ Σ‖u_k‖², torques in N·m (paper: 0.01).
     pub lambda: f64,
@@ -53,24 +52,9 @@ pub struct NmpcConfig {
 ///
 /// Each solve starts from the previous plan, so the optimisation continues across control
 /// periods (a "real-time iteration" scheme): a solve need not converge to scipy's tolerances
-/// within one period. With trained predictors an uncapped solve took a median of 70–100
-/// iterations and 140–220 evaluations, creeping along flat valleys; capped at 20 it takes
-/// about 25 evaluations, under 1 ms for one link. Replayed on models that succeed, the test
-/// errors stayed within 0.25° (one link) and 0.7° (two links) of the uncapped ones, and in
-/// `p2t learn` (seeds 1–5) the first successes were the same on `pendulum`, earlier on
-/// `pendulum-gravity`, and all by trial 4 on `double-pendulum` (docs/results.md, `nmpc.max_iter`).
+/// within one period; capped at 20 a solve costs about 25 evaluations, under 1 ms for one link,
+/// and first successes stayed as uncapped (docs/results.md, `nmpc.max_iter`).
 pub const REAL_TIME_MAX_ITER: usize = 20;
-
-/// The double pendulum's iteration cap: twice [`REAL_TIME_MAX_ITER`].
-///
-/// Its early models need the better-converged plans. Six trial-2 models (seeds 1, 4 and 5 of
-/// two screening runs, each replayed from 10 controller seeds) failed 43 of 60 episodes with
-/// solves of 20, most holding the arm 10–13° off the top, against 17 of 60 with 40 and 15 with
-/// 60. In `p2t learn`, seeds 1–10 first succeeded at trial 2 six times against twice (24
-/// trials to a first success in all, against 29), and 45 of their 46 later trials stayed
-/// within 10° (`studies/double_iterations.toml`; docs/results.md, "The double pendulum"). A decision
-/// takes about 2 ms more: seed 1's run took 3 min 42 s against 3 min 23 s.
-pub(crate) const DOUBLE_PENDULUM_MAX_ITER: usize = 40;
 
 impl Default for NmpcConfig {
     fn default() -> Self {
@@ -107,44 +91,6 @@ impl NmpcConfig {
             .validate()
             .map_err(|e| Error::invalid(format!("nmpc.{e}")))?;
         Ok(config)
-    }
-
-    /// The controller for a preset: the paper's (the default) everywhere except under
-    /// gravity, `pendulum-swingup` and `pendulum-gravity`, which plan over K = 8 periods
-    /// (1.6 s) instead of 15 (3 s).
-    ///
-    /// Why shorter there: the rod must arrive at "up" slowly enough to be caught, and near
-    /// that unstable equilibrium a prediction error grows about 2.1-fold per period
-    /// (`e^{s·dt}`, with `s = 3.7 s⁻¹` the upright rod's unstable eigenvalue), so a learned
-    /// model's open-loop predictions along the swing-up are 5.5–9.1° off 5 periods ahead but
-    /// 52–83° 10 ahead and 91–123° 15 ahead (five models after 10 trials). A 3-s plan is then
-    /// mostly ranked by noise. Eight periods
-    /// still span a swing (the small-angle period is 1.64 s): on the true dynamics K = 7–12
-    /// pump the rod up as K = 15 does, two learned models that fail at K = 15 hold it within
-    /// 0.6° at K = 7–8, and in `p2t learn` seeds 1–4 first succeed at trials 4, 3, 4, 3,
-    /// where with K = 15 seeds 1–2 never did in 10 trials (design §8.2).
-    ///
-    /// `pendulum-gravity` plans over 8 periods too: its rod is as unstable at the top, and
-    /// with K = 8 seeds 1–5 first succeed at trials 2, 3, 2, 5, 2 and all 36 later trials stay
-    /// below 1.2°, where with K = 15 they first succeed at 4, 4, 4, 8, 3 and 4 of 27 later
-    /// trials lose the top (`studies/gravity_horizon.toml`).
-    ///
-    /// `double-pendulum` solves for up to [`DOUBLE_PENDULUM_MAX_ITER`] iterations instead of
-    /// 20: its early models hold the arm up only with the better-converged plans.
-    pub fn for_preset(preset: Preset) -> Self {
-        match preset {
-            Preset::PendulumSwingup | Preset::PendulumGravity | Preset::CartpoleSwingup => {
-                NmpcConfig {
-                    horizon: 8,
-                    ..NmpcConfig::default()
-                }
-            }
-            Preset::DoublePendulum => NmpcConfig {
-                max_iter: DOUBLE_PENDULUM_MAX_ITER,
-                ..NmpcConfig::default()
-            },
-            Preset::Pendulum => NmpcConfig::default(),
-        }
     }
 
     /// Rejects settings the method cannot run with, naming the field.

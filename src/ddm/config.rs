@@ -4,7 +4,6 @@
 use serde::{Deserialize, Serialize};
 
 use super::PredictorInput;
-use crate::env::Preset;
 use crate::nn::AdamConfig;
 use crate::{Error, Result};
 
@@ -37,45 +36,21 @@ pub struct DdmConfig {
 }
 
 impl Default for DdmConfig {
-    /// The single pendulum's architecture.
+    /// The paper's architecture of the single pendulum (26 404 parameters); each preset's own
+    /// is in the table of presets (`learn/presets.rs`).
     fn default() -> Self {
-        DdmConfig::for_preset(Preset::Pendulum)
+        DdmConfig {
+            pca_dim: 100,
+            z_dim: 2,
+            hidden: 50,
+            pred_hidden: 100,
+            previous_torque: false,
+            pca_blur: 0.0,
+        }
     }
 }
 
 impl DdmConfig {
-    /// The paper's architecture for a preset: 26 404 parameters for one link, 440 008 for two.
-    pub fn for_preset(preset: Preset) -> Self {
-        match preset {
-            Preset::Pendulum | Preset::PendulumGravity | Preset::PendulumSwingup => DdmConfig {
-                pca_dim: 100,
-                z_dim: 2,
-                hidden: 50,
-                pred_hidden: 100,
-                previous_torque: false,
-                pca_blur: 0.0,
-            },
-            // Not the paper's: a latent of 4 for the cart's position and the pole's angle
-            // (a cylinder, which needs 3 dimensions at least), wider layers for the two.
-            Preset::CartpoleSwingup => DdmConfig {
-                pca_dim: 100,
-                z_dim: 4,
-                hidden: 100,
-                pred_hidden: 100,
-                previous_torque: false,
-                pca_blur: 0.0,
-            },
-            Preset::DoublePendulum => DdmConfig {
-                pca_dim: 512,
-                z_dim: 4,
-                hidden: 256,
-                pred_hidden: 200,
-                previous_torque: false,
-                pca_blur: 0.0,
-            },
-        }
-    }
-
     /// Rejects zero widths, naming the field.
     pub fn validate(&self) -> Result<()> {
         for (name, v) in [
@@ -240,11 +215,6 @@ fn default_init_probe_steps() -> usize {
 }
 
 impl TrainConfig {
-    /// The training defaults for a preset.
-    pub fn for_preset(_preset: Preset) -> Self {
-        TrainConfig::default()
-    }
-
     /// Adam's parameters.
     pub fn adam(&self) -> AdamConfig {
         AdamConfig {

@@ -122,7 +122,7 @@ fn fold_into_output(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ddm::DdmConfig;
+
     use crate::env::{Env, Pendulum, Preset};
     use rand::SeedableRng;
 
@@ -142,7 +142,7 @@ mod tests {
         let more = frames_at(&mut env, (0..600).map(|i| i as f64 * 0.0107 + 0.3));
         let mut all = first.clone();
         all.extend_from_slice(&more);
-        let config = DdmConfig::for_preset(Preset::Pendulum);
+        let config = crate::learn::paper_ddm(Preset::Pendulum);
         let pca = Pca::fit(&first, 1600, config.pca_dim).unwrap();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         let system =

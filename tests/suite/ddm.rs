@@ -37,13 +37,13 @@ fn model_for(data: &Dataset, config: &DdmConfig, seed: u64) -> Ddm {
 
 #[test]
 fn the_papers_architectures_have_the_papers_parameter_counts() {
-    assert_eq!(DdmConfig::for_preset(Preset::Pendulum).n_params(1), 26_404);
+    assert_eq!(p2t::learn::paper_ddm(Preset::Pendulum).n_params(1), 26_404);
     assert_eq!(
-        DdmConfig::for_preset(Preset::PendulumGravity).n_params(1),
+        p2t::learn::paper_ddm(Preset::PendulumGravity).n_params(1),
         26_404
     );
     assert_eq!(
-        DdmConfig::for_preset(Preset::DoublePendulum).n_params(2),
+        p2t::learn::paper_ddm(Preset::DoublePendulum).n_params(2),
         440_008
     );
     let data = random_dataset(Preset::Pendulum, 2, 60, 0);
@@ -54,13 +54,13 @@ fn the_papers_architectures_have_the_papers_parameter_counts() {
     // The previous-torque option widens only the predictor's first layer: n_u · pred_hidden.
     let with_previous = DdmConfig {
         previous_torque: true,
-        ..DdmConfig::for_preset(Preset::Pendulum)
+        ..p2t::learn::paper_ddm(Preset::Pendulum)
     };
     assert_eq!(with_previous.n_params(1), 26_404 + 100);
     assert_eq!(with_previous.predictor_sizes(1), [6, 100, 100, 2]);
     let two = DdmConfig {
         previous_torque: true,
-        ..DdmConfig::for_preset(Preset::DoublePendulum)
+        ..p2t::learn::paper_ddm(Preset::DoublePendulum)
     };
     assert_eq!(two.n_params(2), 440_008 + 400);
 }
@@ -217,7 +217,7 @@ proptest! {
 /// directional derivative.
 #[test]
 fn the_two_link_nets_passes_and_gradient_match_the_f64_reference() {
-    let config = DdmConfig::for_preset(Preset::DoublePendulum);
+    let config = p2t::learn::paper_ddm(Preset::DoublePendulum);
     let mut rng = ChaCha8Rng::seed_from_u64(8);
     let nets = DdmNets::orthogonal(&config, 2, &mut rng);
     let b = 128;
@@ -522,7 +522,7 @@ fn a_checkpoint_round_trip_gives_identical_predictions() {
         pca_dim: 16,
         hidden: 12,
         pred_hidden: 10,
-        ..DdmConfig::for_preset(Preset::DoublePendulum)
+        ..p2t::learn::paper_ddm(Preset::DoublePendulum)
     };
     let mut ddm = model_for(&data, &config, 4);
     let mut rng = ChaCha8Rng::seed_from_u64(0);

@@ -1,0 +1,209 @@
+//! The table of presets: every setting that differs between p2t's systems, in one place. The
+//! modules' own defaults (`DdmConfig`, `TrainConfig`, `NmpcConfig`) are the paper's for the
+//! single pendulum; each row below says where a preset departs from them, with a link to the
+//! measurement behind it. The general learner, the configuration of every other system, is
+//! the last entry.
+
+use super::config::{LearnConfig, Learner};
+use super::model_choice::ModelChoiceRule;
+use crate::control::{NmpcConfig, REAL_TIME_MAX_ITER};
+use crate::ddm::{DdmConfig, TrainConfig};
+use crate::env::{Preset, SystemSpec};
+use crate::{Error, Result};
+
+/// The paper's architecture for a preset: 26 404 parameters for one link, 440 008 for two.
+pub fn paper_ddm(preset: Preset) -> DdmConfig {
+    match preset {
+        Preset::Pendulum | Preset::PendulumGravity | Preset::PendulumSwingup => {
+            DdmConfig::default()
+        }
+        // Not the paper's: a latent of 4 for the cart's position and the pole's angle (a
+        // cylinder needs 3 dimensions at least), wider layers for the two.
+        Preset::CartpoleSwingup => DdmConfig {
+            z_dim: 4,
+            hidden: 100,
+            ..DdmConfig::default()
+        },
+        Preset::DoublePendulum => DdmConfig {
+            pca_dim: 512,
+            z_dim: 4,
+            hidden: 256,
+            pred_hidden: 200,
+            ..DdmConfig::default()
+        },
+    }
+}
+
+/// A preset's controller: the paper's, but K = 8 under gravity and twice the iteration cap
+/// for two links (design §8.2; docs/results.md, "The swing-up under gravity" and "The double
+/// pendulum").
+pub fn preset_nmpc(preset: Preset) -> NmpcConfig {
+    match preset {
+        Preset::PendulumSwingup | Preset::PendulumGravity | Preset::CartpoleSwingup => NmpcConfig {
+            horizon: 8,
+            ..NmpcConfig::default()
+        },
+        Preset::DoublePendulum => NmpcConfig {
+            max_iter: 2 * REAL_TIME_MAX_ITER,
+            ..NmpcConfig::default()
+        },
+        Preset::Pendulum => NmpcConfig::default(),
+    }
+}
+
+/// A preset's training in the loop (design §8.2, "step size and cap"): `pendulum` twice the
+/// paper's step size for 4 000 steps; under gravity the paper's for 10 000; two links the
+/// paper's for 7 500 (`studies/double_steps.toml`).
+fn preset_training(preset: Preset) -> TrainConfig {
+    let paper = TrainConfig::default();
+    match preset {
+        Preset::Pendulum => TrainConfig {
+            lr: 2e-3,
+            max_steps: 4_000,
+            init_probe_steps: 250,
+            ..paper
+        },
+        Preset::PendulumGravity | Preset::PendulumSwingup | Preset::CartpoleSwingup => {
+            TrainConfig {
+                max_steps: 10_000,
+                ..paper
+            }
+        }
+        Preset::DoublePendulum => TrainConfig {
+            max_steps: 7_500,
+            init_probe_steps: 250,
+            ..paper
+        },
+    }
+}
+
+impl LearnConfig {
+    /// The defaults of a preset.
+    pub fn for_preset(preset: Preset) -> Self {
+        let (trials, episodes_per_trial) = match preset {
+            Preset::DoublePendulum => (7, 10),
+            _ => (10, 5),
+        };
+        let under_gravity = matches!(
+            preset,
+            Preset::PendulumGravity | Preset::PendulumSwingup | Preset::CartpoleSwingup
+        );
+        LearnConfig {
+            seed: 1,
+            trials,
+            episodes_per_trial,
+            episode_steps: 100,
+            test_steps: 100,
+            test_episodes: 1,
+            score_steps: 10,
+            // Under gravity, held random torques lift the rod near the target, and the target
+            // frame in the PCA keeps its projection exact (design §8.3).
+            explore_hold: if under_gravity { 5 } else { 1 },
+            pca_include_target: under_gravity,
+            warm_start: false,
+            // `studies/swingup_model_choice.toml`.
+            model_choice: if preset == Preset::PendulumSwingup {
+                ModelChoiceRule::BetterPrediction
+            } else {
+                ModelChoiceRule::Retrained
+            },
+            warm_max_steps: 10_000,
+            system: SystemSpec::preset(preset, &preset.env_config())
+                .expect("every preset's physics are valid (tests/suite/env.rs)"),
+            ddm: DdmConfig {
+                // Ours: the predictor also reads the previous torque (docs/results.md, "The
+                // pendulum").
+                previous_torque: true,
+                ..paper_ddm(preset)
+            },
+            train: preset_training(preset),
+            nmpc: preset_nmpc(preset),
+        }
+    }
+
+    /// The general learner: p2t's one configuration for every system that is not a paper
+    /// preset, and for a preset run with [`Learner::General`]. Five episodes of 100 steps per
+    /// trial; random torques held for 5 periods and the target frame in the PCA; the paper's
+    /// step size for 10 000 steps after probes of 1 000; a plan of 8 decisions, each solve
+    /// started from the best of 256 sampled plans of torques held for 2 decisions, from the
+    /// previous plan and from zero; each trial keeps the previous model where its data
+    /// episodes ended nearer the target frame (design §8.5; docs/results.md, "The general
+    /// learner").
+    pub fn for_system(system: SystemSpec) -> Self {
+        let base = Preset::Pendulum;
+        LearnConfig {
+            seed: 1,
+            trials: 10,
+            episodes_per_trial: 5,
+            episode_steps: 100,
+            test_steps: 100,
+            test_episodes: 1,
+            score_steps: 10,
+            explore_hold: 5,
+            pca_include_target: true,
+            warm_start: false,
+            model_choice: ModelChoiceRule::BetterEpisodes,
+            warm_max_steps: 10_000,
+            system,
+            ddm: DdmConfig {
+                previous_torque: true,
+                ..paper_ddm(base)
+            },
+            train: TrainConfig {
+                max_steps: 10_000,
+                init_probe_steps: 1_000,
+                ..TrainConfig::default()
+            },
+            nmpc: NmpcConfig {
+                horizon: 8,
+                multi_start: true,
+                samples: 256,
+                sample_hold: 2,
+                ..preset_nmpc(base)
+            },
+        }
+    }
+
+    /// The general learner for an environment with episodes of its own (a Gymnasium
+    /// environment): episodes as long as the environment's own, `time_limit` steps of its
+    /// clock over the decision's `steps_per_decision`, for data and evaluation alike, and 10
+    /// evaluation episodes from its random starts, whose mean return is a trial's score (as
+    /// the RL Zoo evaluates). `None` keeps the general learner's 100-decision episodes.
+    pub fn for_episodic_system(system: SystemSpec, time_limit: Option<usize>) -> Result<Self> {
+        let mut config = Self::for_system(system);
+        config.test_episodes = 10;
+        if let Some(limit) = time_limit {
+            let skip = config.system.steps_per_decision;
+            let decisions = limit / skip.max(1);
+            if decisions == 0 {
+                return Err(Error::invalid(format!(
+                    "frame_skip {skip} exceeds {}'s whole episode of {limit} steps",
+                    config.system.name
+                )));
+            }
+            config.episode_steps = decisions;
+            config.test_steps = decisions;
+            config.score_steps = config.score_steps.min(decisions);
+        }
+        Ok(config)
+    }
+
+    /// A preset's defaults under its `learner`, then `key=value` overrides, with the system's
+    /// summary fields derived again from its (possibly overridden) physics: the configuration
+    /// `p2t learn --env PRESET [--learner general] --set …` runs, and each run of a study over
+    /// that preset.
+    pub fn for_preset_with(preset: Preset, learner: Learner, overrides: &[String]) -> Result<Self> {
+        let defaults = Self::for_learner(preset, learner);
+        let mut config = crate::config::apply_overrides(&defaults, overrides)?;
+        config.system = config.system.rederived(&defaults.system)?;
+        Ok(config)
+    }
+
+    /// A preset's system under the preset's own defaults or under the general learner.
+    pub(crate) fn for_learner(preset: Preset, learner: Learner) -> Self {
+        match learner {
+            Learner::Preset => Self::for_preset(preset),
+            Learner::General => Self::for_system(Self::for_preset(preset).system),
+        }
+    }
+}
