@@ -2,7 +2,6 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::model_choice::ModelChoiceRule;
 use crate::control::NmpcConfig;
 use crate::ddm::{DdmConfig, TrainConfig};
 use crate::env::SystemSpec;
@@ -31,6 +30,19 @@ impl std::str::FromStr for Learner {
             ))),
         }
     }
+}
+
+/// How a trial picks its model (the rules: `model_choice.rs`, design §7).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ModelChoiceRule {
+    /// Every trial uses its retrained model (the paper).
+    #[default]
+    Retrained,
+    /// The previous model where it predicts the newest episodes better.
+    BetterPrediction,
+    /// The previous model where its data episodes ended nearer the target frame.
+    BetterEpisodes,
 }
 
 fn one() -> usize {

@@ -2,9 +2,9 @@
 //! prediction strip (Fig. 3) and the test GIF; the latent figure (Fig. 4) only where the system
 //! can draw a pose by its link angles. The plotting itself lives in [`crate::report`].
 
+use super::config::LearnConfig;
 use super::episode::ControlledEpisode;
 use super::store::{write_atomic, Aggregate, RunDir, Summary, TrialRecord};
-use super::LearnConfig;
 use crate::data::Dataset;
 use crate::ddm::Ddm;
 use crate::env::{Env, Measure};

@@ -4,10 +4,10 @@
 
 use std::time::Instant;
 
+use super::config::LearnConfig;
 use super::observer::{tell, Event, Observer};
 use super::store::{stream_rng, Stream, TrialTimes};
 use super::warm_start::carry_across_pca;
-use super::LearnConfig;
 use crate::data::Dataset;
 use crate::ddm::{train, train_fresh, ColdStartProgress, Ddm, TrainConfig, TrainReport};
 use crate::pca::Pca;

@@ -24,14 +24,13 @@ mod score;
 mod store;
 mod warm_start;
 
-pub use config::{LearnConfig, Learner};
+pub use config::{LearnConfig, Learner, ModelChoiceRule};
 pub use cost_agreement::cost_agreement;
 pub(crate) use episode::greedy_controller;
 pub(crate) use episode::median;
 pub use episode::{controlled_episode, ControlledEpisode, PixelController};
 pub(crate) use figures::write_run_figures;
 pub use figures::write_seeds_report;
-pub use model_choice::ModelChoiceRule;
 pub use observer::{Event, Observer, Quiet};
 pub use presets::{paper_ddm, preset_nmpc};
 pub use score::{score_episodes, EpisodeScore};

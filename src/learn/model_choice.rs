@@ -15,8 +15,7 @@
 
 use std::ops::Range;
 
-use serde::{Deserialize, Serialize};
-
+use super::config::ModelChoiceRule;
 use super::episode::greedy_controller;
 use super::observer::Observer;
 use super::schedule::Trial;
@@ -25,19 +24,6 @@ use crate::data::{Dataset, Episode};
 use crate::ddm::Ddm;
 use crate::env::Env;
 use crate::Result;
-
-/// How a trial picks its model.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum ModelChoiceRule {
-    /// Every trial uses its retrained model (the paper).
-    #[default]
-    Retrained,
-    /// The previous model where it predicts the newest episodes better.
-    BetterPrediction,
-    /// The previous model where its data episodes ended nearer the target frame.
-    BetterEpisodes,
-}
 
 impl ModelChoiceRule {
     /// The rule as the loop applies it.

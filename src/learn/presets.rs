@@ -4,8 +4,7 @@
 //! measurement behind it. The general learner, the configuration of every other system, is
 //! the last entry.
 
-use super::config::{LearnConfig, Learner};
-use super::model_choice::ModelChoiceRule;
+use super::config::{LearnConfig, Learner, ModelChoiceRule};
 use crate::control::{NmpcConfig, REAL_TIME_MAX_ITER};
 use crate::ddm::{DdmConfig, TrainConfig};
 use crate::env::{Preset, SystemSpec};

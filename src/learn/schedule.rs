@@ -8,10 +8,10 @@ use crate::ddm::Ddm;
 use crate::env::Env;
 use crate::{Error, Result};
 
+use super::config::LearnConfig;
 use super::episode::{controlled_episode, ControlledEpisode};
 use super::observer::{tell, Event, Observer};
 use super::store::{stream_rng, RunState, Stream};
-use super::LearnConfig;
 
 /// Trial 0: `episodes_per_trial` episodes of random torques, each held `explore_hold`
 /// periods.
