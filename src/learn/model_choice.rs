@@ -11,7 +11,9 @@
 //! - `better-episodes`: the retrained model drives the trial's ε-greedy data episodes first;
 //!   how far their last frames are from the target frame, in pixels, is compared with the same
 //!   for the episodes of the model in use before. The worse of the two is not used for the
-//!   trial's test.
+//!   trial's test. The frames are compared as the PCA sees them: blurred by `ddm.pca_blur`
+//!   where the camera needs it (a pole 1–2 pixels wide, whose raw distance to the goal frame
+//!   does not grow with the angle to it), raw otherwise.
 
 use std::ops::Range;
 
@@ -23,6 +25,7 @@ use super::store::ModelChoice;
 use crate::data::{Dataset, Episode};
 use crate::ddm::Ddm;
 use crate::env::Env;
+use crate::pca::GaussianBlur;
 use crate::Result;
 
 impl ModelChoiceRule {
@@ -133,6 +136,7 @@ impl ChooseModel for ByEpisodes {
         let mut explorer = greedy_controller(&config.nmpc, &retrained, retrained.encode(target))?;
         explorer.set_epsilon(config.nmpc.epsilon)?;
         let fresh = trial.explore(&retrained, &mut explorer, env, observer)?;
+        let seen = FrameView::new(config.ddm.pca_blur, config.system.image_side);
         let used_before = trial
             .state
             .records
@@ -143,8 +147,9 @@ impl ChooseModel for ByEpisodes {
             retrained,
             previous.map(|p| (p, used_before)),
             &fresh,
-            target,
+            &seen.frame(target),
             config.score_steps,
+            &seen,
         );
         Ok(Chosen {
             ddm,
@@ -183,16 +188,40 @@ pub(crate) fn open_loop_error(
     mean(&errors)
 }
 
-/// The mean squared pixel distance of the last `last` frames of each episode to `target`,
-/// averaged over the episodes: how near the target they ended, as the camera saw it.
-pub(crate) fn distance_to_target(episodes: &[Episode], target: &[f32], last: usize) -> f64 {
+/// Frames as the learner's PCA sees them: blurred by its Gaussian, or raw.
+pub(crate) struct FrameView(Option<GaussianBlur>);
+
+impl FrameView {
+    /// The view of frames `side × side` under a blur of `blur` pixels (0: raw).
+    pub(crate) fn new(blur: f32, side: usize) -> Self {
+        FrameView((blur > 0.0).then(|| GaussianBlur::new(side, blur)))
+    }
+
+    /// `frame` as seen.
+    pub(crate) fn frame(&self, frame: &[f32]) -> Vec<f32> {
+        match &self.0 {
+            Some(blur) => blur.apply(frame),
+            None => frame.to_vec(),
+        }
+    }
+}
+
+/// The mean squared pixel distance of the last `last` frames of each episode, as `seen`, to
+/// `target` (seen so already), averaged over the episodes: how near the target they ended, as
+/// the camera saw it.
+pub(crate) fn distance_to_target(
+    episodes: &[Episode],
+    target: &[f32],
+    last: usize,
+    seen: &FrameView,
+) -> f64 {
     let d = target.len();
     let distances: Vec<f64> = episodes
         .iter()
         .flat_map(|e| {
             let frames = e.frames.len() / d.max(1);
             (frames.saturating_sub(last)..frames)
-                .map(move |i| mean_squared(&e.frames[i * d..(i + 1) * d], target))
+                .map(move |i| mean_squared(&seen.frame(&e.frames[i * d..(i + 1) * d]), target))
         })
         .collect();
     mean(&distances)
@@ -250,8 +279,9 @@ fn choose_by_episodes(
     fresh: &[Episode],
     target: &[f32],
     last: usize,
+    seen: &FrameView,
 ) -> (Ddm, Option<ModelChoice>) {
-    let retrained_error = distance_to_target(fresh, target, last);
+    let retrained_error = distance_to_target(fresh, target, last, seen);
     match previous {
         Some((previous, Some(previous_error))) => {
             pick(retrained, previous, retrained_error, previous_error)
@@ -283,4 +313,42 @@ fn pick(
         if kept_previous { previous } else { retrained },
         Some(choice),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A frame of `side²` pixels, dark but for a vertical line one pixel wide at `column`.
+    fn line_at(side: usize, column: usize) -> Vec<f32> {
+        (0..side * side)
+            .map(|i| if i % side == column { 1.0 } else { 0.0 })
+            .collect()
+    }
+
+    fn ended_at(frame: Vec<f32>) -> Episode {
+        Episode {
+            frames: frame,
+            ..Episode::default()
+        }
+    }
+
+    #[test]
+    fn a_blurred_view_says_how_near_a_thin_part_ended_where_raw_pixels_cannot() {
+        let side = 24;
+        let target = line_at(side, 10);
+        let (near, far) = (ended_at(line_at(side, 12)), ended_at(line_at(side, 22)));
+        let raw = FrameView::new(0.0, side);
+        let [raw_near, raw_far] = [&near, &far]
+            .map(|e| distance_to_target(std::slice::from_ref(e), &raw.frame(&target), 1, &raw));
+        assert_eq!(
+            raw_near, raw_far,
+            "lines that do not overlap are equally far"
+        );
+        let blurred = FrameView::new(4.0, side);
+        let seen_target = blurred.frame(&target);
+        let [near_d, far_d] = [&near, &far]
+            .map(|e| distance_to_target(std::slice::from_ref(e), &seen_target, 1, &blurred));
+        assert!(near_d < 0.5 * far_d, "blurred: {near_d} against {far_d}");
+    }
 }
