@@ -35,6 +35,16 @@ impl ModelChoice {
     }
 }
 
+/// A model choice's error as `trials.csv` shows it: six decimals, or four significant digits
+/// below 0.001 (a blurred view's distances are 10⁻⁵–10⁻⁴, which six decimals show as zero).
+fn model_error(e: f64) -> String {
+    if e != 0.0 && e.abs() < 1e-3 {
+        format!("{e:.3e}")
+    } else {
+        format!("{e:.6}")
+    }
+}
+
 /// One controlled trial: the model trained on everything before it, and its greedy test.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrialRecord {
@@ -187,13 +197,12 @@ pub(crate) fn trials_csv(records: &[TrialRecord], measure: &Measure, links: usiz
         );
         match &r.model_choice {
             Some(c) => {
-                let previous = c
-                    .previous_error
-                    .map_or(String::new(), |e| format!("{e:.6}"));
+                let previous = c.previous_error.map_or(String::new(), model_error);
                 let _ = write!(
                     row,
-                    ",{:.6},{previous},{}",
-                    c.retrained_error, c.kept_previous
+                    ",{},{previous},{}",
+                    model_error(c.retrained_error),
+                    c.kept_previous
                 );
             }
             None => row.push_str(",,,"),
@@ -425,4 +434,16 @@ pub(crate) fn target_feature_gap(z: &[f32], z_ref: &[f32]) -> f64 {
         .fold(f64::INFINITY, f64::min)
         .sqrt();
     nearest / spread.max(f64::MIN_POSITIVE)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::model_error;
+
+    #[test]
+    fn a_model_choices_small_errors_keep_their_digits() {
+        assert_eq!(model_error(0.005148), "0.005148");
+        assert_eq!(model_error(2.3456e-5), "2.346e-5");
+        assert_eq!(model_error(0.0), "0.000000");
+    }
 }
