@@ -26,16 +26,14 @@ mod warm_start;
 
 pub use config::{LearnConfig, Learner, ModelChoiceRule};
 pub use cost_agreement::cost_agreement;
-pub(crate) use episode::greedy_controller;
-pub(crate) use episode::median;
 pub use episode::{controlled_episode, ControlledEpisode, PixelController};
+pub(crate) use episode::{greedy_controller, median};
 pub(crate) use figures::write_run_figures;
 pub use figures::write_seeds_report;
 pub use observer::{Event, Observer, Quiet};
 pub use presets::{paper_ddm, preset_nmpc};
 pub use score::{score_episodes, EpisodeScore};
-pub(crate) use store::quantile;
-pub(crate) use store::write_atomic;
+pub(crate) use store::{quantile, write_atomic};
 pub use store::{
     summary_table, Aggregate, ModelChoice, ModelSource, RunDir, RunState, Stream, Summary,
     TrialRecord, TrialStats, TrialSummary, CONFIG_FILE,
