@@ -229,11 +229,14 @@ fn check_time_limit(config: &LearnConfig, limit: Option<usize>) -> PyResult<()> 
 fn read_summaries(runs: &[PathBuf]) -> PyResult<Vec<p2t::learn::Summary>> {
     let mut summaries = Vec::with_capacity(runs.len());
     for run in runs {
-        let path = run.join("summary.json");
-        let text = std::fs::read_to_string(&path).map_err(|e| to_py(p2t::Error::io(&path, e)))?;
-        let summary: p2t::learn::Summary = serde_json::from_str(&text).map_err(|e| {
-            PyValueError::new_err(format!("{}: not a run's summary: {e}", path.display()))
-        })?;
+        let summary = p2t::runs::read_summary(run)
+            .map_err(to_py)?
+            .ok_or_else(|| {
+                PyValueError::new_err(format!(
+                    "{} holds no finished run (no summary.json)",
+                    run.display()
+                ))
+            })?;
         summaries.push(summary);
     }
     summaries.sort_by_key(|s| s.seed);

@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::time::{SystemTime, UNIX_EPOCH};
 
-use crate::learn::{LearnConfig, RunDir, RunState, CONFIG_FILE};
+use crate::learn::{LearnConfig, RunDir, RunState, Summary, CONFIG_FILE};
 use crate::{Error, Result};
 
 /// A run's folder, opened for [`crate::learn::learn`].
@@ -55,6 +55,21 @@ pub fn open_or_continue(out: &Path, config: LearnConfig, trials_given: bool) -> 
         config: saved,
         continued: true,
     })
+}
+
+/// A run folder's `summary.json`, if it has one yet.
+pub fn read_summary(dir: &Path) -> Result<Option<Summary>> {
+    let path = dir.join("summary.json");
+    if !path.is_file() {
+        return Ok(None);
+    }
+    let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+    serde_json::from_str(&text)
+        .map(Some)
+        .map_err(|e| Error::Corrupt {
+            path,
+            message: format!("not a run summary: {e}"),
+        })
 }
 
 /// The first dotted key whose values differ between two TOML trees, with both values.

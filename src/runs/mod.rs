@@ -12,7 +12,7 @@ mod folder;
 mod seeds;
 mod workers;
 
-pub use folder::{default_run_dir, default_seeds_dir, open_or_continue, OpenedRun};
+pub use folder::{default_run_dir, default_seeds_dir, open_or_continue, read_summary, OpenedRun};
 pub(crate) use seeds::{check_distinct_seeds, parse_seeds_named};
 pub use seeds::{parse_seeds, seed_table};
 pub(crate) use workers::on_workers;

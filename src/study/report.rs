@@ -5,11 +5,11 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use super::run::read_summary;
 use super::spec::{Base, PlannedRun, Setting, Study};
 use crate::env::Measure;
 use crate::learn::{write_atomic, Aggregate, Summary};
 use crate::report::{write_study_figure, SettingBands};
+use crate::runs::read_summary;
 use crate::Result;
 
 /// One run of the study as `study.csv` holds it.

@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use super::spec::{PlannedRun, Study, STUDY_FILE};
 use crate::learn::{learn, Observer, RunDir, Summary};
-use crate::runs::{on_workers, open_or_continue};
+use crate::runs::{on_workers, open_or_continue, read_summary};
 use crate::{Error, Result};
 
 /// Where a run of the study stands.
@@ -31,21 +31,6 @@ pub fn run_status(dir: &Path, trials: usize) -> Result<RunStatus> {
     } else {
         RunStatus::Partial { completed }
     })
-}
-
-/// A run folder's `summary.json`, if it has one yet.
-pub(crate) fn read_summary(dir: &Path) -> Result<Option<Summary>> {
-    let path = dir.join("summary.json");
-    if !path.is_file() {
-        return Ok(None);
-    }
-    let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
-    serde_json::from_str(&text)
-        .map(Some)
-        .map_err(|e| Error::Corrupt {
-            path,
-            message: format!("not a run summary: {e}"),
-        })
 }
 
 /// Makes (or reopens) the study folder `out`: a new or empty folder gets a copy of the study
