@@ -6,7 +6,7 @@ use anyhow::{bail, Context, Result};
 
 use super::{ProgressDisplay, RunProgress};
 use crate::env::Preset;
-use crate::learn::{learn, LearnConfig, Learner, RunDir, RunState, Summary};
+use crate::learn::{learn, LearnConfig, Learner, RunDir, RunState, Summary, CONFIG_FILE};
 use crate::runs::{
     default_run_dir, default_seeds_dir, on_workers, open_or_continue, parse_seeds, seed_table,
 };
@@ -79,20 +79,19 @@ pub fn run(args: Args) -> Result<()> {
                 opened.config.seed,
                 out.display()
             );
-            let summary = learn(
-                &opened.config,
-                &opened.run,
-                env.as_mut(),
-                &mut RunProgress::new(
-                    format!("seed {}", opened.config.seed),
-                    ProgressDisplay::auto(),
-                ),
-            )
-            .with_context(|| format!("run {}", out.display()))?;
-            print_summary(&summary, &out);
-            Ok(())
+            learn_one(&opened.config, &opened.run, env.as_mut())
         }
     }
+}
+
+/// One run in the foreground, with progress, then its table.
+fn learn_one(config: &LearnConfig, run: &RunDir, env: &mut dyn crate::env::Env) -> Result<()> {
+    let mut progress = RunProgress::new(format!("seed {}", config.seed), ProgressDisplay::auto());
+    let summary = learn(config, run, env, &mut progress);
+    drop(progress); // the bars leave the terminal before the table is printed
+    let summary = summary.with_context(|| format!("run {}", run.root().display()))?;
+    print_summary(&summary, run.root());
+    Ok(())
 }
 
 /// The preset's defaults, then the config file, then `--set`, then the explicit flags.
@@ -169,7 +168,7 @@ fn flatten(prefix: &str, value: &toml::Value) -> Vec<String> {
 }
 
 fn resume(dir: &Path, trials: Option<usize>) -> Result<()> {
-    let run = RunDir::open(dir, "config.toml")?;
+    let run = RunDir::open(dir, CONFIG_FILE)?;
     let mut config = RunState::saved_config(&run)?;
     if let Some(trials) = trials {
         config.trials = trials;
@@ -178,15 +177,7 @@ fn resume(dir: &Path, trials: Option<usize>) -> Result<()> {
     let mut env =
         crate::env::make(&config.system).with_context(|| format!("resuming {}", dir.display()))?;
     eprintln!("p2t learn: resuming {}", dir.display());
-    let summary = learn(
-        &config,
-        &run,
-        env.as_mut(),
-        &mut RunProgress::new(format!("seed {}", config.seed), ProgressDisplay::auto()),
-    )
-    .with_context(|| format!("run {}", dir.display()))?;
-    print_summary(&summary, dir);
-    Ok(())
+    learn_one(&config, &run, env.as_mut())
 }
 
 /// Runs each seed in its own sub-folder `seed-N`, as many at a time as there are cores, then
