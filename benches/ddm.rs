@@ -23,7 +23,7 @@ fn setup(preset: Preset) -> (Dataset, Ddm) {
     let mut start = ChaCha8Rng::seed_from_u64(1);
     data.extend(collect_random(env.as_mut(), 50, 100, &mut rng, &mut start).unwrap())
         .unwrap();
-    let ddm_config = p2t::learn::paper_ddm(preset);
+    let ddm_config = p2t::settings::paper_ddm(preset);
     // The timing does not depend on the quality of the basis: fit it on the first frames.
     let d = data.frame_len();
     let subset = &data.frames()[..(ddm_config.pca_dim + 100) * d];

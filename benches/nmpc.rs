@@ -29,8 +29,9 @@ use p2t::control::{
 use p2t::data::{collect_random, Dataset};
 use p2t::ddm::{train_fresh, Ddm, TrainConfig};
 use p2t::env::{Env, Preset};
-use p2t::learn::{controlled_episode, score_episodes, LearnConfig};
+use p2t::learn::{controlled_episode, score_episodes};
 use p2t::pca::Pca;
+use p2t::settings::LearnConfig;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 

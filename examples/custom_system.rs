@@ -21,10 +21,11 @@ use std::path::PathBuf;
 use anyhow::{bail, Context, Result};
 use rand::{Rng, RngCore};
 
-use p2t::cli::{ProgressDisplay, RunProgress};
 use p2t::env::{rk4_step, Env, Measure, Step, SystemSpec};
-use p2t::learn::{learn, summary_table, LearnConfig};
-use p2t::runs::{open_or_continue, OpenedRun};
+use p2t::learn::learn;
+use p2t::progress::{ProgressDisplay, RunProgress};
+use p2t::runs::{summary_table, OpenedRun, RunFolder};
+use p2t::settings::LearnConfig;
 
 /// Frame side in pixels.
 const SIDE: usize = 40;
@@ -62,6 +63,8 @@ impl Cart {
                     name: "distance_m".into(),
                     success_below: 0.05,
                 },
+                // Its camera shows the cart plainly: no blur.
+                frame_blur: 0.0,
                 params,
             },
             state: [0.0; 2],
@@ -213,10 +216,10 @@ fn main() -> Result<()> {
     let mut cart = Cart::new();
     // The same arguments on a folder holding their run continue it (p2t's one rule).
     let OpenedRun {
-        run,
+        folder,
         config,
         continued,
-    } = open_or_continue(&o.out, config(cart.spec().clone(), &o)?, o.trials.is_some())?;
+    } = RunFolder::open_or_continue(&o.out, config(cart.spec().clone(), &o)?, o.trials.is_some())?;
     let verb = if continued { "continuing" } else { "learning" };
     eprintln!(
         "custom_system: {verb} {} seed {} -> {}",
@@ -226,7 +229,7 @@ fn main() -> Result<()> {
     );
     let summary = learn(
         &config,
-        &run,
+        &folder,
         &mut cart,
         &mut RunProgress::new(format!("seed {}", config.seed), ProgressDisplay::auto()),
     )

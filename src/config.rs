@@ -21,7 +21,7 @@ pub(crate) fn read_toml<T: DeserializeOwned>(path: &Path) -> Result<T> {
 }
 
 /// Renders `value` as TOML.
-pub(crate) fn to_toml<T: Serialize>(value: &T) -> Result<String> {
+pub fn to_toml<T: Serialize>(value: &T) -> Result<String> {
     toml::to_string_pretty(value)
         .map_err(|e| Error::invalid(format!("cannot write configuration: {e}")))
 }
@@ -200,7 +200,7 @@ mod tests {
 
     #[test]
     fn f32_settings_are_written_as_typed_and_read_back_to_the_same_value() {
-        let config = crate::learn::LearnConfig::for_preset(crate::env::Preset::Pendulum);
+        let config = crate::settings::LearnConfig::for_preset(crate::env::Preset::Pendulum);
         let text = to_toml(&config).unwrap();
         for line in [
             "lr = 0.002\n",
@@ -210,7 +210,7 @@ mod tests {
         ] {
             assert!(text.contains(line), "{line:?} not in:\n{text}");
         }
-        let back: crate::learn::LearnConfig = toml::from_str(&text).unwrap();
+        let back: crate::settings::LearnConfig = toml::from_str(&text).unwrap();
         assert_eq!(back, config);
         let odd = [
             "train.lr=0.0003".to_string(),
@@ -218,7 +218,8 @@ mod tests {
             "train.eps=3.4e38".into(),
         ];
         let edited = apply_overrides(&config, &odd).unwrap();
-        let again: crate::learn::LearnConfig = toml::from_str(&to_toml(&edited).unwrap()).unwrap();
+        let again: crate::settings::LearnConfig =
+            toml::from_str(&to_toml(&edited).unwrap()).unwrap();
         assert_eq!(again, edited);
         assert_eq!(again.train.lr, 0.0003f32);
     }

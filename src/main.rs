@@ -1,9 +1,11 @@
 //! The `p2t` command: a thin shell over the library (see `p2t --help`).
 
+mod cli;
+
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    match p2t::cli::run() {
+    match cli::run() {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
             let chain: Vec<String> = err.chain().map(|e| e.to_string()).collect();

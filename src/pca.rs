@@ -215,7 +215,7 @@ impl Pca {
     }
 
     /// Number of pixels of a frame, `d`.
-    pub(crate) fn input_dim(&self) -> usize {
+    pub fn input_dim(&self) -> usize {
         self.dim
     }
 

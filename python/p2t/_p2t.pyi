@@ -15,18 +15,19 @@ def frame(image: npt.ArrayLike, side: int) -> npt.NDArray[np.float32]: ...
 def learn(
     env: Any,
     *,
-    out: _Path,
+    out: Optional[_Path],
     target: _Target,
     frame_skip: int,
-    seed: int,
+    seed: Optional[int] = None,
     trials: Optional[int] = None,
     dt: Optional[float] = None,
     success_at: Optional[float] = None,
+    frame_blur: float = 0.0,
     overrides: Sequence[str] = ...,
     quiet: bool = False,
     label: Optional[str] = None,
     dry_run: bool = False,
-) -> Optional[tuple[dict[str, Any], str]]: ...
+) -> Union[str, tuple[dict[str, Any], str, str]]: ...
 def resume(
     env: Any,
     *,

@@ -221,7 +221,7 @@ def run_learn(args: argparse.Namespace) -> int:
         run = learn(
             args.env,
             out=args.out,
-            seed=1 if args.seed is None else args.seed,
+            seed=args.seed,
             trials=args.trials,
             frame_skip=args.frame_skip,
             success_at=args.success_at,

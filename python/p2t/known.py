@@ -84,7 +84,8 @@ class Known:
     success_at: Optional[float]
     """Mean evaluation return that counts as success, if any."""
     frame_blur: float = 0.0
-    """Pixels (σ) by which this camera's frames are blurred before PCA (``ddm.pca_blur``),
+    """Pixels (σ) by which this camera's frames are blurred before PCA (the system's
+    ``frame_blur`` in a run's ``config.toml``),
     for a camera whose moving parts are 1–2 pixels wide: unblurred, frames of such parts at
     poses that do not overlap are all about equally far apart, and the learned cost does
     not lead to the goal. Not learned: the blur that dm_control's pole needs costs

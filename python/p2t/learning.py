@@ -38,17 +38,18 @@ def learn(
     env: Union[gymnasium.Env, str, None] = None,
     *,
     out: Union[str, Path, None] = None,
-    seed: int = 1,
+    seed: Optional[int] = None,
     trials: Optional[int] = None,
     frame_skip: Optional[int] = None,
     target: Optional[Target] = None,
     dt: Optional[float] = None,
     success_at: Optional[float] = None,
+    frame_blur: Optional[float] = None,
     overrides: Sequence[str] = (),
     quiet: bool = False,
     label: Optional[str] = None,
     dry_run: bool = False,
-) -> Optional[Run]:
+) -> Union[Run, str]:
     """Learns a feedback controller for ``env`` from its rendered frames alone.
 
     The loop of p2t (design §7): a trial of random inputs, then ``trials`` controlled trials,
@@ -66,7 +67,9 @@ def learn(
             records.
         out: the run folder (new or empty, or a run to continue); default
             ``runs/<env>-seed<seed>-<time>``.
-        seed: seed of every random stream of the run.
+        seed: seed of every random stream of the run (default 1). It beats a ``seed=``
+            override, as every explicit argument beats the overrides, which beat the
+            defaults: the one precedence of the command line, Python and studies.
         trials: controlled trials after the random one (default 10).
         frame_skip: environment steps each decision is held for; only decision frames are
             rendered (default: p2t's for a well-known environment, :mod:`p2t.known`, e.g. 4
@@ -77,17 +80,22 @@ def learn(
         dt: seconds per environment step, if the environment does not say (``unwrapped.dt``).
         success_at: mean return that counts as success (default: p2t's for well-known
             environments, else none).
+        frame_blur: pixels by which the camera's frames are blurred before PCA, for a camera
+            whose moving parts are 1–2 pixels wide (default: p2t's for a well-known
+            environment, e.g. 16 for dm_control's pendulum, else 0); the system's
+            ``frame_blur`` in ``config.toml``.
         overrides: ``"key=value"`` settings of the run's configuration, as ``--set`` of the
             command line, e.g. ``"train.max_steps=5000"``, ``"system.image_side=32"``,
             over the general learner's defaults, the same for every environment (a run's
             ``config.toml`` shows them all).
         quiet: no progress on standard error.
         label: what progress lines call the run (default ``seed N``).
-        dry_run: check every argument as a run would, write nothing and return ``None``
-            (a study checks its settings so before any run starts).
+        dry_run: check every argument as a run would, write nothing, and return the
+            configuration the run would have, as its ``config.toml`` text (a study checks its
+            settings so before any run starts).
 
     Returns:
-        The run: its folder, ``summary.json`` and table (``None`` for a dry run).
+        The run: its folder, ``summary.json`` and table (for a dry run, its configuration).
 
     Raises:
         TypeError: a discrete (or otherwise non-``Box``) action space.
@@ -107,28 +115,27 @@ def learn(
         frame_skip = defaults.frame_skip if defaults else 1
     if success_at is None and defaults is not None:
         success_at = defaults.success_at
-    if defaults is not None and defaults.frame_blur > 0:
-        overrides = [f"ddm.pca_blur={defaults.frame_blur:g}", *overrides]
-    if out is None:
-        out = _p2t.default_out(env_id or type(env.unwrapped).__name__, [seed])
+    if frame_blur is None:
+        frame_blur = defaults.frame_blur if defaults else 0.0
     result = _p2t.learn(
         env,
-        out=str(out),
+        out=None if out is None else str(out),
         target=_target(target, env_id),
         frame_skip=frame_skip,
         seed=seed,
         trials=trials,
         dt=dt,
         success_at=success_at,
+        frame_blur=frame_blur,
         overrides=list(overrides),
         quiet=quiet,
         label=label,
         dry_run=dry_run,
     )
-    if result is None:
-        return None
-    summary, table = result
-    return Run(out=Path(out), summary=summary, table=table)
+    if isinstance(result, str):
+        return result
+    summary, table, folder = result
+    return Run(out=Path(folder), summary=summary, table=table)
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -161,6 +168,7 @@ def learn_seeds(
     target: Optional[Target] = None,
     dt: Optional[float] = None,
     success_at: Optional[float] = None,
+    frame_blur: Optional[float] = None,
     overrides: Sequence[str] = (),
     quiet: bool = False,
 ) -> Seeds:
@@ -203,6 +211,7 @@ def learn_seeds(
                 target=target,
                 dt=dt,
                 success_at=success_at,
+                frame_blur=frame_blur,
                 overrides=overrides,
                 quiet=quiet,
             )

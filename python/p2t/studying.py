@@ -114,18 +114,23 @@ def run_one(out: str, run: dict[str, Any], quiet: bool) -> str:
         return run["dir"]
     from .learning import learn
 
-    learn(
-        base["id"],
-        out=run["dir"],
-        seed=run["seed"],
-        trials=run["trials"],
-        frame_skip=base["frame_skip"],
-        success_at=base["success_at"],
-        overrides=run["overrides"],
-        quiet=quiet,
-        label=f"{run['setting']} seed {run['seed']}",
-    )
+    learn(base["id"], **learn_arguments(run), quiet=quiet,
+          label=f"{run['setting']} seed {run['seed']}")
     return run["dir"]
+
+
+def learn_arguments(run: dict[str, Any]) -> dict[str, Any]:
+    """The arguments of :func:`p2t.learn` that a Gymnasium run of a study's plan is run (and
+    checked) with: its folder, seed, trials, frame skip, success threshold and overrides."""
+    base = run["base"]
+    return {
+        "out": run["dir"],
+        "seed": run["seed"],
+        "trials": run["trials"],
+        "frame_skip": base["frame_skip"],
+        "success_at": base["success_at"],
+        "overrides": run["overrides"],
+    }
 
 
 def _count(n: int, thing: str) -> str:
@@ -162,19 +167,8 @@ def _check_settings_of(env_id: str, runs: list[dict[str, Any]]) -> None:
         raise ValueError(f"gymnasium = {env_id!r}: {e}") from None
     try:
         for run in runs:
-            base = run["base"]
             try:
-                learn(
-                    env,
-                    out=run["dir"],
-                    seed=run["seed"],
-                    trials=run["trials"],
-                    frame_skip=base["frame_skip"],
-                    success_at=base["success_at"],
-                    overrides=run["overrides"],
-                    quiet=True,
-                    dry_run=True,
-                )
+                learn(env, **learn_arguments(run), quiet=True, dry_run=True)
             except (ValueError, TypeError) as e:
                 raise type(e)(f"setting '{run['setting']}': {e}") from None
     finally:

@@ -50,6 +50,9 @@ pub struct View {
     pub decision_dt: Option<f64>,
     /// The return that counts as success, if any.
     pub success_at: Option<f64>,
+    /// Pixels by which the camera's frames are blurred before the PCA sees them (its spec's
+    /// `frame_blur`; 0 for none).
+    pub frame_blur: f32,
 }
 
 /// A Gymnasium environment as an [`Env`].
@@ -141,6 +144,7 @@ impl GymEnv {
             measure: Measure::Return {
                 success_at: view.success_at,
             },
+            frame_blur: view.frame_blur,
             params,
         };
         spec.validate().map_err(|e| {
@@ -171,16 +175,18 @@ impl GymEnv {
         self.max_episode_steps
     }
 
-    /// Adopts the frame side and measure a configuration chose (`--set system.image_side=…`):
-    /// the target frame is made again at the new side.
-    pub fn set_view(&mut self, image_side: usize, measure: Measure) -> PyResult<()> {
+    /// Adopts the camera (frame side, blur) and measure a configuration chose (`--set
+    /// system.image_side=…`): the target frame is made again at the new side.
+    pub fn set_view(&mut self, configured: &SystemSpec) -> PyResult<()> {
+        let image_side = configured.image_side;
         if image_side != self.spec.image_side {
             self.target = Python::attach(|py| {
                 frame_of(self.target_image.bind(py), image_side, "the target image")
             })?;
             self.spec.image_side = image_side;
         }
-        self.spec.measure = measure;
+        self.spec.measure = configured.measure.clone();
+        self.spec.frame_blur = configured.frame_blur;
         Ok(())
     }
 

@@ -7,9 +7,9 @@ use std::path::PathBuf;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use p2t::env::{Env, SystemSpec};
-use p2t::learn::{summary_table, LearnConfig, RunDir, RunState, CONFIG_FILE};
-use p2t::runs::open_or_continue;
+use p2t::env::Env;
+use p2t::runs::{default_run_dir, summary_table, RunFolder};
+use p2t::settings::{assemble, LearnConfig, Request, SystemSource};
 
 use crate::errors::{to_py, to_py_in, ErrorSlot};
 use crate::gym_env::{GymEnv, Target, View};
@@ -19,27 +19,30 @@ use crate::observer::{write_line, PyObserver};
 const DEFAULT_SIDE: usize = 40;
 
 /// Learns `env` from its frames: see the Python `p2t.learn` for the arguments. Returns the
-/// run's summary (as `summary.json` holds it) and its table; with `dry_run`, checks every
-/// argument, writes nothing and returns `None` (how a study checks its settings before any
-/// run starts). `label` names the run in progress lines (default `seed N`).
+/// run's summary (as `summary.json` holds it), its table and its folder (`out`, or the
+/// default folder named after the system and the run's seed); with `dry_run`, checks every
+/// argument, writes nothing and returns the configuration the run would have, as its
+/// `config.toml` (how a study checks its settings before any run starts). `label` names the
+/// run in progress lines (default `seed N`).
 #[pyfunction]
-#[pyo3(signature = (env, *, out, target, frame_skip, seed, trials=None, dt=None, success_at=None, overrides=Vec::new(), quiet=false, label=None, dry_run=false))]
+#[pyo3(signature = (env, *, out, target, frame_skip, seed=None, trials=None, dt=None, success_at=None, frame_blur=0.0, overrides=Vec::new(), quiet=false, label=None, dry_run=false))]
 #[allow(clippy::too_many_arguments)]
 pub fn learn(
     py: Python<'_>,
     env: &Bound<'_, PyAny>,
-    out: PathBuf,
+    out: Option<PathBuf>,
     target: &Bound<'_, PyAny>,
     frame_skip: usize,
-    seed: u64,
+    seed: Option<u64>,
     trials: Option<usize>,
     dt: Option<f64>,
     success_at: Option<f64>,
+    frame_blur: f32,
     overrides: Vec<String>,
     quiet: bool,
     label: Option<String>,
     dry_run: bool,
-) -> PyResult<Option<(Py<PyAny>, String)>> {
+) -> PyResult<Py<PyAny>> {
     let errors = ErrorSlot::default();
     let view = View {
         frame_skip,
@@ -47,27 +50,38 @@ pub fn learn(
         dt,
         decision_dt: None,
         success_at,
+        frame_blur,
     };
     let mut gym = GymEnv::new(env, target_of(target), &view, errors.clone())?;
-    let fresh = fresh_config(&gym, seed, trials, &overrides)?;
-    gym.set_view(fresh.system.image_side, fresh.system.measure.clone())?;
-    check_time_limit(&fresh, gym.max_episode_steps())?;
+    let fresh = assemble(&Request {
+        overrides: &overrides,
+        seed,
+        trials,
+        ..Request::new(SystemSource::Episodic {
+            spec: gym.spec().clone(),
+            time_limit: gym.max_episode_steps(),
+        })
+    })
+    .map_err(to_py)?;
+    gym.set_view(&fresh.system)?;
     if dry_run {
-        return Ok(None);
+        let text = p2t::config::to_toml(&fresh).map_err(to_py)?;
+        return Ok(text.into_pyobject(py)?.into_any().unbind());
     }
+    let out = out.unwrap_or_else(|| default_run_dir(&fresh.system.name, fresh.seed));
     // Everything is checked: only now is the folder created or opened.
-    let opened = open_or_continue(&out, fresh, trials.is_some()).map_err(to_py)?;
-    let label = label.unwrap_or_else(|| format!("seed {seed}"));
-    run_loop(
+    let opened = RunFolder::open_or_continue(&out, fresh, trials.is_some()).map_err(to_py)?;
+    let label = label.unwrap_or_else(|| format!("seed {}", opened.config.seed));
+    let (summary, table) = run_loop(
         py,
         gym,
-        &opened.run,
+        &opened.folder,
         &opened.config,
         opened.continued,
         (quiet, label),
         errors,
-    )
-    .map(Some)
+    )?;
+    Ok((summary, table, out).into_pyobject(py)?.into_any().unbind())
 }
 
 /// Continues the run in `out` on `env`, the environment it records, made again, with the
@@ -83,9 +97,10 @@ pub fn resume(
     quiet: bool,
 ) -> PyResult<(Py<PyAny>, String)> {
     let errors = ErrorSlot::default();
-    let run = RunDir::open(&out, CONFIG_FILE).map_err(to_py)?;
-    let mut config =
-        RunState::saved_config(&run).map_err(|e| to_py_in(&out.display().to_string(), e))?;
+    let run = RunFolder::open(&out).map_err(to_py)?;
+    let mut config = run
+        .saved_config()
+        .map_err(|e| to_py_in(&out.display().to_string(), e))?;
     if let Some(trials) = trials {
         config.trials = trials;
         config.validate().map_err(to_py)?;
@@ -98,9 +113,10 @@ pub fn resume(
         dt: None,
         decision_dt: Some(system.dt),
         success_at: system.measure.threshold(),
+        frame_blur: system.frame_blur,
     };
-    let gym = GymEnv::new(env, target_of(target), &view, errors.clone())?;
-    check_time_limit(&config, gym.max_episode_steps())?;
+    let mut gym = GymEnv::new(env, target_of(target), &view, errors.clone())?;
+    gym.set_view(system)?;
     let label = format!("seed {}", config.seed);
     run_loop(py, gym, &run, &config, true, (quiet, label), errors)
 }
@@ -119,7 +135,7 @@ fn target_of<'py>(target: &Bound<'py, PyAny>) -> Target<'py> {
 fn run_loop(
     py: Python<'_>,
     mut gym: GymEnv,
-    run: &RunDir,
+    run: &RunFolder,
     config: &LearnConfig,
     resumed: bool,
     (quiet, label): (bool, String),
@@ -150,12 +166,12 @@ fn run_loop(
 /// `None` for a folder that holds no run: how a run is recreated to be continued.
 #[pyfunction]
 pub fn saved_system(py: Python<'_>, out: PathBuf) -> PyResult<Option<Py<PyAny>>> {
-    if !out.join(CONFIG_FILE).is_file() {
+    if !RunFolder::holds_run(&out) {
         return Ok(None);
     }
-    let run = RunDir::open(&out, CONFIG_FILE).map_err(to_py)?;
-    let config =
-        RunState::saved_config(&run).map_err(|e| to_py_in(&out.display().to_string(), e))?;
+    let config = RunFolder::open(&out)
+        .and_then(|run| run.saved_config())
+        .map_err(|e| to_py_in(&out.display().to_string(), e))?;
     let json = serde_json::to_string(&config.system)
         .map_err(|e| PyValueError::new_err(format!("cannot read the system: {e}")))?;
     Ok(Some(
@@ -163,70 +179,8 @@ pub fn saved_system(py: Python<'_>, out: PathBuf) -> PyResult<Option<Py<PyAny>>>
     ))
 }
 
-/// The learner's defaults for a Gymnasium environment
-/// ([`LearnConfig::for_episodic_system`]: the general learner with the environment's own
-/// episodes), then `overrides`, then `trials`.
-fn fresh_config(
-    gym: &GymEnv,
-    seed: u64,
-    trials: Option<usize>,
-    overrides: &[String],
-) -> PyResult<LearnConfig> {
-    let spec = gym.spec();
-    let mut config =
-        LearnConfig::for_episodic_system(spec.clone(), gym.max_episode_steps()).map_err(to_py)?;
-    config.seed = seed;
-    let mut config = p2t::config::apply_overrides(&config, overrides).map_err(to_py)?;
-    if let Some(trials) = trials {
-        config.trials = trials;
-    }
-    config.validate().map_err(to_py)?;
-    check_system_fields(spec, &config.system)?;
-    Ok(config)
-}
-
-/// A Gymnasium environment's spec follows from the environment: only the frame side and the
-/// measure may be configured.
-fn check_system_fields(spec: &SystemSpec, configured: &SystemSpec) -> PyResult<()> {
-    let expected = SystemSpec {
-        image_side: configured.image_side,
-        measure: configured.measure.clone(),
-        ..spec.clone()
-    };
-    match expected.first_difference(configured) {
-        None => Ok(()),
-        Some(field) => Err(PyValueError::new_err(format!(
-            "system.{field} follows from the environment and cannot be set; of the system only \
-             image_side and measure can"
-        ))),
-    }
-}
-
-/// Refuses episodes longer than the environment's time limit, before anything is run.
-fn check_time_limit(config: &LearnConfig, limit: Option<usize>) -> PyResult<()> {
-    let Some(limit) = limit else {
-        return Ok(());
-    };
-    let skip = config.system.steps_per_decision;
-    for (key, decisions) in [
-        ("episode_steps", config.episode_steps),
-        ("test_steps", config.test_steps),
-    ] {
-        if decisions * skip > limit {
-            return Err(PyValueError::new_err(format!(
-                "{key} = {decisions} decisions × frame_skip {skip} = {} steps exceed {}'s time \
-                 limit of {limit} steps (max_episode_steps): set {key} to at most {}",
-                decisions * skip,
-                config.system.name,
-                limit / skip
-            )));
-        }
-    }
-    Ok(())
-}
-
 /// The summaries of finished run folders, in the order of their seeds.
-fn read_summaries(runs: &[PathBuf]) -> PyResult<Vec<p2t::learn::Summary>> {
+fn read_summaries(runs: &[PathBuf]) -> PyResult<Vec<p2t::runs::Summary>> {
     let mut summaries = Vec::with_capacity(runs.len());
     for run in runs {
         let summary = p2t::runs::read_summary(run)

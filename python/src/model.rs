@@ -10,7 +10,8 @@ use pyo3::prelude::*;
 
 use p2t::control::NmpcConfig;
 use p2t::ddm::Ddm;
-use p2t::learn::{ModelSource, PixelController};
+use p2t::learn::PixelController;
+use p2t::runs::ModelSource;
 
 use crate::errors::{to_py, to_py_in};
 use crate::images::frame_of;

@@ -5,8 +5,8 @@
 use pyo3::exceptions::PyException;
 use pyo3::prelude::*;
 
-use p2t::cli::{LineSink, ProgressDisplay, RunProgress};
 use p2t::learn::{Event, Observer, Quiet};
+use p2t::progress::{LineSink, ProgressDisplay, RunProgress};
 
 use crate::errors::ErrorSlot;
 

@@ -40,8 +40,8 @@ fn base_json(base: &Base) -> serde_json::Value {
 }
 
 /// The plan of the study file `path` in the folder `out`, checked, with nothing written: its
-/// systems' names, settings and runs, each run with its system, folder, trials and state
-/// (`new`, `partial`, `done`).
+/// systems' names, settings and runs, each run with its system, folder, trials, state
+/// (`new`, `partial`, `done`) and, for a preset, its configuration (`config.toml`'s text).
 #[pyfunction]
 pub fn study_plan(py: Python<'_>, path: PathBuf, out: PathBuf) -> PyResult<Py<PyAny>> {
     let (_, study) = read_study(&path)?;
@@ -54,7 +54,19 @@ pub fn study_plan(py: Python<'_>, path: PathBuf, out: PathBuf) -> PyResult<Py<Py
             RunStatus::Partial { .. } => "partial",
             RunStatus::Done => "done",
         };
+        // A preset run's configuration, as `p2t learn --dry-run` prints it; a Gymnasium
+        // environment's is made in Python, where the environment is (`p2t.learn`).
+        let config = match setting.base {
+            Base::Preset(_) => Some(
+                study
+                    .preset_config(setting, run.seed)
+                    .and_then(|c| p2t::config::to_toml(&c))
+                    .map_err(to_py)?,
+            ),
+            Base::Gymnasium { .. } => None,
+        };
         runs.push(serde_json::json!({
+            "config": config,
             "setting": run.setting,
             "seed": run.seed,
             "dir": run.dir,

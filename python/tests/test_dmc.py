@@ -51,4 +51,4 @@ def test_a_dm_control_task_is_learned_and_continued_from_its_id(tmp_path: Path) 
     rows = list(csv.DictReader(open(out / "trials.csv")))
     assert len(rows) == 2
     # The camera's thin pole: its frames are blurred before PCA.
-    assert "\npca_blur = 16.0\n" in (out / "config.toml").read_text()
+    assert "\nframe_blur = 16.0\n" in (out / "config.toml").read_text()

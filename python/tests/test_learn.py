@@ -6,6 +6,8 @@ from __future__ import annotations
 import csv
 import io
 import json
+import os
+import re
 import signal
 import subprocess
 import sys
@@ -198,7 +200,7 @@ def test_pendulum_v1_is_learned_by_the_general_learner(tiny_run: p2t.Run) -> Non
     # The general learner's settings apply where the caller sets nothing ...
     for line in ["explore_hold = 5", "pca_include_target = true", "horizon = 8",
                  "multi_start = true", "samples = 256", "sample_hold = 2", "lr = 0.001\n",
-                 'model_choice = "better-episodes"', "pca_blur = 0.0"]:
+                 'model_choice = "better-episodes"', "frame_blur = 0.0"]:
         assert f"\n{line}" in config, line
     # ... and the caller's own overrides win (TINY sets both of these).
     assert "\nmax_steps = 60\n" in config and "\ninit_probe_steps = 20\n" in config
@@ -259,3 +261,50 @@ def test_a_run_stops_at_sigterm(tmp_path: Path) -> None:
     assert child.poll() is None, "the run ended before it was signalled"
     child.send_signal(signal.SIGTERM)
     assert child.wait(timeout=5) == -signal.SIGTERM
+
+
+def _cli_binary() -> Path:
+    """The `p2t` command as scripts/test builds it (`cargo test --release` builds it first)."""
+    target = Path(os.environ.get("CARGO_TARGET_DIR", "target"))
+    binary = (Path(__file__).resolve().parents[2] / target / "release" / "p2t")
+    assert binary.is_file(), f"build the command first: cargo build --release ({binary})"
+    return binary
+
+
+def _setting(config: str, key: str) -> str:
+    """The value of a top-level `key = value` line of a config.toml text, or of `section.key`."""
+    section, _, name = key.rpartition(".")
+    block = config if not section else config.split(f"\n[{section}]\n", 1)[1].split("\n[", 1)[0]
+    return re.search(rf"^{re.escape(name)} = (.*)$", block, re.M).group(1)
+
+
+def test_the_command_line_python_and_a_study_put_settings_together_alike(tmp_path: Path) -> None:
+    """One precedence for every front end: the defaults, then a file, then the overrides,
+    then the explicit arguments, so `--seed 1 --set seed=5` learns seed 1 everywhere."""
+    sets = ["seed=5", "trials=4", "nmpc.horizon=8"]
+    study = tmp_path / "study.toml"
+
+    # A preset: the command line and a study of it.
+    cli = subprocess.run(
+        [str(_cli_binary()), "learn", "--env", "pendulum", "--seed", "1", "--trials", "2",
+         *[arg for s in sets for arg in ("--set", s)], "--dry-run"],
+        capture_output=True, text=True, check=True,
+    ).stdout
+    study.write_text(f'env = "pendulum"\nseeds = "1"\ntrials = 2\nset = {sets!r}\n'
+                     '[[setting]]\nname = "a"\n'.replace("'", '"'))
+    plan = p2t._p2t.study_plan(str(study), str(tmp_path / "preset-study"))
+    assert plan["runs"][0]["config"] == cli
+    assert [_setting(cli, k) for k in ["seed", "trials", "nmpc.horizon"]] == ["1", "2", "8"]
+
+    # A Gymnasium environment: Python's p2t.learn and a study of it, which runs p2t.learn.
+    python = p2t.learn("Pendulum-v1", seed=1, trials=2, overrides=sets, dry_run=True)
+    study.write_text(study.read_text().replace('env = "pendulum"', 'gymnasium = "Pendulum-v1"'))
+    plan = p2t._p2t.study_plan(str(study), str(tmp_path / "gym-study"))
+    from p2t.studying import learn_arguments
+
+    in_study = p2t.learn("Pendulum-v1", **learn_arguments(plan["runs"][0]), dry_run=True)
+    assert in_study == python
+    assert [_setting(python, k) for k in ["seed", "trials", "nmpc.horizon"]] == ["1", "2", "8"]
+    # Without an explicit seed, the override is the highest layer that names one.
+    assert _setting(p2t.learn("Pendulum-v1", overrides=sets, dry_run=True), "seed") == "5"
+    assert not (tmp_path / "gym-study").exists(), "a dry run writes nothing"

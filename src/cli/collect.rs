@@ -6,8 +6,8 @@ use anyhow::Result;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::data::{collect_random_held, Dataset};
-use crate::env::make_env;
+use p2t::data::{collect_random_held, Dataset};
+use p2t::env::make_env;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -40,7 +40,7 @@ pub fn run(args: Args) -> Result<()> {
     }
     let mut env = make_env(&config)?;
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
-    let mut start = crate::learn::Stream::Start.rng(args.seed, 0, 0);
+    let mut start = p2t::learn::Stream::Start.rng(args.seed, 0, 0);
     let mut dataset = Dataset::for_env(env.as_ref(), args.seed)?;
     dataset.extend(collect_random_held(
         env.as_mut(),

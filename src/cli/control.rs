@@ -7,14 +7,13 @@ use anyhow::{bail, Context, Result};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::control::{oracle_episode, NmpcConfig, SolveReport};
-use crate::data::episode_csv;
-use crate::ddm::Ddm;
-use crate::env::{make_env, Env, Measure, Renderer};
-use crate::learn::{
-    controlled_episode, greedy_controller, median, score_episodes, ModelSource, Stream,
-};
-use crate::report::{write_gif, GifFrame};
+use p2t::control::{oracle_episode, NmpcConfig, SolveReport};
+use p2t::data::episode_csv;
+use p2t::ddm::Ddm;
+use p2t::env::{make_env, Env, Measure, Renderer};
+use p2t::learn::{controlled_episode, greedy_controller, median, score_episodes, Stream};
+use p2t::report::{write_gif, GifFrame};
+use p2t::runs::ModelSource;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -109,7 +108,7 @@ pub fn run(args: Args) -> Result<()> {
 /// simulator's own dynamics, so that it checks the controller `p2t learn` would run.
 fn oracle(args: &Args) -> Result<(String, NmpcConfig, Outcome)> {
     let (preset, env) = super::env_config(args.env.as_deref().unwrap_or("pendulum"))?;
-    let nmpc = nmpc_config(&crate::learn::preset_nmpc(preset), &args.set)?;
+    let nmpc = nmpc_config(&p2t::settings::preset_nmpc(preset), &args.set)?;
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
     let episode = oracle_episode(&env, &nmpc, args.steps as usize, &mut rng)
         .with_context(|| format!("oracle NMPC on {preset}"))?;
@@ -144,17 +143,17 @@ fn learned(args: &Args, model: &Path) -> Result<(String, NmpcConfig, Outcome)> {
         .with_context(|| format!("loading the model in {}", source.checkpoint.display()))?;
     // Without a run's own settings, the preset's learner settings (the library's for a
     // system made outside p2t).
-    let preset_nmpc = |spec: &crate::env::SystemSpec| match spec.preset_parts() {
-        Ok((preset, _)) => crate::learn::preset_nmpc(preset),
+    let preset_nmpc = |spec: &p2t::env::SystemSpec| match spec.preset_parts() {
+        Ok((preset, _)) => p2t::settings::preset_nmpc(preset),
         Err(_) => NmpcConfig::default(),
     };
     let (mut env, base_nmpc) = match (&args.env, &source.run_config) {
         (Some(name), _) => {
             let (preset, config) = super::env_config(name)?;
-            (make_env(&config)?, crate::learn::preset_nmpc(preset))
+            (make_env(&config)?, p2t::settings::preset_nmpc(preset))
         }
-        (None, Some(run)) => (crate::env::make(&run.system)?, run.nmpc.clone()),
-        (None, None) => (crate::env::make(ddm.system())?, preset_nmpc(ddm.system())),
+        (None, Some(run)) => (p2t::env::make(&run.system)?, run.nmpc.clone()),
+        (None, None) => (p2t::env::make(ddm.system())?, preset_nmpc(ddm.system())),
     };
     check_model_fits(&ddm, env.as_ref())?;
     let nmpc = nmpc_config(&base_nmpc, &args.set)?;

@@ -2,7 +2,7 @@
 
 use anyhow::Result;
 
-use crate::learn::ModelChoiceRule;
+use p2t::settings::ModelChoiceRule;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -44,7 +44,7 @@ pub fn run(args: Args) -> Result<()> {
         "image         {0}×{0} grayscale, values in [0, 1]",
         c.image_side
     );
-    let ddm = crate::learn::paper_ddm(preset);
+    let ddm = p2t::settings::paper_ddm(preset);
     let widths = |s: &[usize]| {
         s.iter()
             .map(|w| w.to_string())
@@ -59,14 +59,14 @@ pub fn run(args: Args) -> Result<()> {
         widths(&ddm.predictor_sizes(c.links))
     );
     let origin = match preset {
-        crate::env::Preset::CartpoleSwingup => "p2t's architecture for the cart-pole",
+        p2t::env::Preset::CartpoleSwingup => "p2t's architecture for the cart-pole",
         _ => "the paper's architecture",
     };
     println!(
         "parameters    {} ({origin}; trainable, PCA excluded)",
         ddm.n_params(c.links)
     );
-    let learn = crate::learn::LearnConfig::for_preset(preset);
+    let learn = p2t::settings::LearnConfig::for_preset(preset);
     println!(
         "measure       {}, success {}",
         learn.system.measure.label(),
@@ -89,7 +89,7 @@ pub fn run(args: Args) -> Result<()> {
     println!("training      {}", training_budget(&learn.train));
     println!(
         "matmul        {}",
-        crate::nn::MatmulKernels::in_use().describe()
+        p2t::nn::MatmulKernels::in_use().describe()
     );
     println!(
         "controller    NMPC over K = {} periods ({} s), λ = {}, at most {} L-BFGS-B iterations per solve",
@@ -124,7 +124,7 @@ pub fn run(args: Args) -> Result<()> {
 }
 
 /// A trial's training in words: its steps, step size and initialisation probes.
-fn training_budget(train: &crate::ddm::TrainConfig) -> String {
+fn training_budget(train: &p2t::ddm::TrainConfig) -> String {
     let step_size = if train.lr_final < 1.0 {
         format!(
             "{:e} falling to {} of it along a half cosine",

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
 
-use crate::ddm::{latent_sweep, principal_plane, winding_number, Ddm};
+use p2t::ddm::{latent_sweep, principal_plane, winding_number, Ddm};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -28,8 +28,8 @@ pub fn run(args: Args) -> Result<()> {
         bail!("--points must be at least 3");
     }
     let env = match &args.env {
-        Some(name) => crate::env::make_env(&super::env_config(name)?.1)?,
-        None => crate::env::make(ddm.system())
+        Some(name) => p2t::env::make_env(&super::env_config(name)?.1)?,
+        None => p2t::env::make(ddm.system())
             .context("pass --env for a preset whose camera renders the turn")?,
     };
     let links = env.n_links();
@@ -38,8 +38,8 @@ pub fn run(args: Args) -> Result<()> {
     }
     let sweeps = (0..links)
         .map(|link| latent_sweep(&ddm, env.as_ref(), link, args.points))
-        .collect::<crate::Result<Vec<_>>>()?;
-    crate::report::write_latent_figure(&args.out, &sweeps, links)?;
+        .collect::<p2t::Result<Vec<_>>>()?;
+    p2t::report::write_latent_figure(&args.out, &sweeps, links)?;
     let plane = if ddm.z_dim() > 2 {
         " in its principal plane"
     } else {

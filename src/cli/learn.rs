@@ -4,12 +4,13 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 
-use super::{ProgressDisplay, RunProgress};
-use crate::env::Preset;
-use crate::learn::{learn, LearnConfig, Learner, RunDir, RunState, Summary, CONFIG_FILE};
-use crate::runs::{
-    default_run_dir, default_seeds_dir, on_workers, open_or_continue, parse_seeds, seed_table,
+use p2t::env::Preset;
+use p2t::learn::learn;
+use p2t::progress::{ProgressDisplay, RunProgress};
+use p2t::runs::{
+    default_run_dir, default_seeds_dir, on_workers, parse_seeds, seed_table, RunFolder, Summary,
 };
+use p2t::settings::{assemble, preset_named_in, LearnConfig, Request, SystemSource};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -46,6 +47,10 @@ pub struct Args {
     /// that many trials).
     #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["env", "seed", "seeds", "out"])]
     pub resume: Option<PathBuf>,
+    /// Check the arguments and print the configuration the run would have (its config.toml);
+    /// write nothing.
+    #[arg(long, conflicts_with = "resume")]
+    pub dry_run: bool,
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -53,6 +58,10 @@ pub fn run(args: Args) -> Result<()> {
         return resume(dir, args.trials);
     }
     let config = resolve_config(&args)?;
+    if args.dry_run {
+        print!("{}", p2t::config::to_toml(&config)?);
+        return Ok(());
+    }
     let trials_given = args.trials.is_some();
     match &args.seeds {
         Some(text) => run_seeds(
@@ -66,8 +75,8 @@ pub fn run(args: Args) -> Result<()> {
                 .out
                 .clone()
                 .unwrap_or_else(|| default_run_dir(&config.system.name, config.seed));
-            let mut env = crate::env::make(&config.system)?;
-            let opened = open_or_continue(&out, config, trials_given)?;
+            let mut env = p2t::env::make(&config.system)?;
+            let opened = RunFolder::open_or_continue(&out, config, trials_given)?;
             let verb = if opened.continued {
                 "continuing"
             } else {
@@ -79,13 +88,13 @@ pub fn run(args: Args) -> Result<()> {
                 opened.config.seed,
                 out.display()
             );
-            learn_one(&opened.config, &opened.run, env.as_mut())
+            learn_one(&opened.config, &opened.folder, env.as_mut())
         }
     }
 }
 
 /// One run in the foreground, with progress, then its table.
-fn learn_one(config: &LearnConfig, run: &RunDir, env: &mut dyn crate::env::Env) -> Result<()> {
+fn learn_one(config: &LearnConfig, run: &RunFolder, env: &mut dyn p2t::env::Env) -> Result<()> {
     let mut progress = RunProgress::new(format!("seed {}", config.seed), ProgressDisplay::auto());
     let summary = learn(config, run, env, &mut progress);
     drop(progress); // the bars leave the terminal before the table is printed
@@ -94,95 +103,41 @@ fn learn_one(config: &LearnConfig, run: &RunDir, env: &mut dyn crate::env::Env) 
     Ok(())
 }
 
-/// The preset's defaults, then the config file, then `--set`, then the explicit flags.
+/// The run's settings from the arguments, in the one precedence of every front end
+/// ([`p2t::settings`]): the preset's defaults, then the config file, then `--set`, then
+/// `--seed` and `--trials`.
 fn resolve_config(args: &Args) -> Result<LearnConfig> {
     let preset: Preset = match (&args.env, &args.config) {
         (Some(name), _) => name.parse()?,
-        (None, Some(path)) => preset_of_file(path)?.unwrap_or(Preset::Pendulum),
+        (None, Some(path)) => preset_named_in(path)?.unwrap_or(Preset::Pendulum),
         (None, None) => Preset::Pendulum,
     };
-    let learner: Learner = args.learner.parse()?;
-    let mut sets = Vec::new();
-    if let Some(path) = &args.config {
-        let mut table: toml::Table = crate::config::read_toml(path)?;
-        table.remove("preset");
-        sets = flatten("", &toml::Value::Table(table));
-        // The file's own errors name the file.
-        LearnConfig::for_preset_with(preset, learner, &sets)
-            .with_context(|| format!("{}", path.display()))?;
-    }
-    sets.extend(args.overrides.iter().cloned());
-    let mut config = LearnConfig::for_preset_with(preset, learner, &sets)?;
-    if let Some(seed) = args.seed {
-        config.seed = seed;
-    }
-    if let Some(trials) = args.trials {
-        config.trials = trials;
-    }
-    config.validate()?;
-    Ok(config)
-}
-
-/// The preset a config file names (`preset = "…"`, or the name of its `[system]`), so its
-/// defaults apply beneath the file's values.
-fn preset_of_file(path: &Path) -> Result<Option<Preset>> {
-    let table: toml::Table = crate::config::read_toml(path)?;
-    let system = table.get("system").and_then(toml::Value::as_table);
-    if let Some(system) = system {
-        let maker = system.get("maker").and_then(toml::Value::as_str);
-        if maker.is_some_and(|m| m != crate::env::PRESET_MAKER) {
-            bail!(
-                "{}: its system was made by {}, not by p2t; run it from the program that \
-                 defines it",
-                path.display(),
-                maker.unwrap_or_default()
-            );
-        }
-    }
-    let name = table
-        .get("preset")
-        .or_else(|| system.and_then(|s| s.get("name")));
-    match name {
-        Some(toml::Value::String(name)) => Ok(Some(name.parse()?)),
-        Some(_) => bail!("{}: the preset's name must be a string", path.display()),
-        None => Ok(None),
-    }
-}
-
-/// A TOML tree as `key=value` overrides, so a partial file changes only what it names.
-fn flatten(prefix: &str, value: &toml::Value) -> Vec<String> {
-    match value {
-        toml::Value::Table(t) => t
-            .iter()
-            .flat_map(|(k, v)| {
-                let key = if prefix.is_empty() {
-                    k.clone()
-                } else {
-                    format!("{prefix}.{k}")
-                };
-                flatten(&key, v)
-            })
-            .collect(),
-        leaf => vec![format!("{prefix}={leaf}")],
-    }
+    Ok(assemble(&Request {
+        learner: Some(args.learner.parse()?),
+        file: args.config.as_deref(),
+        overrides: &args.overrides,
+        seed: args.seed,
+        trials: args.trials,
+        ..Request::new(SystemSource::Preset(preset))
+    })?)
 }
 
 fn resume(dir: &Path, trials: Option<usize>) -> Result<()> {
-    let run = RunDir::open(dir, CONFIG_FILE)?;
-    let mut config = RunState::saved_config(&run)?;
+    let run = RunFolder::open(dir)?;
+    let mut config = run.saved_config()?;
     if let Some(trials) = trials {
         config.trials = trials;
         config.validate()?;
     }
     let mut env =
-        crate::env::make(&config.system).with_context(|| format!("resuming {}", dir.display()))?;
+        p2t::env::make(&config.system).with_context(|| format!("resuming {}", dir.display()))?;
     eprintln!("p2t learn: resuming {}", dir.display());
     learn_one(&config, &run, env.as_mut())
 }
 
 /// Runs each seed in its own sub-folder `seed-N`, as many at a time as there are cores, then
 /// writes `aggregate.json` and `learning_curves.png` in the parent folder. A seed whose folder
-/// holds its run already continues it (the rule of [`crate::runs`]).
+/// holds its run already continues it (the rule of [`p2t::runs`]).
 fn run_seeds(
     config: LearnConfig,
     seeds: &[u64],
@@ -198,7 +153,7 @@ fn run_seeds(
         .min(seeds.len());
     // Each seed makes its own system; making one now refuses a system p2t cannot recreate
     // before any folder is written.
-    crate::env::make(&config.system)?;
+    p2t::env::make(&config.system)?;
     eprintln!(
         "p2t learn: {} seeds {:?} on {workers} core(s) -> {}",
         config.system,
@@ -212,17 +167,21 @@ fn run_seeds(
         // One core per seed: splitting each minibatch as well would only
         // oversubscribe the cores (results are identical either way).
         seed_config.train.parallel = workers == 1 && config.train.parallel;
-        let result = open_or_continue(&out.join(format!("seed-{seed}")), seed_config, trials_given)
-            .and_then(|opened| {
-                let mut env = crate::env::make(&opened.config.system)?;
-                learn(
-                    &opened.config,
-                    &opened.run,
-                    env.as_mut(),
-                    &mut RunProgress::new(format!("seed {seed}"), display.clone()),
-                )
-            })
-            .map_err(anyhow::Error::from);
+        let result = RunFolder::open_or_continue(
+            &out.join(format!("seed-{seed}")),
+            seed_config,
+            trials_given,
+        )
+        .and_then(|opened| {
+            let mut env = p2t::env::make(&opened.config.system)?;
+            learn(
+                &opened.config,
+                &opened.folder,
+                env.as_mut(),
+                &mut RunProgress::new(format!("seed {seed}"), display.clone()),
+            )
+        })
+        .map_err(anyhow::Error::from);
         (seed, result)
     });
     let mut summaries = Vec::new();
@@ -236,7 +195,7 @@ fn run_seeds(
     if summaries.is_empty() {
         bail!("every seed failed");
     }
-    crate::learn::write_seeds_report(&out, &summaries, &[])?;
+    p2t::learn::write_seeds_report(&out, &summaries, &[])?;
     print_seed_table(&summaries, &out);
     if summaries.len() < seeds.len() {
         bail!(
@@ -251,7 +210,7 @@ fn run_seeds(
 fn print_summary(summary: &Summary, out: &Path) {
     println!(
         "{}; results in {}",
-        crate::learn::summary_table(summary),
+        p2t::runs::summary_table(summary),
         out.display()
     );
 }

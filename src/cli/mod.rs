@@ -7,18 +7,15 @@ mod info;
 mod latent;
 mod learn;
 mod predict;
-mod progress;
 mod render;
 mod simulate;
 mod study;
 mod train;
 
-pub use progress::{LineSink, ProgressDisplay, RunProgress};
-
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 
-use crate::env::{EnvConfig, Preset};
+use p2t::env::{EnvConfig, Preset};
 
 /// p2t — pixels to torques: learn a feedback controller from camera images alone.
 #[derive(Debug, Parser)]

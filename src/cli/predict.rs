@@ -5,9 +5,9 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Result};
 
-use crate::data::Dataset;
-use crate::ddm::Ddm;
-use crate::report::{most_motion, write_dataset_prediction};
+use p2t::data::Dataset;
+use p2t::ddm::Ddm;
+use p2t::report::{most_motion, write_dataset_prediction};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {

@@ -4,9 +4,9 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Result};
 
-use crate::data::{parse_number_list, Trajectory};
-use crate::env::Renderer;
-use crate::report::{write_gif, write_gray_png, GifFrame};
+use p2t::data::{parse_number_list, Trajectory};
+use p2t::env::Renderer;
+use p2t::report::{write_gif, write_gray_png, GifFrame};
 
 #[derive(Debug, clap::Args)]
 #[command(group(clap::ArgGroup::new("source").required(true).args(["angles", "trajectory"])))]

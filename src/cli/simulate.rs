@@ -4,8 +4,8 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 
-use crate::data::{parse_number_list, read_controls_csv, Trajectory};
-use crate::env::make_env;
+use p2t::data::{parse_number_list, read_controls_csv, Trajectory};
+use p2t::env::make_env;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {

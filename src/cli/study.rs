@@ -6,9 +6,9 @@ use std::process::Command;
 
 use anyhow::{bail, Context, Result};
 
-use super::{ProgressDisplay, RunProgress};
-use crate::learn::Summary;
-use crate::study::{
+use p2t::progress::{ProgressDisplay, RunProgress};
+use p2t::runs::Summary;
+use p2t::study::{
     prepare_folder, run_local, saved_study, write_report, Base, PlannedRun, Study, STUDY_FILE,
 };
 
@@ -102,7 +102,7 @@ pub fn run(args: Args) -> Result<()> {
                 display.clone(),
             ))
         },
-        &|run: &PlannedRun, result: &crate::Result<Summary>, seconds: f64| {
+        &|run: &PlannedRun, result: &p2t::Result<Summary>, seconds: f64| {
             let n = count.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
             eprintln!("{}", finished_line(run, result, seconds, n, total));
         },
@@ -135,7 +135,7 @@ fn count(n: usize, thing: &str) -> String {
 /// One line per finished run, in the order they finish.
 fn finished_line(
     run: &PlannedRun,
-    result: &crate::Result<Summary>,
+    result: &p2t::Result<Summary>,
     seconds: f64,
     n: usize,
     total: usize,

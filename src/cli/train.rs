@@ -7,11 +7,11 @@ use anyhow::{Context, Result};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::config::apply_overrides;
-use crate::data::Dataset;
-use crate::ddm::{train_fresh, Ddm, DdmConfig, EpochReport, LossTerms, TrainConfig};
-use crate::env::Preset;
-use crate::pca::Pca;
+use p2t::config::apply_overrides;
+use p2t::data::Dataset;
+use p2t::ddm::{train_fresh, Ddm, DdmConfig, EpochReport, LossTerms, TrainConfig};
+use p2t::env::Preset;
+use p2t::pca::Pca;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -42,7 +42,7 @@ pub fn run(args: Args) -> Result<()> {
         Err(_) => Preset::Pendulum,
     };
     let defaults = Settings {
-        ddm: crate::learn::paper_ddm(preset),
+        ddm: p2t::settings::paper_ddm(preset),
         train: TrainConfig::default(),
     };
     let Settings {
@@ -53,7 +53,7 @@ pub fn run(args: Args) -> Result<()> {
     train_config.validate()?;
 
     let (d, k) = (data.frame_len(), ddm_config.pca_dim);
-    let pca = Pca::fit_blurred(data.frames(), &[], d, k, ddm_config.pca_blur)
+    let pca = Pca::fit_blurred(data.frames(), &[], d, k, system.frame_blur)
         .with_context(|| format!("fitting the PCA on {}", args.data.display()))?;
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
     let mut ddm = Ddm::new(&ddm_config, pca, system, &mut rng)?;

@@ -6,7 +6,7 @@ use crate::{Error, Result};
 
 /// Reads a controls file: one row per control period, one column per torque, an optional
 /// header line. Every value must be a finite number.
-pub(crate) fn read_controls_csv(path: &Path, n_controls: usize) -> Result<Vec<Vec<f64>>> {
+pub fn read_controls_csv(path: &Path, n_controls: usize) -> Result<Vec<Vec<f64>>> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     let rows = parse_rows(path, &text, n_controls)?;
     if rows.is_empty() {
@@ -80,7 +80,7 @@ pub(crate) fn parse_finite(field: &str) -> std::result::Result<f64, String> {
 }
 
 /// Parses a comma-separated list of finite numbers such as `--init 0.1,0`.
-pub(crate) fn parse_number_list(text: &str, what: &str) -> Result<Vec<f64>> {
+pub fn parse_number_list(text: &str, what: &str) -> Result<Vec<f64>> {
     text.split(',')
         .enumerate()
         .map(|(i, f)| {

@@ -5,9 +5,9 @@ mod dataset;
 pub mod npy;
 mod trajectory;
 
-pub(crate) use csv::{parse_number_list, read_controls_csv};
+pub use csv::{parse_number_list, read_controls_csv};
 pub use dataset::{
     collect_random, collect_random_held, record_episode, Dataset, DatasetMeta, Episode, Triple,
 };
 pub use trajectory::Trajectory;
-pub(crate) use trajectory::{episode_csv, has_cart};
+pub use trajectory::{episode_csv, has_cart};

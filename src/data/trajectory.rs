@@ -64,7 +64,7 @@ impl Trajectory {
     }
 
     /// Absolute link angles at row `i` (for two links: `q1`, `q1 + q2`).
-    pub(crate) fn absolute_angles(&self, i: usize) -> Vec<f64> {
+    pub fn absolute_angles(&self, i: usize) -> Vec<f64> {
         let s = &self.states[i];
         let mut acc = 0.0;
         (0..self.links)
@@ -98,7 +98,7 @@ impl Trajectory {
     }
 
     /// The CSV text: the header, then one row per period boundary.
-    pub(crate) fn to_csv(&self) -> String {
+    pub fn to_csv(&self) -> String {
         let mut out = Trajectory::header(self.links, self.cart);
         out.push('\n');
         for (i, (s, u)) in self.states.iter().zip(&self.controls).enumerate() {
@@ -112,13 +112,13 @@ impl Trajectory {
     }
 
     /// Writes the CSV form to `path`.
-    pub(crate) fn write_csv(&self, path: &Path) -> Result<()> {
+    pub fn write_csv(&self, path: &Path) -> Result<()> {
         std::fs::write(path, self.to_csv()).map_err(|e| Error::io(path, e))
     }
 
     /// Reads a CSV written by [`Trajectory::write_csv`] (or `p2t simulate`); the header decides
     /// the number of links and whether they ride on a cart.
-    pub(crate) fn read_csv(path: &Path) -> Result<Self> {
+    pub fn read_csv(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
         let header = text.lines().next().unwrap_or("").trim();
         const LAYOUTS: [(usize, bool); 3] = [(1, false), (2, false), (1, true)];
@@ -166,7 +166,7 @@ impl Trajectory {
 
 /// Whether a preset's state of `state_dim` values for `links` links holds a cart's two values
 /// after the links' (design §2).
-pub(crate) fn has_cart(links: usize, state_dim: usize) -> bool {
+pub fn has_cart(links: usize, state_dim: usize) -> bool {
     state_dim == state_width(links, true)
 }
 
@@ -182,7 +182,7 @@ fn round_time(t: f64) -> f64 {
 
 /// An episode of any system as CSV: `t`, the true state's values `s1…` (where the system
 /// reports one), the applied inputs `u1…` and the reward of the period that led to the row.
-pub(crate) fn episode_csv(episode: &super::Episode, n_controls: usize, dt: f64) -> String {
+pub fn episode_csv(episode: &super::Episode, n_controls: usize, dt: f64) -> String {
     let rows = episode.len();
     let state_dim = episode.states.len() / rows.max(1);
     let mut out = String::from("t");

@@ -149,8 +149,10 @@ impl Ddm {
             path: path.to_path_buf(),
             message,
         };
-        let meta: ModelMeta =
-            serde_json::from_str(&text).map_err(|e| corrupt(&meta_path, e.to_string()))?;
+        let meta = serde_json::from_str(&text)
+            .map(blur_of_the_camera)
+            .and_then(serde_json::from_value::<ModelMeta>)
+            .map_err(|e| corrupt(&meta_path, e.to_string()))?;
         check_meta(&meta).map_err(|m| corrupt(&meta_path, m))?;
 
         let weights_path = dir.join(WEIGHTS);
@@ -212,7 +214,7 @@ impl Ddm {
             .chunks_exact(8)
             .map(|c| f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]))
             .collect();
-        let blur_gain = if meta.ddm.pca_blur > 0.0 {
+        let blur_gain = if meta.system.frame_blur > 0.0 {
             as_f32(read("pca.blur_gain", &[1], Dtype::F32)?)[0]
         } else {
             1.0
@@ -226,7 +228,7 @@ impl Ddm {
             ));
         }
         let pca = Pca::from_parts(d, mean, components, variance)
-            .with_blur(meta.ddm.pca_blur, blur_gain)
+            .with_blur(meta.system.frame_blur, blur_gain)
             .map_err(in_weights)?;
         Ok(Ddm {
             config: meta.ddm,
@@ -236,6 +238,23 @@ impl Ddm {
             trained_with: meta.train,
         })
     }
+}
+
+/// `model.json` as today's: a model saved before the camera's blur was the system's
+/// (`system.frame_blur`) kept it as `ddm.pca_blur`.
+fn blur_of_the_camera(mut meta: serde_json::Value) -> serde_json::Value {
+    let blur = meta
+        .get_mut("ddm")
+        .and_then(serde_json::Value::as_object_mut)
+        .and_then(|ddm| ddm.remove("pca_blur"));
+    if let (Some(blur), Some(system)) = (
+        blur,
+        meta.get_mut("system")
+            .and_then(serde_json::Value::as_object_mut),
+    ) {
+        system.insert("frame_blur".into(), blur);
+    }
+    meta
 }
 
 /// The checks of `model.json` on its own: version, configurations and derived sizes.

@@ -26,13 +26,6 @@ pub struct DdmConfig {
     /// paper (false: its `(z_{t−1}, z_t, u_t)`), adds `n_u · pred_hidden` weights.
     #[serde(default)]
     pub previous_torque: bool,
-    /// σ in pixels of a Gaussian blur of every frame before PCA (the frames then scaled back
-    /// to their variance); 0 (the paper) for none. Ours: for a rod 1–2 pixels wide the
-    /// distance to the goal frame does not grow with the angle to it, and the learned cost
-    /// inherits that; blurred, it grows (`Pca::fit_blurred`; docs/results.md, "dm_control's
-    /// pendulum swing-up: the ladder").
-    #[serde(default, serialize_with = "crate::config::f32_as_typed")]
-    pub pca_blur: f32,
 }
 
 impl Default for DdmConfig {
@@ -45,7 +38,6 @@ impl Default for DdmConfig {
             hidden: 50,
             pred_hidden: 100,
             previous_torque: false,
-            pca_blur: 0.0,
         }
     }
 }
@@ -63,22 +55,16 @@ impl DdmConfig {
                 return Err(Error::invalid(format!("{name} must be at least 1, got 0")));
             }
         }
-        if !self.pca_blur.is_finite() || self.pca_blur < 0.0 {
-            return Err(Error::invalid(format!(
-                "pca_blur must be 0 or more pixels, got {}",
-                self.pca_blur
-            )));
-        }
         Ok(())
     }
 
     /// Encoder widths `pca_dim × hidden × hidden × z_dim`.
-    pub(crate) fn encoder_sizes(&self) -> [usize; 4] {
+    pub fn encoder_sizes(&self) -> [usize; 4] {
         [self.pca_dim, self.hidden, self.hidden, self.z_dim]
     }
 
     /// Decoder widths `z_dim × hidden × hidden × pca_dim`.
-    pub(crate) fn decoder_sizes(&self) -> [usize; 4] {
+    pub fn decoder_sizes(&self) -> [usize; 4] {
         [self.z_dim, self.hidden, self.hidden, self.pca_dim]
     }
 
@@ -239,7 +225,7 @@ impl TrainConfig {
     }
 
     /// The most Adam steps a cold start takes: every initialisation probe, then `max_steps`.
-    pub(crate) fn cold_start_budget(&self) -> usize {
+    pub fn cold_start_budget(&self) -> usize {
         let probes = if self.init_candidates > 1 {
             self.init_candidates * self.init_probe_steps
         } else {

@@ -62,7 +62,7 @@ pub fn latent_sweep(ddm: &Ddm, env: &dyn Env, link: usize, n: usize) -> Result<L
 /// loop in four dimensions is not drawn, or its winding counted, with crossings that only the
 /// choice of two coordinates made. The directions' signs are arbitrary, and with them the
 /// sign of a winding number.
-pub(crate) fn principal_plane(z: &[Vec<f32>]) -> Vec<Vec<f32>> {
+pub fn principal_plane(z: &[Vec<f32>]) -> Vec<Vec<f32>> {
     let dim = z.first().map_or(0, Vec::len);
     if dim <= 2 || z.len() < 2 {
         return z.to_vec();

@@ -26,7 +26,7 @@ mod train;
 
 pub use config::{DdmConfig, TrainConfig};
 pub use input::PredictorInput;
-pub(crate) use latent::principal_plane;
+pub use latent::principal_plane;
 pub use latent::{latent_sweep, winding_number, LatentSweep};
 pub use loss::{JointLoss, LossOptions, LossTerms, TripleBatch};
 pub use model::{Ddm, DdmNets};

@@ -199,6 +199,14 @@ impl Ddm {
                 pca.input_dim()
             )));
         }
+        if pca.blur() != system.frame_blur {
+            return Err(Error::invalid(format!(
+                "the PCA sees frames blurred by {} pixels, the system's camera by {}: fit it \
+                 with the system's frame_blur",
+                pca.blur(),
+                system.frame_blur
+            )));
+        }
         let nets = DdmNets::orthogonal(config, system.n_controls, rng);
         Ok(Ddm {
             config: config.clone(),
@@ -229,34 +237,9 @@ impl Ddm {
         &self.pca
     }
 
-    /// Replaces the PCA (e.g. refitted on more data) keeping the networks; its shape must
-    /// match. A refit basis may rotate or flip components, so weights trained on the old one
-    /// are a starting point only.
-    pub(crate) fn set_pca(&mut self, pca: Pca) -> Result<()> {
-        if pca.n_components() != self.pca.n_components() || pca.input_dim() != self.pca.input_dim()
-        {
-            return Err(Error::invalid(format!(
-                "a PCA of {}→{} cannot replace one of {}→{}",
-                pca.input_dim(),
-                pca.n_components(),
-                self.pca.input_dim(),
-                self.pca.n_components()
-            )));
-        }
-        self.pca = pca;
-        Ok(())
-    }
-
     /// The three networks.
     pub fn nets(&self) -> &DdmNets {
         &self.nets
-    }
-
-    /// The three networks, mutably, for the crate's own rewrites of their weights (the warm
-    /// start across a PCA refit). Not public: replacing them by networks of another
-    /// configuration would leave the model inconsistent.
-    pub(crate) fn nets_mut(&mut self) -> &mut DdmNets {
-        &mut self.nets
     }
 
     /// The predictor `f_pred`, whose input is `(z_{t−1}, z_t, u_t / u_max)` or, with the
@@ -415,7 +398,6 @@ mod tests {
             hidden: 5,
             pred_hidden: 4,
             previous_torque: false,
-            pca_blur: 0.0,
         };
         let nets = DdmNets::orthogonal(&config, 1, &mut ChaCha8Rng::seed_from_u64(1));
         let [encoder, decoder, predictor] = nets.nets().map(Mlp::clone);

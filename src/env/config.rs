@@ -290,7 +290,7 @@ impl EnvConfig {
 
     /// The state the method starts every episode from: at rest, hanging "down" (the cart at
     /// its mark).
-    pub(crate) fn rest_state(&self) -> Vec<f64> {
+    pub fn rest_state(&self) -> Vec<f64> {
         vec![0.0; self.state_dim()]
     }
 }

@@ -147,8 +147,12 @@ pub trait Env: Send {
 /// Builds p2t's system that `config` describes (an arm of one or two links, or a cart-pole),
 /// named after `preset`.
 pub fn make_arm(preset: Preset, config: &EnvConfig) -> Result<Box<dyn Env>> {
+    arm_of_spec(config, SystemSpec::preset(preset, config)?)
+}
+
+/// The arm of `config`, described by `spec` (its own, perhaps with a camera blur).
+fn arm_of_spec(config: &EnvConfig, spec: SystemSpec) -> Result<Box<dyn Env>> {
     config.validate()?;
-    let spec = SystemSpec::preset(preset, config)?;
     Ok(match (config.links, &config.cart) {
         (_, Some(_)) => Box::new(CartPole::with_spec(config.clone(), spec)?),
         (1, None) => Box::new(Pendulum::with_spec(config.clone(), spec)?),
@@ -166,7 +170,11 @@ pub fn make_env(config: &EnvConfig) -> Result<Box<dyn Env>> {
 /// its `Env` to the loop itself.
 pub fn make(spec: &SystemSpec) -> Result<Box<dyn Env>> {
     let (preset, config) = spec.preset_parts()?;
-    make_arm(preset, &config)
+    let own = SystemSpec {
+        frame_blur: spec.frame_blur,
+        ..SystemSpec::preset(preset, &config)?
+    };
+    arm_of_spec(&config, own)
 }
 
 /// Absolute angle error of each link of `env` to "up", degrees in `[0, 180]` (empty for a

@@ -68,7 +68,7 @@ impl Renderer {
 
     /// The frame for the given absolute link angles with a cart-pole's cart at `cart_position`
     /// metres from the mark (ignored for an arm on a fixed base).
-    pub(crate) fn render_at(&self, absolute_angles: &[f64], cart_position: f64) -> Vec<f32> {
+    pub fn render_at(&self, absolute_angles: &[f64], cart_position: f64) -> Vec<f32> {
         let Some(view) = &self.cart else {
             return render_links(self.side, self.link_px, self.line_width, absolute_angles);
         };

@@ -49,6 +49,14 @@ pub struct SystemSpec {
     pub image_side: usize,
     /// How a test episode is scored, and what counts as success.
     pub measure: Measure,
+    /// Pixels (σ of a Gaussian) by which this camera's frames are blurred before the PCA sees
+    /// them, 0 for none. A camera whose moving parts are 1–2 pixels wide needs it: unblurred,
+    /// frames of such a part at poses that do not overlap are all about equally far apart, and
+    /// the learned cost does not lead to the goal (docs/results.md, "dm_control's pendulum").
+    /// It is the camera's, not the learner's: the PCA is fitted to blurred frames and the model
+    /// choice compares frames blurred the same way, both reading it here (design §3).
+    #[serde(default, serialize_with = "crate::config::f32_as_typed")]
+    pub frame_blur: f32,
     /// Whatever parameters recreate the system (for a preset, its [`EnvConfig`]).
     #[serde(default)]
     pub params: toml::Table,
@@ -71,17 +79,18 @@ impl SystemSpec {
             steps_per_decision: 1,
             image_side: config.image_side,
             measure: Measure::of_config(config),
+            frame_blur: 0.0,
             params,
         })
     }
 
     /// Whether p2t itself can build this system again.
-    pub(crate) fn is_preset(&self) -> bool {
+    pub fn is_preset(&self) -> bool {
         self.maker == PRESET_MAKER
     }
 
     /// For a preset spec: its preset and physics. Errors for an external system.
-    pub(crate) fn preset_parts(&self) -> Result<(Preset, EnvConfig)> {
+    pub fn preset_parts(&self) -> Result<(Preset, EnvConfig)> {
         if !self.is_preset() {
             return Err(Error::CannotRecreate {
                 name: self.name.clone(),
@@ -110,7 +119,10 @@ impl SystemSpec {
             return Ok(self.clone());
         }
         let (preset, config) = self.preset_parts()?;
-        let derived = SystemSpec::preset(preset, &config)?;
+        let derived = SystemSpec {
+            frame_blur: self.frame_blur,
+            ..SystemSpec::preset(preset, &config)?
+        };
         let edited = |field: &str| {
             Error::invalid(format!(
                 "system.{field} of a preset follows from its physics: set system.params.{} instead",
@@ -179,6 +191,12 @@ impl SystemSpec {
         self.measure
             .validate()
             .map_err(|e| Error::invalid(format!("measure.{e}")))?;
+        if !(self.frame_blur.is_finite() && self.frame_blur >= 0.0) {
+            return Err(Error::invalid(format!(
+                "frame_blur must be 0 or more pixels, got {}",
+                self.frame_blur
+            )));
+        }
         if self.is_preset() {
             if self.steps_per_decision != 1 {
                 return Err(Error::invalid(format!(
@@ -211,6 +229,7 @@ impl SystemSpec {
             ),
             ("image_side", self.image_side == other.image_side),
             ("measure", self.measure == other.measure),
+            ("frame_blur", self.frame_blur == other.frame_blur),
             ("params", self.params == other.params),
         ]
         .into_iter()
@@ -270,7 +289,7 @@ impl Measure {
     /// The measure of p2t's system `config`: the angle error for an arm, the pole tip's
     /// distance to its goal for a cart-pole (the angle alone would score a pole balanced at
     /// the end of the rail as a success).
-    pub(crate) fn of_config(config: &EnvConfig) -> Measure {
+    pub fn of_config(config: &EnvConfig) -> Measure {
         if config.cart.is_some() {
             Measure::FinalCost {
                 name: "tip_distance_m".into(),
@@ -324,7 +343,7 @@ impl Measure {
     }
 
     /// The success rule in words, e.g. "< 10°".
-    pub(crate) fn success_rule(&self) -> String {
+    pub fn success_rule(&self) -> String {
         match (self.threshold(), self.lower_is_better()) {
             (Some(t), true) if *self == Measure::AngleError => format!("< {t}°"),
             (Some(t), true) => format!("< {t}"),

@@ -125,11 +125,7 @@ fn decide<R: Rng + ?Sized>(
 
 /// The greedy (ε = 0) controller of a model with the settings `nmpc`: latent NMPC toward
 /// `z_ref`, the target frame's feature.
-pub(crate) fn greedy_controller(
-    nmpc: &NmpcConfig,
-    ddm: &Ddm,
-    z_ref: Vec<f32>,
-) -> Result<NmpcController> {
+pub fn greedy_controller(nmpc: &NmpcConfig, ddm: &Ddm, z_ref: Vec<f32>) -> Result<NmpcController> {
     let mut controller = NmpcController::from_predictor(ddm.predictor(), ddm.u_max(), z_ref, nmpc)?;
     controller.set_epsilon(0.0)?;
     Ok(controller)
@@ -207,7 +203,7 @@ fn check_frame(ddm: &Ddm, frame: &[f32], what: &str) -> Result<()> {
 }
 
 /// The median of `values` (the mean of the middle two of an even count; 0 if empty).
-pub(crate) fn median(values: &[f64]) -> f64 {
+pub fn median(values: &[f64]) -> f64 {
     if values.is_empty() {
         return 0.0;
     }

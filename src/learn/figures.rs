@@ -2,13 +2,13 @@
 //! prediction strip (Fig. 3) and the test GIF; the latent figure (Fig. 4) only where the system
 //! can draw a pose by its link angles. The plotting itself lives in [`crate::report`].
 
-use super::config::LearnConfig;
 use super::episode::ControlledEpisode;
-use super::store::{write_atomic, Aggregate, RunDir, Summary, TrialRecord};
 use crate::data::Dataset;
 use crate::ddm::Ddm;
 use crate::env::{Env, Measure};
 use crate::report::{CurvePoint, StepCurve};
+use crate::runs::{write_atomic, Aggregate, RunFolder, Summary, TrialRecord};
+use crate::settings::LearnConfig;
 use crate::Result;
 use std::path::Path;
 
@@ -123,7 +123,7 @@ pub fn write_seeds_report(
 /// `prediction.png` (paper Fig. 3, from the last recorded episode), `test_trial.gif`, and
 /// `latent.png` (Fig. 4) where `env` can draw poses by link angles.
 pub(crate) fn write_run_figures(
-    run: &RunDir,
+    run: &RunFolder,
     config: &LearnConfig,
     records: &[TrialRecord],
     ddm: &Ddm,

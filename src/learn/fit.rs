@@ -1,26 +1,25 @@
 //! Updating the model with all data so far (Algorithm 1's first step of a trial): PCA on
-//! every frame, then the DDM trained on every triple, from the previous trial's weights or
-//! afresh.
+//! every frame, then the DDM trained afresh on every triple.
 
 use std::time::Instant;
 
-use super::config::LearnConfig;
 use super::observer::{tell, Event, Observer};
-use super::store::{stream_rng, Stream, TrialTimes};
-use super::warm_start::carry_across_pca;
+use super::record::TrialTimes;
+use super::streams::{stream_rng, Stream};
 use crate::data::Dataset;
-use crate::ddm::{train, train_fresh, ColdStartProgress, Ddm, TrainConfig, TrainReport};
+use crate::ddm::{train_fresh, Ddm, TrainReport};
 use crate::pca::Pca;
+use crate::settings::LearnConfig;
 use crate::Result;
 
-/// PCA on all frames (and the target frame if configured), then the DDM trained on all
-/// triples: from the previous trial's weights carried across the new PCA basis when
-/// `warm_start` is on, otherwise from a fresh orthogonal initialisation.
+/// PCA on all frames (and the target frame if configured), blurred as the system's camera
+/// needs, then the DDM trained on all triples from fresh orthogonal initialisations (the
+/// paper's "retrain on all data"; continuing the previous trial's weights was measured and
+/// dropped: docs/results.md, "Warm starts").
 pub(crate) fn fit_model(
     config: &LearnConfig,
     data: &Dataset,
     target: &[f32],
-    previous: Option<Ddm>,
     trial: usize,
     observer: &mut dyn Observer,
 ) -> Result<(Ddm, TrainReport, TrialTimes)> {
@@ -36,29 +35,15 @@ pub(crate) fn fit_model(
         extra,
         d,
         config.ddm.pca_dim,
-        config.ddm.pca_blur,
+        config.system.frame_blur,
     )?;
     let pca_seconds = started.elapsed().as_secs_f64();
     let trained = Instant::now();
-    let seed = config.seed;
-    let (mut ddm, train_config, warm) = match previous {
-        Some(mut ddm) if config.warm_start => {
-            carry_across_pca(&mut ddm, pca)?;
-            let tc = TrainConfig {
-                max_steps: config.warm_max_steps,
-                ..config.train.clone()
-            };
-            (ddm, tc, true)
-        }
-        _ => {
-            let mut rng = stream_rng(seed, Stream::Init, trial, 0);
-            let ddm = Ddm::new(&config.ddm, pca, &config.system, &mut rng)?;
-            (ddm, config.train.clone(), false)
-        }
-    };
-    let mut rng = stream_rng(seed, Stream::Train, trial, 0);
-    let alpha = train_config.alpha as f64;
-    let mut report_progress = |progress: ColdStartProgress<'_>| {
+    let mut rng = stream_rng(config.seed, Stream::Init, trial, 0);
+    let mut ddm = Ddm::new(&config.ddm, pca, &config.system, &mut rng)?;
+    let mut rng = stream_rng(config.seed, Stream::Train, trial, 0);
+    let alpha = config.train.alpha as f64;
+    let report = train_fresh(&mut ddm, data, &config.train, &mut rng, |progress| {
         tell(
             observer,
             Event::Training {
@@ -71,19 +56,7 @@ pub(crate) fn fit_model(
                     .map(|v| v.total(alpha)),
             },
         )
-    };
-    let report = if warm {
-        let budget = train_config.max_steps;
-        train(&mut ddm, data, &train_config, &mut rng, |epoch| {
-            report_progress(ColdStartProgress {
-                done: epoch.step,
-                budget,
-                epoch: Some(epoch),
-            })
-        })?
-    } else {
-        train_fresh(&mut ddm, data, &train_config, &mut rng, report_progress)?
-    };
+    })?;
     let times = TrialTimes {
         pca: pca_seconds,
         train: trained.elapsed().as_secs_f64(),

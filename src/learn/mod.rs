@@ -7,48 +7,43 @@
 //!            ─▶ ε-greedy NMPC episodes appended to the data
 //! ```
 //!
-//! Everything a run produces lives in its [`RunDir`]; each trial is committed atomically, so a
+//! Everything a run produces lives in its [`RunFolder`]; each trial is committed atomically, so a
 //! run killed at any moment resumes after its last completed trial and ends with the same
 //! numbers as an uninterrupted one (every random stream derives from the seed and the trial).
 
-mod config;
 mod cost_agreement;
 mod episode;
 mod figures;
 mod fit;
 mod model_choice;
 mod observer;
-mod presets;
+mod record;
 mod schedule;
 mod score;
-mod store;
-mod warm_start;
+mod streams;
 
-pub use config::{LearnConfig, Learner, ModelChoiceRule};
 pub use cost_agreement::cost_agreement;
+pub use episode::greedy_controller;
+pub use episode::median;
 pub use episode::{controlled_episode, ControlledEpisode, PixelController};
-pub(crate) use episode::{greedy_controller, median};
 pub(crate) use figures::write_run_figures;
 pub use figures::write_seeds_report;
 pub use observer::{Event, Observer, Quiet};
-pub use presets::{paper_ddm, preset_nmpc};
 pub use score::{score_episodes, EpisodeScore};
-pub(crate) use store::{quantile, write_atomic};
-pub use store::{
-    summary_table, Aggregate, ModelChoice, ModelSource, RunDir, RunState, Stream, Summary,
-    TrialRecord, TrialStats, TrialSummary, CONFIG_FILE,
-};
+pub use streams::Stream;
 
 use std::time::Instant;
 
 use crate::ddm::Ddm;
 use crate::env::Env;
+use crate::runs::{RunFolder, RunState, Summary};
+use crate::settings::LearnConfig;
 use crate::{Error, Result};
 use fit::fit_model;
 use model_choice::Evidence;
 use observer::tell;
+use record::{trial_record, TrialTimes};
 use schedule::{first, random_trial, Trial};
-use store::{trial_record, TrialTimes};
 
 /// Runs (or continues) the learning loop of `config` on `env` in `run` until `config.trials`
 /// controlled trials are done, and returns the summary. A fresh folder starts with the random
@@ -57,10 +52,10 @@ use store::{trial_record, TrialTimes};
 /// The loop takes its system from the caller, as a training loop takes a Gymnasium `env`: any
 /// [`Env`] will do, p2t's presets ([`crate::env::make`]) or a system defined elsewhere. `env`
 /// must be the system `config.system` describes (its spec is compared); to continue a run of a
-/// system of one's own, pass [`RunState::saved_config`] and a new instance of that system.
+/// system of one's own, pass [`RunFolder::saved_config`] and a new instance of that system.
 pub fn learn(
     config: &LearnConfig,
-    run: &RunDir,
+    run: &RunFolder,
     env: &mut dyn Env,
     observer: &mut dyn Observer,
 ) -> Result<Summary> {
@@ -94,12 +89,11 @@ pub fn learn(
         )?;
         // Update the DDM with all data collected so far.
         let previous = if rule.needs_previous() {
-            model.clone()
+            model.take()
         } else {
             None
         };
-        let (retrained, report, fit_times) =
-            fit_model(config, &data, &target, model.take(), number, observer)?;
+        let (retrained, report, fit_times) = fit_model(config, &data, &target, number, observer)?;
         let controlled = Instant::now();
         let trial = Trial {
             config,
@@ -152,7 +146,8 @@ pub fn learn(
             chosen.choice,
         );
         data.extend(fresh)?;
-        state.commit_trial(run, config, &data, &ddm, &test, record.clone(), started)?;
+        let test_csv = test_csv(config, &test);
+        state.commit_trial(run, &data, &ddm, &test_csv, record.clone(), started)?;
         tell(
             observer,
             Event::TrialDone {
@@ -190,6 +185,17 @@ fn replay_last_test(
         number: state.completed_trials,
     };
     first(trial.tests(ddm, &mut controller, env, 1, observer)?)
+}
+
+/// `tests/trial-K.csv`: a trial's first greedy test episode, for p2t's arms in the `simulate`
+/// CSV format, for other systems as `t, state…, u…, reward`.
+fn test_csv(config: &LearnConfig, test: &ControlledEpisode) -> String {
+    let system = &config.system;
+    if system.is_preset() {
+        test.trajectory(system.n_controls, system.dt).to_csv()
+    } else {
+        crate::data::episode_csv(&test.episode, system.n_controls, system.dt)
+    }
 }
 
 /// Refuses a system other than the one the configuration (and so the run) describes.

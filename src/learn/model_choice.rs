@@ -11,21 +11,21 @@
 //! - `better-episodes`: the retrained model drives the trial's ε-greedy data episodes first;
 //!   how far their last frames are from the target frame, in pixels, is compared with the same
 //!   for the episodes of the model in use before. The worse of the two is not used for the
-//!   trial's test. The frames are compared as the PCA sees them: blurred by `ddm.pca_blur`
-//!   where the camera needs it (a pole 1–2 pixels wide, whose raw distance to the goal frame
+//!   trial's test. The frames are compared as the PCA sees them: blurred by the system's
+//!   `frame_blur` where the camera needs it (a pole 1–2 pixels wide, whose raw distance to the goal frame
 //!   does not grow with the angle to it), raw otherwise.
 
 use std::ops::Range;
 
-use super::config::ModelChoiceRule;
 use super::episode::greedy_controller;
 use super::observer::Observer;
 use super::schedule::Trial;
-use super::store::ModelChoice;
 use crate::data::{Dataset, Episode};
 use crate::ddm::Ddm;
 use crate::env::Env;
-use crate::pca::GaussianBlur;
+use crate::pca::{GaussianBlur, Pca};
+use crate::runs::ModelChoice;
+use crate::settings::ModelChoiceRule;
 use crate::Result;
 
 impl ModelChoiceRule {
@@ -136,7 +136,7 @@ impl ChooseModel for ByEpisodes {
         let mut explorer = greedy_controller(&config.nmpc, &retrained, retrained.encode(target))?;
         explorer.set_epsilon(config.nmpc.epsilon)?;
         let fresh = trial.explore(&retrained, &mut explorer, env, observer)?;
-        let seen = FrameView::new(config.ddm.pca_blur, config.system.image_side);
+        let seen = FrameView::of(retrained.pca());
         let used_before = trial
             .state
             .records
@@ -192,6 +192,12 @@ pub(crate) fn open_loop_error(
 pub(crate) struct FrameView(Option<GaussianBlur>);
 
 impl FrameView {
+    /// The view of `pca`: its frames blurred as it blurs them (the camera's `frame_blur`).
+    pub(crate) fn of(pca: &Pca) -> Self {
+        let side = (pca.input_dim() as f64).sqrt().round() as usize;
+        Self::new(pca.blur(), side)
+    }
+
     /// The view of frames `side × side` under a blur of `blur` pixels (0: raw).
     pub(crate) fn new(blur: f32, side: usize) -> Self {
         FrameView((blur > 0.0).then(|| GaussianBlur::new(side, blur)))

@@ -1,7 +1,7 @@
 //! What the learning loop tells whoever watches it, and how a watcher may stop it.
 
-use super::store::TrialRecord;
 use crate::env::Measure;
+use crate::runs::TrialRecord;
 
 /// What the learning loop tells its observer.
 #[derive(Debug, Clone, Copy)]

@@ -8,10 +8,11 @@ use crate::ddm::Ddm;
 use crate::env::Env;
 use crate::{Error, Result};
 
-use super::config::LearnConfig;
 use super::episode::{controlled_episode, ControlledEpisode};
 use super::observer::{tell, Event, Observer};
-use super::store::{stream_rng, RunState, Stream};
+use super::streams::{stream_rng, Stream};
+use crate::runs::RunState;
+use crate::settings::LearnConfig;
 
 /// Trial 0: `episodes_per_trial` episodes of random torques, each held `explore_hold`
 /// periods.
@@ -67,8 +68,8 @@ impl Trial<'_> {
                     ddm,
                     controller,
                     steps,
-                    &mut self.state.rng(Stream::Test, self.number, i),
-                    &mut self.state.rng(Stream::TestStart, self.number, i),
+                    &mut stream_rng(self.state.seed, Stream::Test, self.number, i),
+                    &mut stream_rng(self.state.seed, Stream::TestStart, self.number, i),
                     |step| episode_progress(observer, "test", step, steps),
                 )
             })
@@ -113,8 +114,8 @@ impl Trial<'_> {
             ddm,
             controller,
             self.config.episode_steps,
-            &mut self.state.rng(Stream::Explore, self.number, e as u64),
-            &mut self.state.rng(Stream::Start, self.number, e as u64),
+            &mut stream_rng(self.state.seed, Stream::Explore, self.number, e as u64),
+            &mut stream_rng(self.state.seed, Stream::Start, self.number, e as u64),
             on_step,
         )
     }

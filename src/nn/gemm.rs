@@ -36,7 +36,7 @@ impl MatmulKernels {
     /// The kernels of this process: the tile units where the CPU and the OS offer them,
     /// unless `P2T_MATMUL=fma`. Decided once; a value of `P2T_MATMUL` other than `fma`,
     /// `tiles` or `auto` is reported on stderr and read as `auto`.
-    pub(crate) fn in_use() -> MatmulKernels {
+    pub fn in_use() -> MatmulKernels {
         static IN_USE: OnceLock<MatmulKernels> = OnceLock::new();
         *IN_USE.get_or_init(|| {
             let auto = if tiles_available() {
@@ -72,7 +72,7 @@ impl MatmulKernels {
     }
 
     /// A line for `p2t info`.
-    pub(crate) fn describe(self) -> &'static str {
+    pub fn describe(self) -> &'static str {
         match self {
             MatmulKernels::Tiles => {
                 "AMX tiles (bf16 × 3) where all three dimensions are ≥ 128, f32 FMA for the rest \

@@ -26,7 +26,7 @@ pub struct PredictionStrip<'a> {
 
 /// Writes paper Fig. 3: the true frames (top row) over the open-loop predicted frames (bottom
 /// row), with the two input frames on the left and each column labelled with its time step.
-pub(crate) fn write_prediction_strip(path: &Path, strip: &PredictionStrip<'_>) -> Result<()> {
+pub fn write_prediction_strip(path: &Path, strip: &PredictionStrip<'_>) -> Result<()> {
     ensure_font()?;
     let k = strip.truth.len();
     if k == 0 || strip.predicted.len() != k {
@@ -90,7 +90,7 @@ pub(crate) fn write_prediction_strip(path: &Path, strip: &PredictionStrip<'_>) -
 /// Writes paper Fig. 4: for each sweep a panel of the features `z` (in their principal plane, see [`principal_plane`]) of
 /// frames at angles 0…360°, each point coloured by its angle and joined in angle order, and a
 /// colour key of the angles beneath.
-pub(crate) fn write_latent_figure(path: &Path, sweeps: &[LatentSweep], links: usize) -> Result<()> {
+pub fn write_latent_figure(path: &Path, sweeps: &[LatentSweep], links: usize) -> Result<()> {
     ensure_font()?;
     if sweeps.is_empty() || sweeps.iter().any(|s| s.z.is_empty() || s.z[0].len() < 2) {
         return Err(Error::invalid(

@@ -25,7 +25,7 @@ fn upscale(pixels: &[u8], width: usize, height: usize, scale: usize) -> Vec<u8> 
 
 /// Writes a `width × height` grayscale image (values in `[0, 1]`) as an 8-bit gray PNG,
 /// enlarged `scale` times.
-pub(crate) fn write_gray_png(
+pub fn write_gray_png(
     path: &Path,
     pixels: &[f32],
     width: usize,
@@ -63,7 +63,7 @@ pub struct GifFrame<'a> {
 
 /// Writes frames as a looping animated GIF with a 256-level gray palette, each frame shown for
 /// `frame_seconds`, enlarged `scale` times.
-pub(crate) fn write_gif(
+pub fn write_gif(
     path: &Path,
     frames: &[GifFrame<'_>],
     frame_seconds: f64,

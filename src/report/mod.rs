@@ -13,10 +13,10 @@ pub(crate) use curves::{write_learning_curve, write_learning_curves, write_step_
 pub use curves::{CurveBand, CurvePoint, StepCurve};
 pub(crate) use episode_gif::write_test_gif;
 pub use figures::PredictionStrip;
-pub(crate) use figures::{write_latent_figure, write_prediction_strip};
+pub use figures::{write_latent_figure, write_prediction_strip};
 pub use image::GifFrame;
-pub(crate) use image::{write_gif, write_gray_png};
+pub use image::{write_gif, write_gray_png};
 pub use plot::Canvas;
-pub(crate) use prediction::{most_motion, write_dataset_prediction};
+pub use prediction::{most_motion, write_dataset_prediction};
 pub(crate) use study::write_study_figure;
 pub use study::SettingBands;

@@ -10,7 +10,7 @@ use crate::Result;
 
 /// Draws `steps` open-loop predicted frames from row `start` (x_t, with x_{t−1} the row
 /// before) of `data` under the torques recorded there, over the true frames.
-pub(crate) fn write_dataset_prediction(
+pub fn write_dataset_prediction(
     path: &Path,
     ddm: &Ddm,
     data: &Dataset,
@@ -40,11 +40,7 @@ pub(crate) fn write_dataset_prediction(
 /// The start row, within `episodes`, whose following `steps` frames differ most from it: a
 /// start with motion, so the figure does not show a resting arm. `None` if no episode has a
 /// previous frame and `steps` following ones.
-pub(crate) fn most_motion(
-    data: &Dataset,
-    steps: usize,
-    episodes: &[Range<usize>],
-) -> Option<usize> {
+pub fn most_motion(data: &Dataset, steps: usize, episodes: &[Range<usize>]) -> Option<usize> {
     let change = |t: usize| -> f64 {
         (1..=steps)
             .map(|k| {

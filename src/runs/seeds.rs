@@ -1,6 +1,6 @@
 //! Seed lists as a person writes them, and the table of several seeds' runs.
 
-use crate::learn::Summary;
+use super::records::Summary;
 use crate::{Error, Result};
 
 /// Parses a seed list: `1..10` (inclusive, as a person reads it), `1..=10`, or `1,4,7`.

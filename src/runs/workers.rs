@@ -5,7 +5,7 @@ use std::sync::Mutex;
 
 /// `job` on every item, `workers` threads taking the next item as each finishes; the results
 /// in the items' order.
-pub(crate) fn on_workers<T: Sync, R: Send>(
+pub fn on_workers<T: Sync, R: Send>(
     items: &[T],
     workers: usize,
     job: impl Fn(&T) -> R + Sync,

@@ -13,7 +13,7 @@ mod run;
 mod spec;
 
 pub use report::{write_report, Report, StudyRow};
-pub(crate) use run::run_local;
+pub use run::run_local;
 pub use run::{prepare_folder, run_preset, run_status, saved_study, LocalOutcome, RunStatus};
-pub(crate) use spec::STUDY_FILE;
+pub use spec::STUDY_FILE;
 pub use spec::{Base, PlannedRun, Seeds, Setting, SettingFile, Study, StudyFile};

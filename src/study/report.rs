@@ -7,9 +7,9 @@ use std::path::Path;
 
 use super::spec::{Base, PlannedRun, Setting, Study};
 use crate::env::Measure;
-use crate::learn::{write_atomic, Aggregate, Summary};
 use crate::report::{write_study_figure, SettingBands};
 use crate::runs::read_summary;
+use crate::runs::{write_atomic, Aggregate, Summary};
 use crate::Result;
 
 /// One run of the study as `study.csv` holds it.
@@ -220,7 +220,7 @@ fn summary_markdown(
         ),
     };
     let learner = match study.file.learner {
-        Some(crate::learn::Learner::General) => "; the presets under the general learner",
+        Some(crate::settings::Learner::General) => "; the presets under the general learner",
         _ => "",
     };
     let default_trials = if bases.len() == 1 {
@@ -416,7 +416,7 @@ fn median_text(values: &[f64], decimals: usize) -> String {
     }
     let mut sorted = values.to_vec();
     sorted.sort_by(f64::total_cmp);
-    number(crate::learn::quantile(&sorted, 0.5), decimals)
+    number(crate::runs::quantile(&sorted, 0.5), decimals)
 }
 
 fn number(v: f64, decimals: usize) -> String {

@@ -5,8 +5,8 @@ use std::path::Path;
 use std::time::Instant;
 
 use super::spec::{PlannedRun, Study, STUDY_FILE};
-use crate::learn::{learn, Observer, RunDir, Summary};
-use crate::runs::{on_workers, open_or_continue, read_summary};
+use crate::learn::{learn, Observer};
+use crate::runs::{on_workers, read_summary, RunFolder, Summary};
 use crate::{Error, Result};
 
 /// Where a run of the study stands.
@@ -22,7 +22,7 @@ pub enum RunStatus {
 
 /// The state of the run folder `dir` of a run of `trials` controlled trials.
 pub fn run_status(dir: &Path, trials: usize) -> Result<RunStatus> {
-    if !dir.join("config.toml").is_file() {
+    if !RunFolder::holds_run(dir) {
         return Ok(RunStatus::New);
     }
     let completed = read_summary(dir)?.map_or(0, |s| s.trials.len());
@@ -53,7 +53,7 @@ pub fn prepare_folder(study_text: &str, study: &Study, out: &Path) -> Result<()>
         }
         return Ok(());
     }
-    RunDir::create(out)
+    RunFolder::create(out)
         .map_err(|_| {
             Error::invalid(format!(
                 "{} is not empty and holds no study: choose a new --out",
@@ -81,10 +81,10 @@ pub fn saved_study(out: &Path) -> Result<Study> {
 pub fn run_preset(study: &Study, run: &PlannedRun, observer: &mut dyn Observer) -> Result<Summary> {
     let setting = study.setting(&run.setting)?;
     let config = study.preset_config(setting, run.seed)?;
-    let opened = open_or_continue(&run.dir, config, true)
+    let opened = RunFolder::open_or_continue(&run.dir, config, true)
         .map_err(|e| Error::invalid(format!("setting '{}' seed {}: {e}", run.setting, run.seed)))?;
     let mut env = crate::env::make(&opened.config.system)?;
-    learn(&opened.config, &opened.run, env.as_mut(), observer)
+    learn(&opened.config, &opened.folder, env.as_mut(), observer)
 }
 
 /// What the local executor did: the runs it skipped as done, and the failures.
@@ -98,7 +98,7 @@ pub struct LocalOutcome {
 /// Runs every unfinished run of a preset study, `workers` at a time, each on its own thread
 /// (the training's parallel parts share one pool, so results are the same as alone).
 /// `observer_for` makes each run's progress display; `finished` hears of each run that ends.
-pub(crate) fn run_local(
+pub fn run_local(
     study: &Study,
     out: &Path,
     workers: usize,

@@ -8,8 +8,8 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::env::Preset;
-use crate::learn::{LearnConfig, Learner};
 use crate::runs::{check_distinct_seeds, parse_seeds_named};
+use crate::settings::{assemble, LearnConfig, Learner, Request, SystemSource};
 use crate::{Error, Result};
 
 /// The file as written. `[[setting]]` tables keep their order (the report's rows follow it);
@@ -118,7 +118,7 @@ impl Base {
     }
 
     /// Whether its runs need the Python package (a Gymnasium environment's).
-    pub(crate) fn is_gymnasium(&self) -> bool {
+    pub fn is_gymnasium(&self) -> bool {
         matches!(self, Base::Gymnasium { .. })
     }
 }
@@ -153,7 +153,7 @@ pub struct Study {
 
 /// The copy of the study file a study folder keeps, so that running it again continues the
 /// same study (and a different one is refused).
-pub(crate) const STUDY_FILE: &str = "study.toml";
+pub const STUDY_FILE: &str = "study.toml";
 
 impl Study {
     /// Reads and checks a study file.
@@ -211,7 +211,7 @@ impl Study {
 
     /// The configuration of one run over a preset: exactly what `p2t learn --env PRESET
     /// --seed SEED --trials T --set …` runs.
-    pub(crate) fn preset_config(&self, setting: &Setting, seed: u64) -> Result<LearnConfig> {
+    pub fn preset_config(&self, setting: &Setting, seed: u64) -> Result<LearnConfig> {
         let Base::Preset(preset) = setting.base else {
             return Err(Error::invalid(format!(
                 "setting '{}' is of a Gymnasium environment ({}): its runs are configured in \
@@ -220,20 +220,14 @@ impl Study {
                 setting.base.name()
             )));
         };
-        let mut config = LearnConfig::for_preset_with(
-            preset,
-            self.file.learner.unwrap_or_default(),
-            &setting.overrides,
-        )
-        .map_err(|e| Error::invalid(format!("setting '{}': {e}", setting.name)))?;
-        config.seed = seed;
-        if let Some(trials) = self.file.trials {
-            config.trials = trials;
-        }
-        config
-            .validate()
-            .map_err(|e| Error::invalid(format!("setting '{}': {e}", setting.name)))?;
-        Ok(config)
+        assemble(&Request {
+            learner: self.file.learner,
+            overrides: &setting.overrides,
+            seed: Some(seed),
+            trials: self.file.trials,
+            ..Request::new(SystemSource::Preset(preset))
+        })
+        .map_err(|e| Error::invalid(format!("setting '{}': {e}", setting.name)))
     }
 
     /// Every run, setting by setting and seed by seed, in `out/<setting>/seed-<N>`.
@@ -269,7 +263,7 @@ impl Study {
     }
 
     /// The systems of the study's settings, each once, in the settings' order.
-    pub(crate) fn bases(&self) -> Vec<&Base> {
+    pub fn bases(&self) -> Vec<&Base> {
         let mut bases: Vec<&Base> = Vec::new();
         for setting in &self.settings {
             if !bases.contains(&&setting.base) {
@@ -280,7 +274,7 @@ impl Study {
     }
 
     /// Whether some of its runs need the Python package (a Gymnasium environment's).
-    pub(crate) fn needs_python(&self) -> bool {
+    pub fn needs_python(&self) -> bool {
         self.settings.iter().any(|s| s.base.is_gymnasium())
     }
 
@@ -651,17 +645,17 @@ mod tests {
     }
 
     #[test]
-    fn a_preset_run_is_configured_as_p2t_learn_configures_it() {
-        let study = parse("[[setting]]\nname = \"k8\"\nset = [\"nmpc.horizon=8\"]\n").unwrap();
-        let config = study.preset_config(&study.settings[0], 2).unwrap();
-        let mut expected = LearnConfig::for_preset_with(
-            Preset::Pendulum,
-            Learner::Preset,
-            &["nmpc.horizon=8".into()],
+    fn a_study_s_seeds_and_trials_beat_its_overrides_as_p2t_learn_s_flags_do() {
+        let study = parse(
+            "[[setting]]\nname = \"k8\"\nset = [\"nmpc.horizon=8\", \"seed=5\", \"trials=4\"]\n",
         )
         .unwrap();
-        expected.seed = 2;
-        expected.trials = 1;
-        assert_eq!(config, expected);
+        let config = study.preset_config(&study.settings[0], 2).unwrap();
+        assert_eq!(
+            (config.seed, config.trials),
+            (2, 1),
+            "the seed list's and trials'"
+        );
+        assert_eq!(config.nmpc.horizon, 8);
     }
 }

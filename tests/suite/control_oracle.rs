@@ -3,7 +3,7 @@
 
 use p2t::control::oracle_episode;
 use p2t::env::Preset;
-use p2t::learn::LearnConfig;
+use p2t::settings::LearnConfig;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 

@@ -7,10 +7,10 @@ use p2t::ddm::{
     latent_sweep, train, train_fresh, winding_number, Ddm, DdmConfig, DdmNets, JointLoss,
     LossOptions, TrainConfig, TripleBatch,
 };
-use p2t::env::{make_env, Preset};
-use p2t::learn::LearnConfig;
+use p2t::env::{make_env, Preset, SystemSpec};
 use p2t::nn::{Mlp, MlpWorkspace};
 use p2t::pca::Pca;
+use p2t::settings::LearnConfig;
 use proptest::prelude::*;
 use proptest::test_runner::FileFailurePersistence;
 use rand::SeedableRng;
@@ -29,21 +29,29 @@ fn random_dataset(preset: Preset, episodes: usize, steps: usize, seed: u64) -> D
 }
 
 fn model_for(data: &Dataset, config: &DdmConfig, seed: u64) -> Ddm {
+    model_seeing(data.system(), data, config, seed)
+}
+
+/// A fresh model of `data` for a system whose camera is `system`'s (its blur included).
+fn model_seeing(system: &SystemSpec, data: &Dataset, config: &DdmConfig, seed: u64) -> Ddm {
     let (d, k) = (data.frame_len(), config.pca_dim);
-    let pca = Pca::fit_blurred(data.frames(), &[], d, k, config.pca_blur).unwrap();
+    let pca = Pca::fit_blurred(data.frames(), &[], d, k, system.frame_blur).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    Ddm::new(config, pca, data.system(), &mut rng).unwrap()
+    Ddm::new(config, pca, system, &mut rng).unwrap()
 }
 
 #[test]
 fn the_papers_architectures_have_the_papers_parameter_counts() {
-    assert_eq!(p2t::learn::paper_ddm(Preset::Pendulum).n_params(1), 26_404);
     assert_eq!(
-        p2t::learn::paper_ddm(Preset::PendulumGravity).n_params(1),
+        p2t::settings::paper_ddm(Preset::Pendulum).n_params(1),
         26_404
     );
     assert_eq!(
-        p2t::learn::paper_ddm(Preset::DoublePendulum).n_params(2),
+        p2t::settings::paper_ddm(Preset::PendulumGravity).n_params(1),
+        26_404
+    );
+    assert_eq!(
+        p2t::settings::paper_ddm(Preset::DoublePendulum).n_params(2),
         440_008
     );
     let data = random_dataset(Preset::Pendulum, 2, 60, 0);
@@ -54,13 +62,13 @@ fn the_papers_architectures_have_the_papers_parameter_counts() {
     // The previous-torque option widens only the predictor's first layer: n_u · pred_hidden.
     let with_previous = DdmConfig {
         previous_torque: true,
-        ..p2t::learn::paper_ddm(Preset::Pendulum)
+        ..p2t::settings::paper_ddm(Preset::Pendulum)
     };
     assert_eq!(with_previous.n_params(1), 26_404 + 100);
     assert_eq!(with_previous.predictor_sizes(1), [6, 100, 100, 2]);
     let two = DdmConfig {
         previous_torque: true,
-        ..p2t::learn::paper_ddm(Preset::DoublePendulum)
+        ..p2t::settings::paper_ddm(Preset::DoublePendulum)
     };
     assert_eq!(two.n_params(2), 440_008 + 400);
 }
@@ -138,7 +146,6 @@ fn small_nets(p: usize, z: usize, h: usize, hp: usize, n_u: usize, seed: u64) ->
         hidden: h,
         pred_hidden: hp,
         previous_torque: false,
-        pca_blur: 0.0,
     };
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut nets = DdmNets::orthogonal(&config, n_u, &mut rng);
@@ -217,7 +224,7 @@ proptest! {
 /// directional derivative.
 #[test]
 fn the_two_link_nets_passes_and_gradient_match_the_f64_reference() {
-    let config = p2t::learn::paper_ddm(Preset::DoublePendulum);
+    let config = p2t::settings::paper_ddm(Preset::DoublePendulum);
     let mut rng = ChaCha8Rng::seed_from_u64(8);
     let nets = DdmNets::orthogonal(&config, 2, &mut rng);
     let b = 128;
@@ -522,7 +529,7 @@ fn a_checkpoint_round_trip_gives_identical_predictions() {
         pca_dim: 16,
         hidden: 12,
         pred_hidden: 10,
-        ..p2t::learn::paper_ddm(Preset::DoublePendulum)
+        ..p2t::settings::paper_ddm(Preset::DoublePendulum)
     };
     let mut ddm = model_for(&data, &config, 4);
     let mut rng = ChaCha8Rng::seed_from_u64(0);
@@ -549,16 +556,39 @@ fn a_blurred_models_checkpoint_projects_frames_as_before() {
     let data = random_dataset(Preset::Pendulum, 2, 30, 8);
     let config = DdmConfig {
         pca_dim: 12,
-        pca_blur: 3.0,
         ..DdmConfig::default()
     };
-    let ddm = model_for(&data, &config, 2);
+    let camera = SystemSpec {
+        frame_blur: 3.0,
+        ..data.system().clone()
+    };
+    let ddm = model_seeing(&camera, &data, &config, 2);
+    assert_eq!(ddm.pca().blur(), 3.0);
     assert!(ddm.pca().blur_gain() > 1.0);
     let dir = tempfile::tempdir().unwrap();
     ddm.save(dir.path()).unwrap();
     let back = Ddm::load(dir.path()).unwrap();
     assert_eq!(back, ddm);
     assert_eq!(back.encode(data.frame(7)), ddm.encode(data.frame(7)));
+
+    // A model saved before the blur was the camera's kept it as the DDM's `pca_blur`.
+    let meta_path = dir.path().join("model.json");
+    let mut meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&meta_path).unwrap()).unwrap();
+    let blur = meta["system"].as_object_mut().unwrap().remove("frame_blur");
+    meta["ddm"]
+        .as_object_mut()
+        .unwrap()
+        .insert("pca_blur".into(), blur.unwrap());
+    std::fs::write(&meta_path, meta.to_string()).unwrap();
+    assert_eq!(Ddm::load(dir.path()).unwrap(), ddm);
+
+    let unblurred = Pca::fit_blurred(data.frames(), &[], data.frame_len(), 12, 0.0).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let err = Ddm::new(&config, unblurred, &camera, &mut rng)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("frame_blur"), "{err}");
 }
 
 #[test]

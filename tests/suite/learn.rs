@@ -5,6 +5,7 @@ use crate::run_support::p2t;
 use crate::run_support::{
     assert_same_files, assert_success, json, one_line_error, read, result_columns,
 };
+use p2t::settings::{assemble, Request, SystemSource};
 use std::path::Path;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
@@ -23,8 +24,6 @@ const TINY: &[&str] = &[
     "train.max_steps=60",
     "--set",
     "train.eval_every=20",
-    "--set",
-    "warm_max_steps=40",
     "--set",
     "train.init_probe_steps=20",
 ];
@@ -636,17 +635,13 @@ impl p2t::env::Env for Uncopyable {
 
 #[test]
 fn episodes_side_by_side_give_what_they_give_one_after_another() {
-    use p2t::learn::{learn, LearnConfig, Quiet, RunDir};
-    let overrides: Vec<String> = TINY
-        .chunks(2)
-        .map(|pair| pair[1].to_string())
-        .chain(["episodes_per_trial=5".to_string(), "trials=2".to_string()])
-        .collect();
-    let config = LearnConfig::for_preset_with(
-        p2t::env::Preset::Pendulum,
-        p2t::learn::Learner::Preset,
-        &overrides,
-    )
+    use p2t::learn::{learn, Quiet};
+    use p2t::runs::RunFolder;
+    let overrides: Vec<String> = tiny_overrides(&["episodes_per_trial=5", "trials=2"]);
+    let config = assemble(&Request {
+        overrides: &overrides,
+        ..Request::new(SystemSource::Preset(p2t::env::Preset::Pendulum))
+    })
     .unwrap();
     let dir = tempfile::tempdir().unwrap();
     let run = |name: &str, copyable: bool| {
@@ -664,7 +659,7 @@ fn episodes_side_by_side_give_what_they_give_one_after_another() {
             .build()
             .unwrap();
         pool.install(|| {
-            let run = RunDir::create(&out).unwrap();
+            let run = RunFolder::create(&out).unwrap();
             learn(&config, &run, env.as_mut(), &mut Quiet).unwrap()
         });
         out
@@ -683,4 +678,78 @@ fn episodes_side_by_side_give_what_they_give_one_after_another() {
             "dataset/states.npy",
         ],
     );
+}
+
+/// The tiny run's overrides (`TINY` without its `--set`s), then `extra`.
+fn tiny_overrides(extra: &[&str]) -> Vec<String> {
+    TINY.chunks(2)
+        .map(|pair| pair[1])
+        .chain(extra.iter().copied())
+        .map(String::from)
+        .collect()
+}
+
+/// A preset dressed as a system of one's own whose camera needs a blur: its spec says so.
+struct BlurredCamera {
+    inner: Box<dyn p2t::env::Env>,
+    spec: p2t::env::SystemSpec,
+}
+
+impl p2t::env::Env for BlurredCamera {
+    fn spec(&self) -> &p2t::env::SystemSpec {
+        &self.spec
+    }
+    fn reset(&mut self, rng: &mut dyn rand::RngCore) -> p2t::Result<()> {
+        self.inner.reset(rng)
+    }
+    fn step(&mut self, inputs: &[f64]) -> p2t::Result<p2t::env::Step> {
+        self.inner.step(inputs)
+    }
+    fn render(&self) -> Vec<f32> {
+        self.inner.render()
+    }
+    fn target_frame(&self) -> Vec<f32> {
+        self.inner.target_frame()
+    }
+    fn link_angles(&self) -> Option<Vec<f64>> {
+        self.inner.link_angles()
+    }
+}
+
+#[test]
+fn a_systems_own_camera_blur_is_what_its_model_sees() {
+    use p2t::learn::{learn, Quiet};
+    use p2t::runs::RunFolder;
+    let inner = p2t::env::make_env(&p2t::env::Preset::Pendulum.env_config()).unwrap();
+    let spec = p2t::env::SystemSpec {
+        name: "blurred-rig".into(),
+        maker: "tests".into(),
+        params: Default::default(),
+        frame_blur: 2.0,
+        ..inner.spec().clone()
+    };
+    let mut rig = BlurredCamera { inner, spec };
+    let overrides = tiny_overrides(&["trials=1", "train.max_steps=40"]);
+    let config = assemble(&Request {
+        overrides: &overrides,
+        ..Request::new(SystemSource::Own(rig.spec.clone()))
+    })
+    .unwrap();
+    assert_eq!(
+        config.system.frame_blur, 2.0,
+        "the configuration takes the system's blur"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let folder = RunFolder::create(dir.path()).unwrap();
+    learn(&config, &folder, &mut rig, &mut Quiet).unwrap();
+    assert!(read(&dir.path().join("config.toml")).contains("frame_blur = 2.0"));
+    let model = p2t::ddm::Ddm::load(&dir.path().join("checkpoints/trial-1")).unwrap();
+    assert_eq!(
+        model.pca().blur(),
+        2.0,
+        "the PCA was fitted to blurred frames"
+    );
+    assert!(model.pca().blur_gain() > 1.0);
+    let saved = RunFolder::open(dir.path()).unwrap().saved_config().unwrap();
+    assert_eq!(saved, config);
 }

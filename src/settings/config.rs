@@ -82,17 +82,12 @@ pub struct LearnConfig {
     pub explore_hold: usize,
     /// Add the target frame to the frames PCA is fitted on, so that its projection is exact.
     pub pca_include_target: bool,
-    /// Start each trial's training from the previous trial's weights (carried across the PCA
-    /// refit) instead of a fresh orthogonal initialisation.
-    pub warm_start: bool,
     /// Which model each trial uses (design §7): `retrained` (the paper), `better-prediction`
     /// (the previous trial's model where it predicts the newest episodes better) or
     /// `better-episodes` (the previous model where its data episodes ended nearer the target
     /// frame than the retrained model's): guards against a retrained model that is worse.
     #[serde(default)]
     pub model_choice: ModelChoiceRule,
-    /// Adam-step cap of warm-started trials (the first trial always uses `train.max_steps`).
-    pub warm_max_steps: usize,
     /// The system and its camera: what recreates it, and its task measure. For a preset,
     /// `system.params` holds its physics (e.g. `--set system.params.friction=[0.1]`).
     pub system: SystemSpec,
@@ -114,7 +109,6 @@ impl LearnConfig {
             ("test_steps", self.test_steps),
             ("test_episodes", self.test_episodes),
             ("score_steps", self.score_steps),
-            ("warm_max_steps", self.warm_max_steps),
             ("explore_hold", self.explore_hold),
         ];
         for (name, v) in at_least_one {

@@ -99,14 +99,12 @@ impl LearnConfig {
             // frame in the PCA keeps its projection exact (design §8.3).
             explore_hold: if under_gravity { 5 } else { 1 },
             pca_include_target: under_gravity,
-            warm_start: false,
             // `studies/swingup_model_choice.toml`.
             model_choice: if preset == Preset::PendulumSwingup {
                 ModelChoiceRule::BetterPrediction
             } else {
                 ModelChoiceRule::Retrained
             },
-            warm_max_steps: 10_000,
             system: SystemSpec::preset(preset, &preset.env_config())
                 .expect("every preset's physics are valid (tests/suite/env.rs)"),
             ddm: DdmConfig {
@@ -140,9 +138,7 @@ impl LearnConfig {
             score_steps: 10,
             explore_hold: 5,
             pca_include_target: true,
-            warm_start: false,
             model_choice: ModelChoiceRule::BetterEpisodes,
-            warm_max_steps: 10_000,
             system,
             ddm: DdmConfig {
                 previous_torque: true,
@@ -184,17 +180,6 @@ impl LearnConfig {
             config.test_steps = decisions;
             config.score_steps = config.score_steps.min(decisions);
         }
-        Ok(config)
-    }
-
-    /// A preset's defaults under its `learner`, then `key=value` overrides, with the system's
-    /// summary fields derived again from its (possibly overridden) physics: the configuration
-    /// `p2t learn --env PRESET [--learner general] --set …` runs, and each run of a study over
-    /// that preset.
-    pub fn for_preset_with(preset: Preset, learner: Learner, overrides: &[String]) -> Result<Self> {
-        let defaults = Self::for_learner(preset, learner);
-        let mut config = crate::config::apply_overrides(&defaults, overrides)?;
-        config.system = config.system.rederived(&defaults.system)?;
         Ok(config)
     }
 

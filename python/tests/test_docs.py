@@ -1,0 +1,74 @@
+"""The README's results are the results pages' own: every number in a row of the README's
+results tables appears in the section of the page that the row links to, so that a number
+changed on one page and not on the other fails here."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+NUMBER = re.compile(r"(?<![\w.,−-])[−-]?\d+(?:[ ,]\d{3})*(?:\.\d+)?(?![\w.,]?\d)")
+"""A number as the pages write it: `505`, `1 010`, `24.6`, `−222`; not a part of a name
+(`Pendulum-v1`, `K8`)."""
+
+LINK = re.compile(r"\]\(docs/([\w.]+\.md)#([\w-]+)\)")
+
+
+def _anchor(heading: str) -> str:
+    """The anchor a Markdown heading gets on GitHub: lower case, punctuation dropped, spaces
+    as dashes."""
+    text = re.sub(r"[^\w\- ]", "", heading.strip().lower())
+    return text.replace(" ", "-")
+
+
+def _sections(page: str) -> dict[str, str]:
+    """A page's sections by anchor, each with the text up to the next heading of its level or
+    higher (a section holds its subsections)."""
+    lines = page.splitlines()
+    headings = [(i, len(m.group(1)), _anchor(m.group(2)))
+                for i, line in enumerate(lines)
+                if (m := re.match(r"^(#+) (.*)$", line))]
+    sections = {}
+    for n, (start, level, anchor) in enumerate(headings):
+        end = next((i for i, lvl, _ in headings[n + 1:] if lvl <= level), len(lines))
+        sections[anchor] = "\n".join(lines[start:end])
+    return sections
+
+
+def _numbers(text: str) -> set[str]:
+    """The numbers of `text`, with the page's thin and plain spaces in thousands alike."""
+    return {n.replace(" ", " ").replace("−", "-") for n in NUMBER.findall(text)}
+
+
+def _result_rows() -> list[str]:
+    """The rows of the tables under the README's `## Results`, headers and rules left out."""
+    readme = (ROOT / "README.md").read_text()
+    results = readme.split("\n## Results", 1)[1].split("\n## ", 1)[0]
+    rows = []
+    for block in results.split("\n\n"):
+        table = [line for line in block.splitlines() if line.startswith("|")]
+        rows.extend(line for line in table[2:] if not line.startswith("|---"))
+    return rows
+
+
+def test_every_results_row_links_to_a_section_that_holds_its_numbers() -> None:
+    rows = _result_rows()
+    assert len(rows) >= 10, "the README's results tables"
+    pages: dict[str, dict[str, str]] = {}
+    for row in rows:
+        link = LINK.search(row)
+        assert link, f"a README results row links to its section: {row[:60]}"
+        page, anchor = link.groups()
+        sections = pages.setdefault(page, _sections((ROOT / "docs" / page).read_text()))
+        assert anchor in sections, f"docs/{page} has no section #{anchor}"
+        cells = LINK.sub("]", row)  # the link's own text is no claim
+        missing = _numbers(cells) - _numbers(sections[anchor])
+        assert not missing, f"{row[:60]}…: {sorted(missing)} not in docs/{page}#{anchor}"
+
+
+def test_a_number_changed_on_one_page_only_is_caught() -> None:
+    section = "## The pendulum\n\nOne run takes 24.6 s; 44 later trials stay.\n"
+    assert _numbers("| `pendulum` | 23 s a run; 44 later trials |") - _numbers(section) == {"23"}
+    assert _numbers("1 010 frames, −222, Pendulum-v1, 4 of 5") == {"1 010", "-222", "4", "5"}
