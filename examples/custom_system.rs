@@ -126,10 +126,7 @@ impl Env for Cart {
                 self.state = [self.state[0].clamp(-RAIL_END, RAIL_END), 0.0];
             }
         }
-        Ok(Step {
-            applied: vec![force],
-            reward: -(self.state[0] - MARK).abs(),
-        })
+        Ok(Step::new(vec![force], -(self.state[0] - MARK).abs()))
     }
 
     fn render(&self) -> Vec<f32> {

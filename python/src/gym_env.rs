@@ -220,8 +220,9 @@ impl GymEnv {
         Ok(())
     }
 
-    /// One decision: `inputs` held for `frame_skip` steps (fewer if the episode terminates).
-    fn step_py(&mut self, py: Python<'_>, inputs: &[f64]) -> PyResult<f64> {
+    /// One decision: `inputs` held for `frame_skip` steps (fewer if the episode terminates);
+    /// its reward, and whether the environment terminated the episode.
+    fn step_py(&mut self, py: Python<'_>, inputs: &[f64]) -> PyResult<(f64, bool)> {
         if self.truncated {
             return Err(PyValueError::new_err(format!(
                 "{} was truncated after {} steps, and the episode asks for more: episode_steps \
@@ -230,7 +231,10 @@ impl GymEnv {
             )));
         }
         if self.terminated {
-            return Ok(0.0);
+            return Err(PyValueError::new_err(format!(
+                "{} terminated its episode after {} steps, and was stepped again",
+                self.spec.name, self.steps
+            )));
         }
         let np = py.import("numpy")?;
         let action = np
@@ -270,7 +274,7 @@ impl GymEnv {
             }
         }
         self.frame = self.render_frame(py)?;
-        Ok(reward)
+        Ok((reward, self.terminated))
     }
 }
 
@@ -315,8 +319,13 @@ impl Env for GymEnv {
             .map(|(&u, &limit)| u.clamp(-limit, limit))
             .collect();
         let errors = self.errors.clone();
-        let reward = Python::attach(|py| self.step_py(py, &applied)).map_err(|e| errors.keep(e))?;
-        Ok(Step { applied, reward })
+        let (reward, terminated) =
+            Python::attach(|py| self.step_py(py, &applied)).map_err(|e| errors.keep(e))?;
+        Ok(Step {
+            applied,
+            reward,
+            terminated,
+        })
     }
 
     fn render(&self) -> Vec<f32> {

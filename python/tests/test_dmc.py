@@ -47,7 +47,8 @@ def test_a_dm_control_task_is_learned_and_continued_from_its_id(tmp_path: Path) 
     # The random trial's two episodes of 10 decisions of 10 steps.
     assert [t["env_steps"] for t in first.summary["trials"]] == [200]
     grown = p2t.learn(out=out, trials=2, quiet=True)
-    assert [t["env_steps"] for t in grown.summary["trials"]] == [200, 400]
+    # Trial 2's own episodes chose its model (better-episodes): 200 more steps behind it.
+    assert [t["env_steps"] for t in grown.summary["trials"]] == [200, 600]
     rows = list(csv.DictReader(open(out / "trials.csv")))
     assert len(rows) == 2
     # The camera's thin pole: its frames are blurred before PCA.

@@ -37,9 +37,15 @@ def _sections(page: str) -> dict[str, str]:
     return sections
 
 
-def _numbers(text: str) -> set[str]:
-    """The numbers of `text`, with the page's thin and plain spaces in thousands alike."""
-    return {n.replace(" ", " ").replace("−", "-") for n in NUMBER.findall(text)}
+PLAIN = re.compile(r"(?<![\w.,−-])[−-]?\d+(?:\.\d+)?(?![\w.]?\d)")
+"""A number without thousands: a page's rows of scores (`290 361`) are several numbers."""
+
+
+def _numbers(text: str, *, also_plain: bool = False) -> set[str]:
+    """The numbers of `text` (`1 010` one number); `also_plain` adds each group alone, for a
+    page that writes lists of numbers with spaces between them."""
+    found = set(NUMBER.findall(text)) | (set(PLAIN.findall(text)) if also_plain else set())
+    return {n.replace("−", "-") for n in found}
 
 
 def _result_rows() -> list[str]:
@@ -64,7 +70,7 @@ def test_every_results_row_links_to_a_section_that_holds_its_numbers() -> None:
         sections = pages.setdefault(page, _sections((ROOT / "docs" / page).read_text()))
         assert anchor in sections, f"docs/{page} has no section #{anchor}"
         cells = LINK.sub("]", row)  # the link's own text is no claim
-        missing = _numbers(cells) - _numbers(sections[anchor])
+        missing = _numbers(cells) - _numbers(sections[anchor], also_plain=True)
         assert not missing, f"{row[:60]}…: {sorted(missing)} not in docs/{page}#{anchor}"
 
 
@@ -72,3 +78,4 @@ def test_a_number_changed_on_one_page_only_is_caught() -> None:
     section = "## The pendulum\n\nOne run takes 24.6 s; 44 later trials stay.\n"
     assert _numbers("| `pendulum` | 23 s a run; 44 later trials |") - _numbers(section) == {"23"}
     assert _numbers("1 010 frames, −222, Pendulum-v1, 4 of 5") == {"1 010", "-222", "4", "5"}
+    assert "361" in _numbers("scores 290 361 809", also_plain=True)

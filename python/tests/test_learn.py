@@ -14,6 +14,7 @@ import sys
 import time
 from pathlib import Path
 
+import gymnasium
 import numpy as np
 import pytest
 
@@ -44,12 +45,16 @@ def test_a_run_writes_the_folder_of_the_rust_presets(tiny_run: p2t.Run) -> None:
     assert "steps_per_decision = 4" in config and "frame_skip = 4" in config
 
 
-def test_trials_count_environment_steps_of_the_data_episodes(tiny_run: p2t.Run) -> None:
+def test_trials_count_every_step_their_score_rests_on(tiny_run: p2t.Run) -> None:
     rows = list(csv.DictReader((tiny_run.out / "trials.csv").open()))
-    # Trial k trains on k trials of 2 episodes × 15 decisions × 4 steps; tests do not count.
-    assert [r["env_steps"] for r in rows] == ["120", "240"]
-    assert [r["frames"] for r in rows] == ["32", "64"]
-    assert [t["env_steps"] for t in tiny_run.summary["trials"]] == [120, 240]
+    # Trial k trains on k trials of 2 episodes × 15 decisions × 4 steps; from trial 2 on, its
+    # own 2 episodes, run before its tests, chose between two models (better-episodes), so
+    # they count too. Evaluation episodes do not.
+    assert rows[0]["previous_model_error"] == "", "trial 1 had no model to compare"
+    assert rows[1]["previous_model_error"] != ""
+    assert [r["env_steps"] for r in rows] == ["120", "360"]
+    assert [r["frames"] for r in rows] == ["32", "96"]
+    assert [t["env_steps"] for t in tiny_run.summary["trials"]] == [120, 360]
 
 
 def test_the_score_is_the_return_of_whole_evaluation_episodes(tmp_path: Path) -> None:
@@ -308,3 +313,46 @@ def test_the_command_line_python_and_a_study_put_settings_together_alike(tmp_pat
     # Without an explicit seed, the override is the highest layer that names one.
     assert _setting(p2t.learn("Pendulum-v1", overrides=sets, dry_run=True), "seed") == "5"
     assert not (tmp_path / "gym-study").exists(), "a dry run writes nothing"
+
+
+class _FallsAfter(gymnasium.Env):
+    """A bar pushed along a track that ends every episode itself (``terminated``) after
+    ``end`` steps, as a body that falls does; its frame shows where the bar is."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(self, end: int) -> None:
+        self.end = end
+        self.render_mode = "rgb_array"
+        self.action_space = gymnasium.spaces.Box(-1.0, 1.0, (1,), np.float32)
+        self.observation_space = gymnasium.spaces.Box(-10.0, 10.0, (1,), np.float32)
+        self.x, self.taken = 0.0, 0
+
+    def reset(self, *, seed=None, options=None):  # type: ignore[no-untyped-def]
+        super().reset(seed=seed)
+        self.x, self.taken = 0.0, 0
+        return np.array([self.x], np.float32), {}
+
+    def step(self, action):  # type: ignore[no-untyped-def]
+        assert self.taken < self.end, "stepped after the episode ended"
+        self.x = float(np.clip(self.x + 0.5 * float(action[0]), -5.0, 5.0))
+        self.taken += 1
+        return np.array([self.x], np.float32), -abs(self.x - 2.0), self.taken == self.end, False, {}
+
+    def render(self) -> np.ndarray:
+        frame = np.zeros((24, 24, 3), np.uint8)
+        frame[:, int(round(11.5 + 2 * self.x))] = 255
+        return frame
+
+
+def test_an_episode_the_environment_ends_stops_there(tmp_path: Path) -> None:
+    env = _FallsAfter(end=5)
+    goal = np.zeros((24, 24, 3), np.uint8)
+    goal[:, 16] = 255
+    run = p2t.learn(env, out=tmp_path / "falls", target=goal, seed=2, trials=1, quiet=True,
+                    overrides=[*TINY, "test_steps=15"])
+    # 2 episodes × 15 decisions a trial, spent in episodes of 5: 6 of 6 frames each.
+    starts = np.load(run.out / "dataset" / "episodes.npy")
+    assert list(starts) == list(range(0, 72, 6)), "no frame after an end, the next one afresh"
+    assert [t["env_steps"] for t in run.summary["trials"]] == [30], "the steps taken"
+    assert np.load(run.out / "dataset" / "frames.npy").shape[0] == 72

@@ -83,7 +83,9 @@ pub struct Triple {
     pub next: usize,
 }
 
-/// Runs one episode of `steps` control periods, asking `policy` for each input.
+/// Runs one episode of `steps` control periods, asking `policy` for each input; fewer where
+/// the system ends the episode itself ([`crate::env::Step::terminated`]): its last frame is
+/// the one after that period.
 ///
 /// The system is reset with `start`, the episode's own seeded stream (design §3: p2t's arms
 /// start at rest; other systems may start where they like). `policy(t, frames)` sees the
@@ -116,6 +118,9 @@ pub fn record_episode(
         }
         episode.controls.extend_from_slice(&step.applied);
         record_frame(env, &mut episode, step.reward)?;
+        if step.terminated {
+            break;
+        }
     }
     episode.controls.extend(std::iter::repeat_n(0.0, n_u));
     Ok(episode)

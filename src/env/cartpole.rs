@@ -142,10 +142,7 @@ impl Env for CartPole {
         let applied = saturate(force, &self.config.u_max)?;
         self.state =
             integrate_period(&self.config, self.state, |s| self.derivative(s, applied[0]))?;
-        Ok(Step {
-            applied,
-            reward: -self.tip_distance(),
-        })
+        Ok(Step::new(applied, -self.tip_distance()))
     }
 
     fn render(&self) -> Vec<f32> {

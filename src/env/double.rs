@@ -125,10 +125,7 @@ impl Env for DoublePendulum {
     fn step(&mut self, torques: &[f64]) -> Result<Step> {
         let applied = saturate(torques, &self.config.u_max)?;
         self.state = integrate_period(&self.config, self.state, |s| self.derivative(s, &applied))?;
-        Ok(Step {
-            applied,
-            reward: 0.0,
-        })
+        Ok(Step::new(applied, 0.0))
     }
 
     fn render(&self) -> Vec<f32> {

@@ -34,8 +34,9 @@ use rand::RngCore;
 
 use crate::{Error, Result};
 
-/// What one control period did: the inputs actually applied (after saturation) and the
-/// reward the system reports for it (0 for systems scored by angles alone).
+/// What one control period did: the inputs actually applied (after saturation), the reward
+/// the system reports for it (0 for systems scored by angles alone), and whether the system
+/// ended the episode itself.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Step {
     /// The applied inputs, clamped to the limits.
@@ -43,6 +44,21 @@ pub struct Step {
     /// The system's reward for this period (design §2: read by the task measure only, never
     /// by the learner).
     pub reward: f64,
+    /// The system ended the episode in this period (a body fell, a pole left its band;
+    /// Gymnasium's `terminated`): the frame after it is the episode's last, nothing is stepped
+    /// after it, and the next episode starts from `reset`. A time limit is not an end.
+    pub terminated: bool,
+}
+
+impl Step {
+    /// A period that did not end the episode.
+    pub fn new(applied: Vec<f64>, reward: f64) -> Self {
+        Step {
+            applied,
+            reward,
+            terminated: false,
+        }
+    }
 }
 
 /// A controllable system seen through a camera: the boundary between the learner and the

@@ -91,10 +91,7 @@ impl Env for Pendulum {
         let applied = saturate(torques, &self.config.u_max)?;
         self.state =
             integrate_period(&self.config, self.state, |s| self.derivative(s, applied[0]))?;
-        Ok(Step {
-            applied,
-            reward: 0.0,
-        })
+        Ok(Step::new(applied, 0.0))
     }
 
     fn render(&self) -> Vec<f32> {

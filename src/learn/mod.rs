@@ -120,6 +120,7 @@ pub fn learn(
         let score = score_tests(config, env, &tests)?;
 
         // ε-greedy NMPC trial, appended to the data.
+        let explored_first = chosen.explored.is_some();
         let fresh = match chosen.explored {
             Some(fresh) => fresh,
             None => {
@@ -128,10 +129,18 @@ pub fn learn(
             }
         };
 
+        // Episodes whose outcome chose the tested model are experience its score rests on.
+        let compared = chosen.choice.is_some_and(|c| c.previous_error.is_some());
+        let consulted: &[crate::data::Episode] = if explored_first && compared {
+            &fresh
+        } else {
+            &[]
+        };
         let test = first(tests)?;
         let record = trial_record(
             number,
             &data,
+            consulted,
             &ddm,
             &z_ref,
             &report,

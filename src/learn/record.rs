@@ -1,7 +1,7 @@
 //! The record of a finished trial, from what the trial saw (the row it adds to the run
 //! folder's `trials.csv`).
 
-use crate::data::Dataset;
+use crate::data::{Dataset, Episode};
 use crate::ddm::{Ddm, TrainReport};
 use crate::env::Measure;
 use crate::runs::{ModelChoice, TrialRecord};
@@ -19,11 +19,14 @@ pub(crate) struct TrialTimes {
 }
 
 /// The record of a finished trial. `data` is what the model was trained on (before this
-/// trial's episodes are appended); `test` is its first test episode.
+/// trial's episodes are appended); `consulted`, the trial's own episodes whose outcome chose
+/// the model it was tested with (a model choice's), which its experience counts too;
+/// `test` is its first test episode.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn trial_record(
     trial: usize,
     data: &Dataset,
+    consulted: &[Episode],
     ddm: &Ddm,
     z_ref: &[f32],
     report: &TrainReport,
@@ -39,8 +42,12 @@ pub(crate) fn trial_record(
     let agreement = cost_agreement(data, &z, z_ref, measure);
     TrialRecord {
         trial,
-        frames: data.len(),
-        env_steps: data.env_steps(),
+        frames: data.len() + consulted.iter().map(Episode::len).sum::<usize>(),
+        env_steps: data.env_steps()
+            + consulted
+                .iter()
+                .map(|e| e.len().saturating_sub(1) * data.system().steps_per_decision)
+                .sum::<usize>(),
         pca_seconds: times.pca,
         train_seconds: times.train,
         train_steps: report.steps,

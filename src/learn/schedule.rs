@@ -15,7 +15,8 @@ use crate::runs::RunState;
 use crate::settings::LearnConfig;
 
 /// Trial 0: `episodes_per_trial` episodes of random torques, each held `explore_hold`
-/// periods.
+/// periods; where the system ends episodes itself, more of them until the trial's decisions
+/// are spent ([`decisions_left`]).
 pub(crate) fn random_trial(
     config: &LearnConfig,
     env: &mut dyn Env,
@@ -24,14 +25,25 @@ pub(crate) fn random_trial(
     let mut data = Dataset::for_env(env, config.seed)?;
     let mut rng = stream_rng(config.seed, Stream::Explore, 0, 0);
     let mut start = stream_rng(config.seed, Stream::Start, 0, 0);
-    let episodes: Vec<Episode> = collect_random_held(
+    let (steps, hold) = (config.episode_steps, config.explore_hold);
+    let mut episodes: Vec<Episode> = collect_random_held(
         env,
         config.episodes_per_trial,
-        config.episode_steps,
-        config.explore_hold,
+        steps,
+        hold,
         &mut rng,
         &mut start,
     )?;
+    while let Some(left) = decisions_left(config, &episodes) {
+        episodes.extend(collect_random_held(
+            env,
+            1,
+            left.min(steps),
+            hold,
+            &mut rng,
+            &mut start,
+        )?);
+    }
     data.extend(episodes)?;
     tell(
         observer,
@@ -89,31 +101,45 @@ impl Trial<'_> {
         observer: &mut dyn Observer,
     ) -> Result<Vec<Episode>> {
         let width = rayon::current_num_threads().min(self.config.episodes_per_trial);
-        if width > 1 {
-            if let Some(mut replicas) = (0..width)
-                .map(|_| env.replica())
-                .collect::<Option<Vec<_>>>()
-            {
-                return self.side_by_side(ddm, controller, &mut replicas, observer);
-            }
+        let replicas = (width > 1)
+            .then(|| {
+                (0..width)
+                    .map(|_| env.replica())
+                    .collect::<Option<Vec<_>>>()
+            })
+            .flatten();
+        let mut fresh = match replicas {
+            Some(mut replicas) => self.side_by_side(ddm, controller, &mut replicas, observer)?,
+            None => self.in_turn(ddm, controller, env, observer)?,
+        };
+        // Episodes the system ended early leave decisions of the trial's budget: more
+        // episodes, each from its own streams, until it is spent.
+        while let Some(left) = decisions_left(self.config, &fresh) {
+            let e = fresh.len();
+            let steps = left.min(self.config.episode_steps);
+            let more = self.episode(ddm, controller, env, e, steps, |step| {
+                episode_progress(observer, "ε-greedy", step, steps)
+            })?;
+            fresh.push(more.episode);
         }
-        self.in_turn(ddm, controller, env, observer)
+        Ok(fresh)
     }
 
-    /// ε-greedy episode `e`, from its own streams.
+    /// ε-greedy episode `e` of at most `steps` decisions, from its own streams.
     fn episode(
         &self,
         ddm: &Ddm,
         controller: &mut NmpcController,
         env: &mut dyn Env,
         e: usize,
+        steps: usize,
         on_step: impl FnMut(usize) -> Result<()>,
     ) -> Result<ControlledEpisode> {
         controlled_episode(
             env,
             ddm,
             controller,
-            self.config.episode_steps,
+            steps,
             &mut stream_rng(self.state.seed, Stream::Explore, self.number, e as u64),
             &mut stream_rng(self.state.seed, Stream::Start, self.number, e as u64),
             on_step,
@@ -131,7 +157,7 @@ impl Trial<'_> {
         let steps = self.config.episode_steps;
         (0..self.config.episodes_per_trial)
             .map(|e| {
-                let run_e = self.episode(ddm, controller, env, e, |step| {
+                let run_e = self.episode(ddm, controller, env, e, steps, |step| {
                     episode_progress(observer, "ε-greedy", step, steps)
                 })?;
                 Ok(run_e.episode)
@@ -157,7 +183,9 @@ impl Trial<'_> {
                 .par_iter()
                 .zip(replicas.par_iter_mut())
                 .map(|(&e, env)| {
-                    self.episode(ddm, &mut controller.clone(), env.as_mut(), e, |_| Ok(()))
+                    self.episode(ddm, &mut controller.clone(), env.as_mut(), e, steps, |_| {
+                        Ok(())
+                    })
                 })
                 .collect();
             for run_e in done {
@@ -172,6 +200,16 @@ impl Trial<'_> {
         }
         Ok(fresh)
     }
+}
+
+/// The decisions a trial's data episodes have yet to take, if any: a trial's budget is
+/// `episodes_per_trial × episode_steps` decisions, so where the system ended some episodes
+/// early (a body fell), further episodes follow until it is spent; a system that never ends
+/// its episodes spends it in exactly `episodes_per_trial` of them.
+fn decisions_left(config: &LearnConfig, episodes: &[Episode]) -> Option<usize> {
+    let budget = config.episodes_per_trial * config.episode_steps;
+    let spent: usize = episodes.iter().map(|e| e.len().saturating_sub(1)).sum();
+    (spent < budget).then(|| budget - spent)
 }
 
 /// The first test episode: the one a trial's records, CSV and GIF show.

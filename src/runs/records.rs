@@ -46,10 +46,13 @@ fn model_error(e: f64) -> String {
 pub struct TrialRecord {
     /// Trial index, 1 for the first controlled trial.
     pub trial: usize,
-    /// Frames the model of this trial was trained on.
+    /// Frames behind the trial's score: those its model was trained on, and those of the
+    /// trial's own episodes whose outcome chose the model it was tested with (under
+    /// `better-episodes`, which runs them before the test). Evaluation episodes, which nothing
+    /// learns from, do not count.
     pub frames: usize,
-    /// Steps of the system's own clock behind those frames ([`crate::data::Dataset::env_steps`]: every
-    /// step of the data episodes, the random trial's included; test episodes do not count).
+    /// Steps of the system's own clock behind those frames (each frame but an episode's first,
+    /// times `steps_per_decision`): the experience counted whole, the random trial's included.
     #[serde(default)]
     pub env_steps: usize,
     /// Wall time of fitting the PCA, seconds.

@@ -689,21 +689,53 @@ fn tiny_overrides(extra: &[&str]) -> Vec<String> {
         .collect()
 }
 
-/// A preset dressed as a system of one's own whose camera needs a blur: its spec says so.
-struct BlurredCamera {
+/// The pendulum preset dressed as a system of one's own (its own name and maker): with a
+/// camera blur in its spec, or ending every episode itself after `ends_after` periods, as a
+/// body that falls does.
+struct OwnPendulum {
     inner: Box<dyn p2t::env::Env>,
     spec: p2t::env::SystemSpec,
+    ends_after: Option<usize>,
+    taken: usize,
 }
 
-impl p2t::env::Env for BlurredCamera {
+impl OwnPendulum {
+    fn new(name: &str, frame_blur: f32, ends_after: Option<usize>) -> Self {
+        let inner = p2t::env::make_env(&p2t::env::Preset::Pendulum.env_config()).unwrap();
+        let spec = p2t::env::SystemSpec {
+            name: name.into(),
+            maker: "tests".into(),
+            params: Default::default(),
+            frame_blur,
+            ..inner.spec().clone()
+        };
+        OwnPendulum {
+            inner,
+            spec,
+            ends_after,
+            taken: 0,
+        }
+    }
+}
+
+impl p2t::env::Env for OwnPendulum {
     fn spec(&self) -> &p2t::env::SystemSpec {
         &self.spec
     }
     fn reset(&mut self, rng: &mut dyn rand::RngCore) -> p2t::Result<()> {
+        self.taken = 0;
         self.inner.reset(rng)
     }
     fn step(&mut self, inputs: &[f64]) -> p2t::Result<p2t::env::Step> {
-        self.inner.step(inputs)
+        assert!(
+            self.ends_after.is_none_or(|end| self.taken < end),
+            "stepped after the episode ended"
+        );
+        self.taken += 1;
+        Ok(p2t::env::Step {
+            terminated: self.ends_after == Some(self.taken),
+            ..self.inner.step(inputs)?
+        })
     }
     fn render(&self) -> Vec<f32> {
         self.inner.render()
@@ -720,15 +752,7 @@ impl p2t::env::Env for BlurredCamera {
 fn a_systems_own_camera_blur_is_what_its_model_sees() {
     use p2t::learn::{learn, Quiet};
     use p2t::runs::RunFolder;
-    let inner = p2t::env::make_env(&p2t::env::Preset::Pendulum.env_config()).unwrap();
-    let spec = p2t::env::SystemSpec {
-        name: "blurred-rig".into(),
-        maker: "tests".into(),
-        params: Default::default(),
-        frame_blur: 2.0,
-        ..inner.spec().clone()
-    };
-    let mut rig = BlurredCamera { inner, spec };
+    let mut rig = OwnPendulum::new("blurred-rig", 2.0, None);
     let overrides = tiny_overrides(&["trials=1", "train.max_steps=40"]);
     let config = assemble(&Request {
         overrides: &overrides,
@@ -752,4 +776,42 @@ fn a_systems_own_camera_blur_is_what_its_model_sees() {
     assert!(model.pca().blur_gain() > 1.0);
     let saved = RunFolder::open(dir.path()).unwrap().saved_config().unwrap();
     assert_eq!(saved, config);
+}
+
+#[test]
+fn an_episode_the_system_ends_stops_there_and_the_trial_spends_its_budget_in_more() {
+    use p2t::learn::{learn, Quiet};
+    use p2t::runs::RunFolder;
+    let mut env = OwnPendulum::new("falls-after-7", 0.0, Some(7));
+    let rest_frame = env.inner.render();
+    // Two episodes of 15 decisions a trial: 30 decisions, spent as 7 + 7 + 7 + 7 + 2.
+    let overrides = tiny_overrides(&["trials=1", "train.max_steps=40"]);
+    let config = assemble(&Request {
+        overrides: &overrides,
+        ..Request::new(SystemSource::Own(env.spec.clone()))
+    })
+    .unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let folder = RunFolder::create(dir.path()).unwrap();
+    let summary = learn(&config, &folder, &mut env, &mut Quiet).unwrap();
+    assert_eq!(
+        summary.trials[0].env_steps, 30,
+        "the random trial's 30 steps, each taken"
+    );
+    let data = p2t::data::Dataset::load(&dir.path().join("dataset")).unwrap();
+    let lengths: Vec<usize> = data.episodes().map(|rows| rows.len()).collect();
+    let one_trial = [8, 8, 8, 8, 3];
+    assert_eq!(
+        lengths,
+        [one_trial, one_trial].concat(),
+        "no frame after an end"
+    );
+    assert_eq!(data.env_steps(), 60);
+    for rows in data.episodes() {
+        assert_eq!(
+            data.frame(rows.start),
+            rest_frame,
+            "each episode starts afresh"
+        );
+    }
 }
