@@ -49,7 +49,7 @@ pub struct Args {
     pub resume: Option<PathBuf>,
     /// Check the arguments and print the configuration the run would have (its config.toml);
     /// write nothing.
-    #[arg(long, conflicts_with = "resume")]
+    #[arg(long, conflicts_with_all = ["resume", "seeds"])]
     pub dry_run: bool,
 }
 

@@ -34,7 +34,6 @@ pub use streams::Stream;
 
 use std::time::Instant;
 
-use crate::ddm::Ddm;
 use crate::env::Env;
 use crate::runs::{RunFolder, RunState, Summary};
 use crate::settings::LearnConfig;
@@ -42,8 +41,8 @@ use crate::{Error, Result};
 use fit::fit_model;
 use model_choice::Evidence;
 use observer::tell;
-use record::{trial_record, TrialTimes};
-use schedule::{first, random_trial, Trial};
+use record::{test_csv, trial_record, TrialTimes};
+use schedule::{first, random_trial, Tested, Trial};
 
 /// Runs (or continues) the learning loop of `config` on `env` in `run` until `config.trials`
 /// controlled trials are done, and returns the summary. A fresh folder starts with the random
@@ -114,10 +113,12 @@ pub fn learn(
         let ddm = chosen.ddm;
 
         // Greedy test episodes (ε = 0, not added to the data): the trial's score.
-        let z_ref = ddm.encode(&target);
-        let mut controller = greedy_controller(&config.nmpc, &ddm, z_ref.clone())?;
-        let tests = trial.tests(&ddm, &mut controller, env, config.test_episodes, observer)?;
-        let score = score_tests(config, env, &tests)?;
+        let Tested {
+            episodes: tests,
+            score,
+            mut controller,
+            z_ref,
+        } = trial.test(&ddm, &target, config.test_episodes, env, observer)?;
 
         // ε-greedy NMPC trial, appended to the data.
         let explored_first = chosen.explored.is_some();
@@ -155,7 +156,7 @@ pub fn learn(
             chosen.choice,
         );
         data.extend(fresh)?;
-        let test_csv = test_csv(config, &test);
+        let test_csv = test_csv(&config.system, &test);
         state.commit_trial(run, &data, &ddm, &test_csv, record.clone(), started)?;
         tell(
             observer,
@@ -170,41 +171,20 @@ pub fn learn(
     if let Some(ddm) = &model {
         let test = match last_test {
             Some(test) => test,
-            None => replay_last_test(config, &state, ddm, &target, env, observer)?,
+            // A finished run continued without new trials: its figures show the last
+            // committed trial's first test again (same model, same streams).
+            None => {
+                let last = Trial {
+                    config,
+                    state: &state,
+                    number: state.completed_trials,
+                };
+                first(last.test(ddm, &target, 1, env, observer)?.episodes)?
+            }
         };
         write_run_figures(run, config, &state.records, ddm, &data, &test, env)?;
     }
     Ok(state.summary(config))
-}
-
-/// The last committed trial's first test episode again (same model, same streams): what the
-/// run's figures show when a finished run is continued without new trials.
-fn replay_last_test(
-    config: &LearnConfig,
-    state: &RunState,
-    ddm: &Ddm,
-    target: &[f32],
-    env: &mut dyn Env,
-    observer: &mut dyn Observer,
-) -> Result<ControlledEpisode> {
-    let mut controller = greedy_controller(&config.nmpc, ddm, ddm.encode(target))?;
-    let trial = Trial {
-        config,
-        state,
-        number: state.completed_trials,
-    };
-    first(trial.tests(ddm, &mut controller, env, 1, observer)?)
-}
-
-/// `tests/trial-K.csv`: a trial's first greedy test episode, for p2t's arms in the `simulate`
-/// CSV format, for other systems as `t, state…, u…, reward`.
-fn test_csv(config: &LearnConfig, test: &ControlledEpisode) -> String {
-    let system = &config.system;
-    if system.is_preset() {
-        test.trajectory(system.n_controls, system.dt).to_csv()
-    } else {
-        crate::data::episode_csv(&test.episode, system.n_controls, system.dt)
-    }
 }
 
 /// Refuses a system other than the one the configuration (and so the run) describes.
@@ -234,19 +214,4 @@ fn target_frame(env: &dyn Env) -> Result<Vec<f32>> {
         )));
     }
     Ok(target)
-}
-
-/// The trial's score: the system's measure over its test episodes.
-fn score_tests(
-    config: &LearnConfig,
-    env: &dyn Env,
-    tests: &[ControlledEpisode],
-) -> Result<EpisodeScore> {
-    let episodes: Vec<&crate::data::Episode> = tests.iter().map(|t| &t.episode).collect();
-    score_episodes(
-        &episodes,
-        &config.system.measure,
-        env.n_links(),
-        config.score_steps,
-    )
 }

@@ -3,7 +3,7 @@
 
 use crate::data::{Dataset, Episode};
 use crate::ddm::{Ddm, TrainReport};
-use crate::env::Measure;
+use crate::env::{Measure, SystemSpec};
 use crate::runs::{ModelChoice, TrialRecord};
 
 use super::cost_agreement::cost_agreement;
@@ -67,6 +67,16 @@ pub(crate) fn trial_record(
         control_cost_mean: test.mean_cost(),
         cost_agreement: agreement.is_finite().then_some(agreement),
         model_choice,
+    }
+}
+
+/// `tests/trial-K.csv`: a trial's first greedy test episode, for p2t's arms in the `simulate`
+/// CSV format, for other systems as `t, state…, u…, reward`.
+pub(crate) fn test_csv(system: &SystemSpec, test: &ControlledEpisode) -> String {
+    if system.is_preset() {
+        test.trajectory(system.n_controls, system.dt).to_csv()
+    } else {
+        crate::data::episode_csv(&test.episode, system.n_controls, system.dt)
     }
 }
 

@@ -8,8 +8,9 @@ use crate::ddm::Ddm;
 use crate::env::Env;
 use crate::{Error, Result};
 
-use super::episode::{controlled_episode, ControlledEpisode};
+use super::episode::{controlled_episode, greedy_controller, ControlledEpisode};
 use super::observer::{tell, Event, Observer};
+use super::score::{score_episodes, EpisodeScore};
 use super::streams::{stream_rng, Stream};
 use crate::runs::RunState;
 use crate::settings::LearnConfig;
@@ -62,30 +63,61 @@ pub(crate) struct Trial<'a> {
     pub(crate) number: usize,
 }
 
+/// A trial's greedy tests: their episodes, their score under the system's measure, and the
+/// controller that ran them (toward `z_ref`, the target's feature), for the trial's ε-greedy
+/// episodes.
+pub(crate) struct Tested {
+    pub(crate) episodes: Vec<ControlledEpisode>,
+    pub(crate) score: EpisodeScore,
+    pub(crate) controller: NmpcController,
+    pub(crate) z_ref: Vec<f32>,
+}
+
 impl Trial<'_> {
-    /// The first `count` greedy test episodes of the trial (a replay needs only the first).
-    pub fn tests(
+    /// The trial's first `count` greedy test episodes of `ddm` toward `target` (ε = 0, not
+    /// added to the data; a replay needs only the first), scored by the system's measure.
+    pub fn test(
         &self,
         ddm: &Ddm,
-        controller: &mut NmpcController,
-        env: &mut dyn Env,
+        target: &[f32],
         count: usize,
+        env: &mut dyn Env,
         observer: &mut dyn Observer,
-    ) -> Result<Vec<ControlledEpisode>> {
+    ) -> Result<Tested> {
+        let z_ref = ddm.encode(target);
+        let mut controller = greedy_controller(&self.config.nmpc, ddm, z_ref.clone())?;
         let steps = self.config.test_steps;
-        (0..count as u64)
+        let episodes = (0..count as u64)
             .map(|i| {
                 controlled_episode(
                     env,
                     ddm,
-                    controller,
+                    &mut controller,
                     steps,
-                    &mut stream_rng(self.state.seed, Stream::Test, self.number, i),
-                    &mut stream_rng(self.state.seed, Stream::TestStart, self.number, i),
+                    &mut self.rng(Stream::Test, i),
+                    &mut self.rng(Stream::TestStart, i),
                     |step| episode_progress(observer, "test", step, steps),
                 )
             })
-            .collect()
+            .collect::<Result<Vec<_>>>()?;
+        let seen: Vec<&Episode> = episodes.iter().map(|t| &t.episode).collect();
+        let score = score_episodes(
+            &seen,
+            &self.config.system.measure,
+            env.n_links(),
+            self.config.score_steps,
+        )?;
+        Ok(Tested {
+            episodes,
+            score,
+            controller,
+            z_ref,
+        })
+    }
+
+    /// This trial's generator for `stream` and episode `index`, from the run's seed.
+    fn rng(&self, stream: Stream, index: u64) -> rand_chacha::ChaCha8Rng {
+        stream_rng(self.state.seed, stream, self.number, index)
     }
 
     /// The trial's `episodes_per_trial` ε-greedy episodes under `controller`: the data the
@@ -140,8 +172,8 @@ impl Trial<'_> {
             ddm,
             controller,
             steps,
-            &mut stream_rng(self.state.seed, Stream::Explore, self.number, e as u64),
-            &mut stream_rng(self.state.seed, Stream::Start, self.number, e as u64),
+            &mut self.rng(Stream::Explore, e as u64),
+            &mut self.rng(Stream::Start, e as u64),
             on_step,
         )
     }
