@@ -94,6 +94,5 @@ def quick(bench: Bench) -> Bench:
             *bench.p2t_overrides,
             "train.max_steps=300",
             "train.init_probe_steps=50",
-            "warm_max_steps=300",
         ),
     )

@@ -216,13 +216,19 @@ def run_p2t(bench: Bench, seed: int, folder: Path) -> list[Evaluation]:
     shutil.rmtree(folder / "run", ignore_errors=True)
     # p2t keeps its newest model only: the run is extended a trial at a time (as calling
     # p2t.learn again with more trials does, giving the numbers of an uninterrupted run), and
-    # each trial's model is evaluated before the next.
-    for trials in range(1, bench.budget // bench.eval_every + 1):
+    # each trial's model is evaluated before the next, at the steps its trials.csv counts
+    # whole (its own episodes that chose its model included); a model resting on more steps
+    # than the budget is not evaluated, and ends the run.
+    trials = 0
+    while True:
+        trials += 1
         p2t.learn(env, out=folder / "run", seed=seed, trials=trials,
                   frame_skip=bench.frame_skip, target=target,
                   overrides=overrides, quiet=True)
         with open(folder / "run" / "trials.csv", newline="") as f:
             records = list(csv.DictReader(f))
+        if int(records[-1]["env_steps"]) > bench.budget:
+            break
         controller = p2t.Controller(p2t.Model.load(folder / "run"), target)
         returns = evaluate(eval_env, controller.reset,
                            lambda _: controller.act(eval_env.render()), bench.eval_episodes)
@@ -231,6 +237,8 @@ def run_p2t(bench: Bench, seed: int, folder: Path) -> list[Evaluation]:
                                       float(np.mean(returns)), returns,
                                       float(agreement) if agreement else None))
         progress(bench, "p2t", seed, evaluations[-1])
+        if evaluations[-1].env_steps == bench.budget:
+            break
     return evaluations
 
 

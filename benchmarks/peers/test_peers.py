@@ -38,19 +38,24 @@ def quick_run(tmp_path_factory) -> Path:
     return out
 
 
-def test_every_agent_is_evaluated_at_the_same_steps(quick_run: Path):
+def test_every_agent_is_evaluated_within_the_budget_at_the_steps_it_used(quick_run: Path):
     bench = peers.quick(peers.BENCHES["Pendulum-v1"])
     for agent in peers.AGENTS:
         result = json.loads(peers.result_path(quick_run, bench, agent, 1).read_text())
         steps = [e["env_steps"] for e in result["evaluations"]]
-        assert steps == [1000, 2000], agent
+        if agent == "p2t":
+            # Counted whole: trial 2's own 1 000 steps chose its model, so it rests on 3 000,
+            # over the budget of 2 000, and only trial 1 is evaluated.
+            assert steps == [1000], steps
+        else:
+            assert steps == [1000, 2000], agent
         for e in result["evaluations"]:
             assert len(e["returns"]) == 2
             # Pendulum-v1's return per 200-step episode lies in [-16.3 * 200, 0].
             assert all(-3300 < r <= 0 for r in e["returns"]), (agent, e["returns"])
             assert math.isclose(e["mean_return"], float(np.mean(e["returns"])))
         walls = [e["wall_s"] for e in result["evaluations"]]
-        assert 0 < walls[0] < walls[1], (agent, walls)
+        assert 0 < walls[0] and walls == sorted(walls), (agent, walls)
         assert result["peak_rss_mib"] > 50
         assert result["settings"] == peers.settings(bench, agent)
 
