@@ -328,7 +328,7 @@ fn total_variance(frames: &[f32], extra: &[f32], d: usize) -> f64 {
 fn check_blur(blur: f32) -> Result<()> {
     if !blur.is_finite() || blur < 0.0 {
         return Err(Error::invalid(format!(
-            "pca_blur must be 0 or more pixels, got {blur}"
+            "frame_blur must be 0 or more pixels, got {blur}"
         )));
     }
     Ok(())
@@ -625,7 +625,7 @@ mod tests {
             Pca::fit(&data, 64, 4).unwrap()
         );
         let negative = Pca::fit_blurred(&data, &[], 64, 4, -1.0).unwrap_err();
-        assert!(negative.to_string().contains("pca_blur"), "{negative}");
+        assert!(negative.to_string().contains("frame_blur"), "{negative}");
         let not_square = Pca::fit_blurred(&data[..20 * 32], &[], 32, 4, 1.0).unwrap_err();
         assert!(not_square.to_string().contains("square"), "{not_square}");
     }
