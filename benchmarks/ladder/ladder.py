@@ -9,7 +9,10 @@ built (docs/results.md, "dm_control's pendulum swing-up: the ladder"):
    the squared pixel distance to the goal frame (gray or colour, blurred or not), the squared
    shortest path to it over the graph of neighbouring frames (``geodesic``), or a learned
    model's squared feature distance to the goal's features (a run folder or checkpoint):
-   does that cost lead to the goal?
+   does that cost lead to the goal? Or the task's own reward as a cost (``reward``: 1 for
+   every step within 8° of upright, so the cost is flat everywhere else), or two costs summed
+   (``pixels:16+reward``), each scaled to a largest value of 4 and the sum scaled again:
+   what does the reward add to a frame cost, and what can it do alone?
 3. p2t's own run (its learned model and cost), which ``p2t learn`` scores.
 
 For every cost it prints how well it agrees with the angle (Spearman's ρ with |θ| over the
@@ -18,6 +21,7 @@ the true cost's), and, unless ``--curves``, the returns of 1 000-step episodes p
 true physics from four starts (hanging, 90°, −150°, 45°).
 
     python benchmarks/ladder/ladder.py true pixels:0 pixels:8 rgb:4 geodesic:4 runs/dmc-seed1
+    python benchmarks/ladder/ladder.py --horizon 8 true reward pixels:16 pixels:16+reward
 
 Needs p2t with its dm_control extra (``pip install "./python[dmc]"``); MuJoCo renders
 headless (``MUJOCO_GL=egl``).
@@ -40,7 +44,10 @@ SIDE = 40
 DEGREES = np.arange(-180.0, 180.0, 1.0)
 STARTS_DEG = (180.0, 90.0, -150.0, 45.0)
 HORIZON = 6
-"""Decisions of 0.2 s the planner looks ahead: p2t's horizon for the pendulums."""
+"""Decisions of 0.2 s the planner looks ahead by default (``--horizon``): p2t's horizon for
+Pendulum-v1's settings of before; the general learner's is 8."""
+UPRIGHT_DEG = 8.0
+"""The task pays 1 a step within this many degrees of upright (dm_control's `pendulum`)."""
 
 
 # ---------------------------------------------------------------------------------------
@@ -155,23 +162,31 @@ def geodesic_distances(points: np.ndarray, k: int) -> np.ndarray:
 
 def check_cost(spec: str) -> None:
     """Refuses a cost the ladder does not know, naming the ones it does."""
-    kind, _, arg = spec.partition(":")
-    try:
-        known = spec == "true" or Path(spec).exists() or (
-            kind in ("pixels", "rgb") and float(arg or 0) >= 0
-        ) or (kind == "geodesic" and int(arg or 4) >= 1)
-    except ValueError:
-        known = False
-    if not known:
-        raise SystemExit(f"unknown cost {spec!r}: true, pixels:SIGMA, rgb:SIGMA, geodesic:K "
-                         "or a run folder / checkpoint")
+    for part in spec.split("+"):
+        kind, _, arg = part.partition(":")
+        try:
+            known = part in ("true", "reward") or Path(part).exists() or (
+                kind in ("pixels", "rgb") and float(arg or 0) >= 0
+            ) or (kind == "geodesic" and int(arg or 4) >= 1)
+        except ValueError:
+            known = False
+        if not known:
+            raise SystemExit(f"unknown cost {spec!r}: true, reward, pixels:SIGMA, rgb:SIGMA, "
+                             "geodesic:K, a run folder / checkpoint, or two of them as A+B")
 
 
 def cost_table(task: Task, spec: str) -> np.ndarray:
-    """``c(θ)`` at every degree of :data:`DEGREES`, scaled to a largest value of 4."""
+    """``c(θ)`` at every degree of :data:`DEGREES`, scaled to a largest value of 4; a sum
+    ``A+B`` of two costs so scaled, scaled again."""
     thetas = np.radians(DEGREES)
+    if "+" in spec:
+        total = sum(cost_table(task, part) for part in spec.split("+"))
+        return 4.0 * total / total.max()
     if spec == "true":
         return (np.cos(thetas) - 1) ** 2 + np.sin(thetas) ** 2
+    if spec == "reward":
+        paid = np.cos(thetas) >= np.cos(np.radians(UPRIGHT_DEG))
+        return 4.0 * (~paid).astype(np.float64)
     check_cost(spec)
     kind, _, arg = spec.partition(":")
     images = [task.image_at(t) for t in thetas]
@@ -205,14 +220,15 @@ def rank_correlation(a: np.ndarray, b: np.ndarray) -> float:
 
 def plan(model: Pendulum, cost: Callable, theta: float, omega: float, mean: np.ndarray,
          rng: np.random.Generator, samples: int = 128, iterations: int = 5, elite: int = 16):
-    """The plan of :data:`HORIZON` torques minimising Σ c(θ_k) + 0.01 u_k², by the
+    """The plan of ``len(mean)`` torques minimising Σ c(θ_k) + 0.01 u_k², by the
     cross-entropy method from ``mean`` (the previous plan, shifted)."""
-    std = np.full(HORIZON, 0.8)
+    horizon = len(mean)
+    std = np.full(horizon, 0.8)
     for _ in range(iterations):
-        u = np.clip(mean + std * rng.standard_normal((samples, HORIZON)), -1.0, 1.0)
+        u = np.clip(mean + std * rng.standard_normal((samples, horizon)), -1.0, 1.0)
         u[0] = np.clip(mean, -1.0, 1.0)
         th, om, total = np.full(samples, theta), np.full(samples, omega), np.zeros(samples)
-        for k in range(HORIZON):
+        for k in range(horizon):
             th, om = model.decide(th, om, u[:, k])
             total += cost(th) + 0.01 * u[:, k] ** 2
         best = u[np.argsort(total)[:elite]]
@@ -220,11 +236,13 @@ def plan(model: Pendulum, cost: Callable, theta: float, omega: float, mean: np.n
     return mean
 
 
-def episode_return(task: Task, cost: Callable, start_deg: float, seed: int) -> float:
-    """The task's return over one 1 000-step episode from rest at ``start_deg``."""
+def episode_return(task: Task, cost: Callable, start_deg: float, seed: int,
+                   horizon: int = HORIZON) -> float:
+    """The task's return over one 1 000-step episode from rest at ``start_deg``, planned
+    ``horizon`` decisions ahead."""
     model, rng = Pendulum(), np.random.default_rng(seed)
     task.place(np.radians(start_deg))
-    mean, total = np.zeros(HORIZON), 0.0
+    mean, total = np.zeros(horizon), 0.0
     for _ in range(100):
         mean = plan(model, cost, *task.state, mean, rng)
         total += task.step(float(mean[0]))
@@ -251,7 +269,11 @@ def main(argv: list[str] | None = None) -> int:
                         help="also say where a run's frames lie on the circle (repeatable)")
     parser.add_argument("--curves", action="store_true",
                         help="only the costs' agreement with the angle, no episodes")
+    parser.add_argument("--horizon", type=int, default=HORIZON, metavar="K",
+                        help=f"decisions the planner looks ahead (default {HORIZON})")
     args = parser.parse_args(argv)
+    if args.horizon < 1:
+        parser.error(f"--horizon must be at least 1, got {args.horizon}")
     for spec in args.costs:
         check_cost(spec)
     task = Task()
@@ -265,7 +287,8 @@ def main(argv: list[str] | None = None) -> int:
         cost = lambda th, table=table: cost_at(table, th)
         values = " | ".join(f"{cost(np.radians(a)):.2f}" for a in (30, 90, 150, 180))
         returns = "–" if args.curves else ", ".join(
-            f"{episode_return(task, cost, s, i):.0f}" for i, s in enumerate(STARTS_DEG))
+            f"{episode_return(task, cost, s, i, args.horizon):.0f}"
+            for i, s in enumerate(STARTS_DEG))
         rho = rank_correlation(table, np.abs(DEGREES))
         print(f"| `{spec}` | {rho:+.2f} | {values} | {returns} |", flush=True)
     return 0

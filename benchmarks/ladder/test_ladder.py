@@ -51,6 +51,18 @@ def test_the_true_cost_orders_the_circle_and_raw_pixels_do_not(task: ladder.Task
     assert true.max() == pytest.approx(4.0) and pixels.max() == pytest.approx(4.0)
 
 
+def test_the_reward_as_a_cost_is_flat_but_within_8_degrees_and_adds_to_a_frame_cost(
+        task: ladder.Task):
+    reward = ladder.cost_table(task, "reward")
+    assert ladder.cost_at(reward, np.radians(5)) == 0.0
+    assert ladder.cost_at(reward, np.radians(20)) == ladder.cost_at(reward, np.pi) == 4.0
+    both = ladder.cost_table(task, "true+reward")
+    true = ladder.cost_table(task, "true")
+    assert both.max() == pytest.approx(4.0)
+    # Summed: the reward's step at 8° on top of the true cost's slope.
+    assert np.allclose(both, 4.0 * (true + reward) / (true + reward).max())
+
+
 def test_graph_distances_follow_a_ring():
     angles = np.radians(np.arange(0, 360, 10.0))
     ring = np.stack([np.cos(angles), np.sin(angles)], axis=1)
@@ -65,3 +77,6 @@ def test_an_unknown_cost_is_refused_with_the_ones_it_knows():
                           capture_output=True, text=True, timeout=300)
     assert done.returncode != 0
     assert "unknown cost 'nothing:3'" in done.stderr and "geodesic:K" in done.stderr
+    half = subprocess.run([sys.executable, str(HERE / "ladder.py"), "--curves", "true+nothing"],
+                          capture_output=True, text=True, timeout=300)
+    assert half.returncode != 0 and "unknown cost 'true+nothing'" in half.stderr
