@@ -1,0 +1,47 @@
+"""The Pendulum-v1 rungs' parts: the planner's equations against Gymnasium's, the goal-frame
+cost, and the costs the command knows.
+
+Run with the test suite's environment (``scripts/test`` does).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+import pendulum_v1  # noqa: E402
+
+
+def test_the_planners_equations_are_pendulum_v1s_own():
+    env = gym.make("Pendulum-v1")
+    env.reset(seed=3)
+    theta, omega = env.unwrapped.state
+    for u in (0.7, -2.0, 3.0):
+        charged = 0.0
+        for _ in range(pendulum_v1.SKIP):
+            charged -= env.step(np.array([u], np.float32))[1]
+        theta, omega, cost = pendulum_v1.steps(theta, omega, u)
+        assert np.allclose([theta, omega], env.unwrapped.state, atol=1e-5)
+        assert cost == pytest.approx(charged, rel=1e-5)
+
+
+def test_the_goal_frame_cost_grows_away_from_upright():
+    table = pendulum_v1.frame_cost_table(gym.make("Pendulum-v1", render_mode="rgb_array"))
+    assert table.max() == pytest.approx(4.0)
+    assert pendulum_v1.cost_at(table, 0.0) == pytest.approx(0.0, abs=1e-9)
+    assert pendulum_v1.rank_correlation(table, np.abs(pendulum_v1.DEGREES)) > 0.5
+
+
+def test_an_unknown_cost_is_refused_with_the_ones_it_knows():
+    done = subprocess.run([sys.executable, str(HERE / "pendulum_v1.py"), "nothing"],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode != 0 and "unknown cost 'nothing'" in done.stderr
+    assert "pixels+reward" in done.stderr
