@@ -218,22 +218,35 @@ def rank_correlation(a: np.ndarray, b: np.ndarray) -> float:
 # The planner: cross-entropy search over held torques on the true physics
 
 
-def plan(model: Pendulum, cost: Callable, theta: float, omega: float, mean: np.ndarray,
-         rng: np.random.Generator, samples: int = 128, iterations: int = 5, elite: int = 16):
-    """The plan of ``len(mean)`` torques minimising Σ c(θ_k) + 0.01 u_k², by the
-    cross-entropy method from ``mean`` (the previous plan, shifted)."""
-    horizon = len(mean)
-    std = np.full(horizon, 0.8)
+def cross_entropy(total_cost: Callable, mean: np.ndarray, rng: np.random.Generator,
+                  u_max: float, std: float, std_floor: float, samples: int = 128,
+                  iterations: int = 5, elite: int = 16) -> np.ndarray:
+    """The plan of ``len(mean)`` torques in ``[−u_max, u_max]`` that ``total_cost`` (a
+    ``samples × len(mean)`` array of plans to one cost each) ranks best, by the cross-entropy
+    method from ``mean`` (the previous plan, shifted, always among the samples): ``std`` is the
+    first spread, ``std_floor`` what is added to the elite's spread each round."""
+    std = np.full(len(mean), std)
     for _ in range(iterations):
-        u = np.clip(mean + std * rng.standard_normal((samples, horizon)), -1.0, 1.0)
-        u[0] = np.clip(mean, -1.0, 1.0)
-        th, om, total = np.full(samples, theta), np.full(samples, omega), np.zeros(samples)
-        for k in range(horizon):
+        u = np.clip(mean + std * rng.standard_normal((samples, len(mean))), -u_max, u_max)
+        u[0] = np.clip(mean, -u_max, u_max)
+        best = u[np.argsort(total_cost(u))[:elite]]
+        mean, std = best.mean(0), best.std(0) + std_floor
+    return mean
+
+
+def plan(model: Pendulum, cost: Callable, theta: float, omega: float, mean: np.ndarray,
+         rng: np.random.Generator):
+    """The plan of ``len(mean)`` torques minimising Σ c(θ_k) + 0.01 u_k² on ``model``, by the
+    cross-entropy method from ``mean`` (the previous plan, shifted)."""
+
+    def total_cost(u: np.ndarray) -> np.ndarray:
+        th, om, total = np.full(len(u), theta), np.full(len(u), omega), np.zeros(len(u))
+        for k in range(u.shape[1]):
             th, om = model.decide(th, om, u[:, k])
             total += cost(th) + 0.01 * u[:, k] ** 2
-        best = u[np.argsort(total)[:elite]]
-        mean, std = best.mean(0), best.std(0) + 0.05
-    return mean
+        return total
+
+    return cross_entropy(total_cost, mean, rng, u_max=1.0, std=0.8, std_floor=0.05)
 
 
 def episode_return(task: Task, cost: Callable, start_deg: float, seed: int,

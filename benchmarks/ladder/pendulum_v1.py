@@ -30,7 +30,7 @@ from typing import Callable
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from ladder import DEGREES, cost_at, rank_correlation  # noqa: E402
+from ladder import DEGREES, cost_at, cross_entropy, rank_correlation  # noqa: E402
 
 ENV_ID = "Pendulum-v1"
 SIDE = 40
@@ -88,20 +88,18 @@ def decision_cost(spec: str, table: np.ndarray) -> Callable:
 
 
 def plan(cost: Callable, theta: float, omega: float, mean: np.ndarray,
-         rng: np.random.Generator, samples: int = 128, iterations: int = 5, elite: int = 16):
-    """The cross-entropy method over held torques, from ``mean`` (the previous plan)."""
-    horizon = len(mean)
-    std = np.full(horizon, 1.6)
-    for _ in range(iterations):
-        u = np.clip(mean + std * rng.standard_normal((samples, horizon)), -2.0, 2.0)
-        u[0] = np.clip(mean, -2.0, 2.0)
-        th, om, total = np.full(samples, theta), np.full(samples, omega), np.zeros(samples)
-        for k in range(horizon):
+         rng: np.random.Generator) -> np.ndarray:
+    """The plan of held torques ``cost`` ranks best on Pendulum-v1's equations, by the
+    ladder's cross-entropy method from ``mean`` (the previous plan, shifted)."""
+
+    def total_cost(u: np.ndarray) -> np.ndarray:
+        th, om, total = np.full(len(u), theta), np.full(len(u), omega), np.zeros(len(u))
+        for k in range(u.shape[1]):
             th, om, charged = steps(th, om, u[:, k])
             total += cost(th, u[:, k], charged)
-        best = u[np.argsort(total)[:elite]]
-        mean, std = best.mean(0), best.std(0) + 0.1
-    return mean
+        return total
+
+    return cross_entropy(total_cost, mean, rng, u_max=2.0, std=1.6, std_floor=0.1)
 
 
 def evaluate(env, cost: Callable, horizon: int) -> list[float]:

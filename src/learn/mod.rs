@@ -23,9 +23,9 @@ mod score;
 mod streams;
 
 pub use cost_agreement::cost_agreement;
-pub use episode::greedy_controller;
-pub use episode::median;
-pub use episode::{controlled_episode, ControlledEpisode, PixelController};
+pub use episode::{
+    controlled_episode, greedy_controller, median, ControlledEpisode, PixelController,
+};
 pub(crate) use figures::write_run_figures;
 pub use figures::write_seeds_report;
 pub use observer::{Event, Observer, Quiet};
