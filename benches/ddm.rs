@@ -87,6 +87,7 @@ fn adam_step_bench(c: &mut Criterion, name: &str, ddm: &Ddm, data: &Dataset) {
                 len: 128,
                 frames: &projected,
                 controls: &controls,
+                ahead: None,
             };
             loss.evaluate(&nets, batch, options, Some((&mut grad, 1.0 / 128.0)));
             adam.update(nets.tensors_mut().zip(grad.tensors()));

@@ -3,6 +3,7 @@
 
 mod collect;
 mod control;
+mod fall;
 mod info;
 mod latent;
 mod learn;
@@ -59,6 +60,9 @@ pub enum Command {
     Predict(predict::Args),
     /// Draw the learned features of frames along a full turn.
     Latent(latent::Args),
+    /// The model rung at the top: from a few degrees off upright, at rest and with no force,
+    /// the true fall beside the model's prediction of it.
+    Fall(fall::Args),
 }
 
 /// Parses the command line and runs the chosen subcommand.
@@ -75,6 +79,7 @@ pub fn run() -> Result<()> {
         Command::Train(args) => train::run(args),
         Command::Predict(args) => predict::run(args),
         Command::Latent(args) => latent::run(args),
+        Command::Fall(args) => fall::run(args),
     }
 }
 

@@ -83,6 +83,23 @@ impl NmpcController<MlpPredictor> {
         config: &NmpcConfig,
     ) -> Result<Self> {
         let model = MlpPredictor::new(predictor, u_max)?;
+        Self::from_model(model, u_max, z_ref, config)
+    }
+
+    /// The controller of a learned model: its predictor as the model's configuration says
+    /// it predicts ([`MlpPredictor::predicting_change`]), toward `z_ref`.
+    pub fn from_ddm(ddm: &crate::ddm::Ddm, z_ref: Vec<f32>, config: &NmpcConfig) -> Result<Self> {
+        let model = MlpPredictor::new(ddm.predictor(), ddm.u_max())?
+            .predicting_change(ddm.config().predict_change);
+        Self::from_model(model, ddm.u_max(), z_ref, config)
+    }
+
+    fn from_model(
+        model: MlpPredictor,
+        u_max: &[f64],
+        z_ref: Vec<f32>,
+        config: &NmpcConfig,
+    ) -> Result<Self> {
         let z_ref: Vec<f64> = z_ref.into_iter().map(f64::from).collect();
         NmpcController::new(model, u_max, &z_ref, config)
     }

@@ -287,6 +287,14 @@ impl MlpPredictor {
         self
     }
 
+    /// The same predictor, its network giving the change from the constant-velocity guess
+    /// `2 z_k − z_{k−1}` when `change` ([`DdmConfig::predict_change`](crate::ddm::DdmConfig::predict_change)),
+    /// which its widths cannot tell.
+    pub fn predicting_change(mut self, change: bool) -> Self {
+        self.input = self.input.predicting_change(change);
+        self
+    }
+
     /// Whether the input holds the previous torque `u_prev/u_max` (`2·n_z + 2·n_u` inputs)
     /// rather than the paper's `[z_prev, z_now, u/u_max]` alone.
     pub fn uses_previous_torque(&self) -> bool {
@@ -342,6 +350,7 @@ impl LatentModel for MlpPredictor {
                 forward_layers_avx2(&self.layers, acts, z_next, &mut self.nonzero)
             },
         }
+        input.add_guess(z_prev, z_now, z_next);
         if z_next.iter().all(|v| v.is_finite()) {
             Ok(())
         } else {
@@ -385,6 +394,7 @@ impl LatentModel for MlpPredictor {
         let input = self.input;
         add_into(g_prev, &g_out[input.z_prev()]);
         add_into(g_now, &g_out[input.z_now()]);
+        input.add_guess_adjoint(g_next, g_prev, g_now);
         // The torques enter scaled by 1/u_max, so their adjoints leave scaled by it too.
         add_scaled_into(g_u_prev, &g_out[input.u_prev()], &self.inv_u_max);
         add_scaled_into(g_u, &g_out[input.u()], &self.inv_u_max);

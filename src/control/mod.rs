@@ -28,6 +28,8 @@ pub use config::{NmpcConfig, REAL_TIME_MAX_ITER};
 pub use controller::{Action, NmpcController, Plan};
 pub use mlp_model::{MlpPredictor, MlpTape};
 pub use model::LatentModel;
-pub use oracle::{oracle_episode, OracleEpisode, SimulatorModel, SimulatorTape};
+pub use oracle::{
+    oracle_episode, oracle_episode_exploring, OracleEpisode, SimulatorModel, SimulatorTape,
+};
 pub use problem::NmpcProblem;
 pub use solver::{minimize_bounded, Objective, Solution, SolveReport, SolveStop, SolverSettings};

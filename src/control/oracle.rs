@@ -279,10 +279,10 @@ fn tail_mean(values: &[f64]) -> f64 {
 /// with a horizon of 6 periods or fewer, which with a weight of 0.01 it does from 3 (design §6).
 pub(crate) const ORACLE_RATE_WEIGHT: f64 = 0.3;
 
-/// The cart-pole's rate weight. Its 0.6-m pole passes the bottom of a swing that reaches the
-/// top at √(6g/l) ≈ 9.9 rad/s, where a weight of 0.3 costs 8.8, more than hanging still (4):
-/// with it the oracle leaves the pole hanging (tip 1.2 m from its goal), with 0.1 it swings it
-/// up and holds it from each of 10 first sequences (design §6).
+/// The cart-pole's rate weight. Its 0.5-m pole passes the bottom of a swing that reaches the
+/// top at √(6g/l) ≈ 10.9 rad/s, where a weight of 0.3 costs more than hanging still (4): with
+/// it the oracle left the pole hanging, with 0.1 it swings it up and holds it from each of 10
+/// first sequences (design §6; measured on the 0.6-m pole, and again on the 0.5-m one).
 pub(crate) const ORACLE_CARTPOLE_RATE_WEIGHT: f64 = 0.1;
 
 /// Weight of a cart's position in the oracle features: a cart 1 m from its mark costs 0.25,
@@ -302,6 +302,20 @@ pub fn oracle_episode<R: Rng + ?Sized>(
     steps: usize,
     rng: &mut R,
 ) -> Result<OracleEpisode> {
+    oracle_episode_exploring(env_config, nmpc, 0.0, steps, rng)
+}
+
+/// [`oracle_episode`] with a uniform random torque instead of the plan in a fraction
+/// `epsilon` of the steps, drawn from `rng`: the oracle's own data with the excitation a
+/// model needs to tell what the force does from what the state does (a controller's force
+/// near its goal is a function of the state).
+pub fn oracle_episode_exploring<R: Rng + ?Sized>(
+    env_config: &EnvConfig,
+    nmpc: &NmpcConfig,
+    epsilon: f64,
+    steps: usize,
+    rng: &mut R,
+) -> Result<OracleEpisode> {
     let rate_weight = match env_config.cart {
         Some(_) => ORACLE_CARTPOLE_RATE_WEIGHT,
         None => ORACLE_RATE_WEIGHT,
@@ -309,7 +323,7 @@ pub fn oracle_episode<R: Rng + ?Sized>(
     let model = SimulatorModel::new(env_config, rate_weight)?;
     let z_ref = model.target_features();
     let greedy = NmpcConfig {
-        epsilon: 0.0,
+        epsilon,
         ..nmpc.clone()
     };
     let mut env = make_env(env_config)?;

@@ -26,6 +26,12 @@ pub struct DdmConfig {
     /// paper (false: its `(z_{t−1}, z_t, u_t)`), adds `n_u · pred_hidden` weights.
     #[serde(default)]
     pub previous_torque: bool,
+    /// The predictor's network gives the change from the constant-velocity guess,
+    /// `ẑ_{t+1} = 2 z_t − z_{t−1} + f(z_{t−1}, z_t, u)`, rather than `ẑ_{t+1}` itself: what is
+    /// left for it to learn is the acceleration, which gravity and the force set. Not in the
+    /// paper (false).
+    #[serde(default)]
+    pub predict_change: bool,
 }
 
 impl Default for DdmConfig {
@@ -38,6 +44,7 @@ impl Default for DdmConfig {
             hidden: 50,
             pred_hidden: 100,
             previous_torque: false,
+            predict_change: false,
         }
     }
 }
@@ -85,6 +92,7 @@ impl DdmConfig {
     /// [`previous_torque`](Self::previous_torque) is on.
     pub(crate) fn predictor_input(&self, n_u: usize) -> PredictorInput {
         PredictorInput::new(self.z_dim, n_u, self.previous_torque)
+            .predicting_change(self.predict_change)
     }
 
     /// Trainable parameters of the three networks for `n_u` controls.
@@ -153,6 +161,15 @@ pub struct TrainConfig {
     /// Split each minibatch into two halves computed on two threads; the halves are summed in
     /// a fixed order, so the result is the same with either setting.
     pub parallel: bool,
+    /// Periods H the predictor is trained to predict on its own: from `ẑ_{t+1}` it runs on
+    /// for `H − 1` more, each error against the encoded frame added to the loss (1: the
+    /// paper's one step; see [`Ahead`](super::Ahead)).
+    #[serde(default = "default_rollout_steps")]
+    pub rollout_steps: usize,
+    /// Weight β of the rollout's errors beyond the first step.
+    #[serde(default = "default_rollout_weight")]
+    #[serde(serialize_with = "crate::config::f32_as_typed")]
+    pub rollout_weight: f32,
 }
 
 impl Default for TrainConfig {
@@ -184,11 +201,21 @@ impl Default for TrainConfig {
             init_candidates: default_init_candidates(),
             init_probe_steps: default_init_probe_steps(),
             parallel: true,
+            rollout_steps: default_rollout_steps(),
+            rollout_weight: default_rollout_weight(),
         }
     }
 }
 
 fn default_lr_final() -> f32 {
+    1.0
+}
+
+fn default_rollout_steps() -> usize {
+    1
+}
+
+fn default_rollout_weight() -> f32 {
     1.0
 }
 
@@ -243,6 +270,7 @@ impl TrainConfig {
             ("eval_every", self.eval_every),
             ("init_candidates", self.init_candidates),
             ("init_probe_steps", self.init_probe_steps),
+            ("rollout_steps", self.rollout_steps),
         ] {
             if v == 0 {
                 return Err(Error::invalid(format!("{name} must be at least 1, got 0")));
@@ -258,6 +286,12 @@ impl TrainConfig {
             return Err(Error::invalid(format!(
                 "alpha must be finite and ≥ 0, got {}",
                 self.alpha
+            )));
+        }
+        if !(self.rollout_weight.is_finite() && self.rollout_weight >= 0.0) {
+            return Err(Error::invalid(format!(
+                "rollout_weight must be finite and ≥ 0, got {}",
+                self.rollout_weight
             )));
         }
         if !(0.0..1.0).contains(&self.validation_fraction) {

@@ -23,6 +23,10 @@ pub struct PredictorInput {
     n_z: usize,
     n_u: usize,
     previous_torque: bool,
+    /// Whether the network's output is the change from the constant-velocity guess
+    /// `2 z_t − z_{t−1}` rather than `ẑ_{t+1}` itself (not part of the row; every pass that
+    /// reads the row adds the guess to what the network gives, and its adjoint).
+    change: bool,
 }
 
 impl PredictorInput {
@@ -32,6 +36,48 @@ impl PredictorInput {
             n_z,
             n_u,
             previous_torque,
+            change: false,
+        }
+    }
+
+    /// The same layout for a network that predicts the change from the constant-velocity
+    /// guess when `change` ([`DdmConfig::predict_change`](super::DdmConfig::predict_change)).
+    pub fn predicting_change(self, change: bool) -> Self {
+        PredictorInput { change, ..self }
+    }
+
+    /// Whether the network predicts the change from `2 z_t − z_{t−1}`.
+    #[inline]
+    pub fn predicts_change(&self) -> bool {
+        self.change
+    }
+
+    /// Turns the network's output into `ẑ_{t+1}`: adds `2 z_t − z_{t−1}` to `out` where the
+    /// network predicts the change, leaves it otherwise.
+    #[inline]
+    pub fn add_guess<T>(&self, z_prev: &[T], z_now: &[T], out: &mut [T])
+    where
+        T: Copy + std::ops::Add<Output = T> + std::ops::Sub<Output = T> + std::ops::AddAssign,
+    {
+        if self.change {
+            for ((o, &p), &n) in out.iter_mut().zip(z_prev).zip(z_now) {
+                *o += n + n - p;
+            }
+        }
+    }
+
+    /// The guess's share of the adjoint: with `g_next = ∂/∂ẑ_{t+1}`, adds `2 g_next` to
+    /// `g_now` and `−g_next` to `g_prev` where the network predicts the change.
+    #[inline]
+    pub fn add_guess_adjoint<T>(&self, g_next: &[T], g_prev: &mut [T], g_now: &mut [T])
+    where
+        T: Copy + std::ops::Add<Output = T> + std::ops::SubAssign + std::ops::AddAssign,
+    {
+        if self.change {
+            for ((&g, p), n) in g_next.iter().zip(g_prev.iter_mut()).zip(g_now.iter_mut()) {
+                *n += g + g;
+                *p -= g;
+            }
         }
     }
 

@@ -12,12 +12,15 @@
 //! - [`PredictorInput`]: the order of the predictor's inputs, for everything that builds them
 //!   or reads their gradient.
 //! - checkpoints ([`Ddm::save`], [`Ddm::load`]) and the latent sweeps of paper Fig. 4.
+//! - [`falls_from_the_top`]: the model rung at the top, a pole's fall from near upright,
+//!   predicted against true.
 //!
 //! ## Reference
 //! Paper §3 (eq. 3–7) and §5; design §5.
 
 mod checkpoint;
 mod config;
+mod fall;
 mod input;
 mod latent;
 mod loss;
@@ -25,9 +28,10 @@ mod model;
 mod train;
 
 pub use config::{DdmConfig, TrainConfig};
+pub use fall::{falls_from_the_top, FallRow};
 pub use input::PredictorInput;
 pub use latent::principal_plane;
 pub use latent::{latent_sweep, winding_number, LatentSweep};
-pub use loss::{JointLoss, LossOptions, LossTerms, TripleBatch};
+pub use loss::{Ahead, JointLoss, LossOptions, LossTerms, TripleBatch};
 pub use model::{Ddm, DdmNets};
 pub use train::{train, train_fresh, ColdStartProgress, EpochReport, TrainReport, TrainingStop};

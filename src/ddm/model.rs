@@ -343,7 +343,9 @@ impl Ddm {
         let layout = self.predictor_input();
         let mut input = vec![0.0; layout.width()];
         layout.write(z_prev, z_now, &self.control_input(u_prev, u), &mut input);
-        self.nets.predictor().forward_one(&input)
+        let mut z_next = self.nets.predictor().forward_one(&input);
+        layout.add_guess(z_prev, z_now, &mut z_next);
+        z_next
     }
 
     /// Open-loop prediction: from frames `x_{t−1}`, `x_t`, the torque `u_prev` applied
@@ -398,6 +400,7 @@ mod tests {
             hidden: 5,
             pred_hidden: 4,
             previous_torque: false,
+            predict_change: false,
         };
         let nets = DdmNets::orthogonal(&config, 1, &mut ChaCha8Rng::seed_from_u64(1));
         let [encoder, decoder, predictor] = nets.nets().map(Mlp::clone);

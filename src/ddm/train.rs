@@ -6,7 +6,7 @@ use rand::Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::loss::{JointLoss, LossOptions, LossTerms, TripleBatch};
+use super::loss::{Ahead, JointLoss, LossOptions, LossTerms, TripleBatch};
 use super::{Ddm, DdmNets, PredictorInput, TrainConfig};
 use crate::data::{Dataset, Triple};
 use crate::nn::Adam;
@@ -81,12 +81,23 @@ struct TrainingSet {
     controls: Vec<f32>,
     /// `u_{−1} = 0` of a triple at an episode start, where the system was at rest.
     at_rest: Vec<f32>,
+    /// For each row, the end (exclusive) of its episode: where a rollout stops counting.
+    episode_end: Vec<usize>,
+    /// Steps of the rollout beyond `x_{t+1}` (`rollout_steps − 1`), and their weight β.
+    ahead_steps: usize,
+    ahead_weight: f32,
     train: Vec<Triple>,
     validation: Vec<Triple>,
 }
 
 impl TrainingSet {
-    fn new<R: Rng + ?Sized>(ddm: &Ddm, data: &Dataset, fraction: f64, rng: &mut R) -> Result<Self> {
+    fn new<R: Rng + ?Sized>(
+        ddm: &Ddm,
+        data: &Dataset,
+        config: &TrainConfig,
+        rng: &mut R,
+    ) -> Result<Self> {
+        let fraction = config.validation_fraction;
         if data.frame_len() != ddm.pca.input_dim() {
             return Err(Error::invalid(format!(
                 "the model reads frames of {} pixels, the dataset holds frames of {}",
@@ -125,6 +136,12 @@ impl TrainingSet {
             projected: ddm.pca.transform_batch(data.frames()),
             controls,
             at_rest: vec![0.0; ddm.n_controls()],
+            episode_end: data
+                .episodes()
+                .flat_map(|rows| std::iter::repeat_n(rows.end, rows.len()))
+                .collect(),
+            ahead_steps: config.rollout_steps.saturating_sub(1),
+            ahead_weight: config.rollout_weight,
             train,
             validation: triples,
         })
@@ -152,12 +169,60 @@ impl TrainingSet {
             self.input.extend_controls(u_prev, row(t.now), controls);
         }
     }
+
+    /// Gathers the rollout's frames, control blocks and presence for `triples` into the
+    /// step-major layout of [`Ahead`]. A step past its episode's end repeats the episode's
+    /// last row, with presence 0, so that every triple keeps its place in the batch.
+    fn gather_ahead(&self, triples: &[Triple], buffers: &mut AheadBuffers) {
+        let (p, n_u) = (self.pca_dim, self.input.n_u());
+        buffers.frames.clear();
+        buffers.controls.clear();
+        buffers.present.clear();
+        let row = |i: usize| &self.controls[i * n_u..(i + 1) * n_u];
+        for j in 1..=self.ahead_steps {
+            for t in triples {
+                let last = self.episode_end[t.now] - 1;
+                let target = t.next + j;
+                let clamp = |r: usize| r.min(last);
+                buffers.present.push(if target <= last { 1.0 } else { 0.0 });
+                let frame = clamp(target);
+                buffers
+                    .frames
+                    .extend_from_slice(&self.projected[frame * p..(frame + 1) * p]);
+                // Step j predicts x_{t+1+j} from the frame at t+j under u_{t+j}.
+                let (before, at) = (clamp(t.now + j - 1), clamp(t.next + j - 1));
+                self.input
+                    .extend_controls(row(before), row(at), &mut buffers.controls);
+            }
+        }
+    }
+}
+
+/// The rollout's gathered inputs (see [`Ahead`]).
+#[derive(Debug, Default)]
+struct AheadBuffers {
+    frames: Vec<f32>,
+    controls: Vec<f32>,
+    present: Vec<f32>,
+}
+
+impl AheadBuffers {
+    fn view(&self, set: &TrainingSet) -> Option<Ahead<'_>> {
+        (set.ahead_steps > 0).then_some(Ahead {
+            steps: set.ahead_steps,
+            frames: &self.frames,
+            controls: &self.controls,
+            present: &self.present,
+            weight: set.ahead_weight,
+        })
+    }
 }
 
 /// One half of a minibatch: its buffers, workspace and gradient.
 struct Worker {
     frames: Vec<f32>,
     controls: Vec<f32>,
+    ahead: AheadBuffers,
     loss: JointLoss,
     grad: DdmNets,
 }
@@ -167,6 +232,7 @@ impl Worker {
         Worker {
             frames: Vec::new(),
             controls: Vec::new(),
+            ahead: AheadBuffers::default(),
             loss: JointLoss::new(),
             grad: nets.zeros_like(),
         }
@@ -181,11 +247,13 @@ impl Worker {
         scale: f32,
     ) -> LossTerms {
         set.gather(triples, &mut self.frames, &mut self.controls);
+        set.gather_ahead(triples, &mut self.ahead);
         self.grad.fill_zero();
         let batch = TripleBatch {
             len: triples.len(),
             frames: &self.frames,
             controls: &self.controls,
+            ahead: self.ahead.view(set),
         };
         self.loss
             .evaluate(nets, batch, options, Some((&mut self.grad, scale)))
@@ -204,10 +272,12 @@ fn mean_loss(
     let mut sum = LossTerms::default();
     for part in triples.chunks(chunk.max(1)) {
         set.gather(part, &mut worker.frames, &mut worker.controls);
+        set.gather_ahead(part, &mut worker.ahead);
         let batch = TripleBatch {
             len: part.len(),
             frames: &worker.frames,
             controls: &worker.controls,
+            ahead: worker.ahead.view(set),
         };
         sum = sum.add(&worker.loss.evaluate(nets, batch, options, None));
     }
@@ -313,7 +383,7 @@ pub fn train<R: Rng + ?Sized>(
     mut progress: impl FnMut(&EpochReport) -> Result<()>,
 ) -> Result<TrainReport> {
     config.validate()?;
-    let set = TrainingSet::new(ddm, data, config.validation_fraction, rng)?;
+    let set = TrainingSet::new(ddm, data, config, rng)?;
     let options = LossOptions {
         alpha: config.alpha,
         stop_gradient_target: config.stop_gradient_target,

@@ -187,19 +187,20 @@ impl EnvConfig {
         }
     }
 
-    /// The cart-pole of PILCO's benchmark (Deisenroth & Rasmussen 2011): a uniform pole of
-    /// 0.6 m and 0.5 kg on a 0.5 kg cart with 0.1 N/(m/s) of friction, ±10 N on the cart held
-    /// over each 0.2 s period, g = 9.82 m/s² as theirs, on a rail of ±1 m between stops.
+    /// The cart-pole of PILCO's benchmark as the authors' code runs it (Deisenroth & Rasmussen
+    /// 2011; `scenarios/cartPole` of their code): a uniform pole of 0.5 m and 0.5 kg on a
+    /// 0.5 kg cart with 0.1 N/(m/s) of friction, ±10 N on the cart held over each 0.1 s
+    /// period, g = 9.82 m/s² as theirs, on a rail of ±1 m between stops.
     fn cartpole() -> Self {
         EnvConfig {
             links: 1,
             gravity: 9.82,
-            length: vec![0.6],
+            length: vec![0.5],
             mass: vec![0.5],
             friction: vec![0.0],
             u_max: vec![10.0],
-            dt: 0.2,
-            substeps: 40,
+            dt: 0.1,
+            substeps: 20,
             image_side: 48,
             line_width: 2.5,
             cart: Some(CartConfig {

@@ -126,7 +126,7 @@ fn decide<R: Rng + ?Sized>(
 /// The greedy (ε = 0) controller of a model with the settings `nmpc`: latent NMPC toward
 /// `z_ref`, the target frame's feature.
 pub fn greedy_controller(nmpc: &NmpcConfig, ddm: &Ddm, z_ref: Vec<f32>) -> Result<NmpcController> {
-    let mut controller = NmpcController::from_predictor(ddm.predictor(), ddm.u_max(), z_ref, nmpc)?;
+    let mut controller = NmpcController::from_ddm(ddm, z_ref, nmpc)?;
     controller.set_epsilon(0.0)?;
     Ok(controller)
 }

@@ -33,13 +33,20 @@ pub fn paper_ddm(preset: Preset) -> DdmConfig {
     }
 }
 
-/// A preset's controller: the paper's, but K = 8 under gravity and twice the iteration cap
-/// for two links (design §8.2; docs/results.md, "The swing-up under gravity" and "The double
+/// A preset's controller: the paper's, but K = 8 under gravity (12 for the cart-pole's shorter
+/// period) and twice the iteration cap for two links (design §8.2; docs/results.md, "The swing-up under gravity" and "The double
 /// pendulum").
 pub fn preset_nmpc(preset: Preset) -> NmpcConfig {
     match preset {
-        Preset::PendulumSwingup | Preset::PendulumGravity | Preset::CartpoleSwingup => NmpcConfig {
+        Preset::PendulumSwingup | Preset::PendulumGravity => NmpcConfig {
             horizon: 8,
+            ..NmpcConfig::default()
+        },
+        // A plan of 1.2 s at PILCO's 0.1-s period: with the true dynamics K = 12 swings the
+        // pole up and holds it from each of 10 first sequences, K = 8 (0.8 s) lets it out
+        // again (docs/results.md, "The cart-pole swing-up").
+        Preset::CartpoleSwingup => NmpcConfig {
+            horizon: 12,
             ..NmpcConfig::default()
         },
         Preset::DoublePendulum => NmpcConfig {
@@ -51,8 +58,8 @@ pub fn preset_nmpc(preset: Preset) -> NmpcConfig {
 }
 
 /// A preset's training in the loop (design §8.2, "step size and cap"): `pendulum` twice the
-/// paper's step size for 4 000 steps; under gravity the paper's for 10 000; two links the
-/// paper's for 7 500 (`studies/double_steps.toml`).
+/// paper's step size for 4 000 steps; under gravity the paper's for 10 000 (the cart-pole's
+/// with a 5-period rollout); two links the paper's for 7 500 (`studies/double_steps.toml`).
 fn preset_training(preset: Preset) -> TrainConfig {
     let paper = TrainConfig::default();
     match preset {
@@ -62,12 +69,18 @@ fn preset_training(preset: Preset) -> TrainConfig {
             init_probe_steps: 250,
             ..paper
         },
-        Preset::PendulumGravity | Preset::PendulumSwingup | Preset::CartpoleSwingup => {
-            TrainConfig {
-                max_steps: 10_000,
-                ..paper
-            }
-        }
+        Preset::PendulumGravity | Preset::PendulumSwingup => TrainConfig {
+            max_steps: 10_000,
+            ..paper
+        },
+        // The predictor's own rollout over 5 periods: trained one step ahead, the models let
+        // a pole at rest near the top fall 5–10 times too fast; held to 5 periods, they
+        // predict the fall within a few degrees (docs/results.md, "The cart-pole swing-up").
+        Preset::CartpoleSwingup => TrainConfig {
+            max_steps: 10_000,
+            rollout_steps: 5,
+            ..paper
+        },
         Preset::DoublePendulum => TrainConfig {
             max_steps: 7_500,
             init_probe_steps: 250,

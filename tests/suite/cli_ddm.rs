@@ -229,3 +229,105 @@ fn info_shows_the_parameter_counts() {
     let out = p2t(dir.path()).args(["info"]).output().unwrap();
     assert!(String::from_utf8_lossy(&out.stdout).contains("26404"));
 }
+
+/// The model rung at the top end to end: the oracle's episodes of the cart-pole as a dataset
+/// (played again exactly, so every one ends balanced where its plan did), a model trained on
+/// them with a rollout and the constant-velocity guess, and `p2t fall` putting the true fall
+/// beside the predicted one: the truth falls from every start off upright and stays at 0°.
+#[test]
+fn the_oracles_data_train_a_model_whose_fall_from_the_top_is_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    p2t(d)
+        .args([
+            "collect",
+            "--env",
+            "cartpole-swingup",
+            "--oracle",
+            "--episodes",
+            "2",
+        ])
+        .args(["--steps", "30", "--epsilon", "0.2", "--out", "data"])
+        .assert()
+        .success();
+    let data = p2t::data::Dataset::load(&d.join("data")).unwrap();
+    assert_eq!((data.len(), data.episode_starts()), (62, &[0, 31][..]));
+    p2t(d)
+        .args(["train", "--data", "data", "--out", "model"])
+        .args([
+            "--set",
+            "train.max_steps=10",
+            "--set",
+            "train.init_candidates=1",
+        ])
+        .args([
+            "--set",
+            "train.rollout_steps=3",
+            "--set",
+            "ddm.predict_change=true",
+        ])
+        .args(["--set", "ddm.pca_dim=10"])
+        .assert()
+        .success();
+    let out = p2t(d)
+        .args([
+            "fall",
+            "--model",
+            "model",
+            "--offsets",
+            "0,5",
+            "--periods",
+            "4",
+        ])
+        .args(["--csv", "fall.csv"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        table.contains("| 5° | 4 |") && table.contains("mean |predicted − true|"),
+        "{table}"
+    );
+    let csv = std::fs::read_to_string(d.join("fall.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 8);
+    let true_deg = |start: f64, period: f64| {
+        rows.iter()
+            .find(|r| r[0] == start && r[1] == period)
+            .unwrap()[2]
+    };
+    assert_eq!(true_deg(0.0, 4.0), 0.0, "upright at rest stays");
+    let (first, last) = (true_deg(5.0, 1.0), true_deg(5.0, 4.0));
+    assert!(
+        5.0 < first && first < last,
+        "the pole falls: {first}° then {last}°"
+    );
+}
+
+#[test]
+fn fall_and_oracle_collection_refuse_what_they_cannot_do() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let err = one_line_error(
+        p2t(d)
+            .args(["collect", "--oracle", "--epsilon", "1.5", "--out", "data"])
+            .output()
+            .unwrap(),
+    );
+    assert!(err.contains("--epsilon must be between 0 and 1"), "{err}");
+    let err = one_line_error(
+        p2t(d)
+            .args(["fall", "--model", "missing", "--offsets", "200"])
+            .output()
+            .unwrap(),
+    );
+    assert!(err.contains("within ±180"), "{err}");
+}

@@ -228,13 +228,15 @@ fn weighted_step(model: &mut MlpPredictor, x: &[f64], g_next: &[f64], tape: &mut
 fn step_vjp_matches_finite_differences_in_every_input() {
     // The problem's gradient never reads ∂f/∂u_prev at step 0 (u_prev is fixed), so check
     // the model's adjoint of each input, that one included, on its own.
-    for previous_torque in [false, true] {
+    for (previous_torque, change) in [(false, false), (true, false), (true, true)] {
         for links in [1, 2] {
             let mut rng = ChaCha8Rng::seed_from_u64(11 + links as u64);
             let sizes = predictor_sizes_for(links, previous_torque);
             let n_z = *sizes.last().unwrap();
             let mlp = orthogonal_predictor(&sizes, &mut rng);
-            let mut model = MlpPredictor::new(&mlp, &vec![U_MAX; links]).unwrap();
+            let mut model = MlpPredictor::new(&mlp, &vec![U_MAX; links])
+                .unwrap()
+                .predicting_change(change);
             let torques = |rng: &mut ChaCha8Rng| -> Vec<f64> {
                 (0..links)
                     .map(|_| rng.random_range(-U_MAX..U_MAX))
@@ -271,7 +273,8 @@ fn step_vjp_matches_finite_differences_in_every_input() {
                 );
                 assert!(
                     ok,
-                    "previous torque {previous_torque}, {links} link(s): input {i}: {g}"
+                    "previous torque {previous_torque}, change {change}, {links} link(s): \
+                     input {i}: {g}"
                 );
             }
         }

@@ -4,7 +4,7 @@
 use p2t::config::apply_overrides;
 use p2t::data::{collect_random, Dataset};
 use p2t::ddm::{
-    latent_sweep, train, train_fresh, winding_number, Ddm, DdmConfig, DdmNets, JointLoss,
+    latent_sweep, train, train_fresh, winding_number, Ahead, Ddm, DdmConfig, DdmNets, JointLoss,
     LossOptions, TrainConfig, TripleBatch,
 };
 use p2t::env::{make_env, Preset, SystemSpec};
@@ -108,6 +108,19 @@ fn joint_loss_f64(
     alpha: f64,
     stop_gradient_target: bool,
 ) -> f64 {
+    joint_loss_f64_predicting(nets, frozen, batch, alpha, stop_gradient_target, false)
+}
+
+/// [`joint_loss_f64`] for a predictor of ẑ_{t+1} or, with `change`, of its change from the
+/// constant-velocity guess.
+fn joint_loss_f64_predicting(
+    nets: &DdmNets,
+    frozen: &DdmNets,
+    batch: &TripleBatch,
+    alpha: f64,
+    stop_gradient_target: bool,
+    change: bool,
+) -> f64 {
     let b = batch.len;
     let p = nets.encoder().n_in();
     let n_u = batch.controls.len() / b;
@@ -131,7 +144,13 @@ fn joint_loss_f64(
                 .iter()
                 .map(|&u| u as f64),
         );
-        let z_hat = forward_f64(nets.predictor(), &input);
+        let mut z_hat = forward_f64(nets.predictor(), &input);
+        if change {
+            z_hat
+                .iter_mut()
+                .zip(z_prev.iter().zip(&z_now))
+                .for_each(|(z, (p, n))| *z += 2.0 * n - p);
+        }
         total += sq(&forward_f64(nets.decoder(), &z_now), &x_now)
             + sq(&forward_f64(nets.decoder(), &z_hat), &x_next)
             + alpha * sq(&z_hat, &z_next);
@@ -146,6 +165,7 @@ fn small_nets(p: usize, z: usize, h: usize, hp: usize, n_u: usize, seed: u64) ->
         hidden: h,
         pred_hidden: hp,
         previous_torque: false,
+        predict_change: false,
     };
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut nets = DdmNets::orthogonal(&config, n_u, &mut rng);
@@ -186,7 +206,7 @@ proptest! {
         };
         let frames = draw(3 * b * p);
         let controls = draw(b * n_u);
-        let batch = TripleBatch { len: b, frames: &frames, controls: &controls };
+        let batch = TripleBatch { len: b, frames: &frames, controls: &controls, ahead: None };
         let options = LossOptions { alpha, stop_gradient_target: stop };
         let mut grad = nets.zeros_like();
         let mut loss = JointLoss::new();
@@ -261,6 +281,7 @@ fn the_two_link_nets_passes_and_gradient_match_the_f64_reference() {
         len: b,
         frames: &frames,
         controls: &controls,
+        ahead: None,
     };
     let options = LossOptions {
         alpha: 1.0,
@@ -296,6 +317,151 @@ fn the_two_link_nets_passes_and_gradient_match_the_f64_reference() {
     );
 }
 
+/// The rollout's term of the loss written out directly (paper-layout controls): from
+/// `â_0 = z_t`, `â_1 = ẑ_{t+1}`, each step's prediction against the encoding, by `frozen`, of
+/// the frame ahead, weighted by its presence and β, averaged over the batch.
+fn rollout_loss_f64(nets: &DdmNets, frozen: &DdmNets, batch: &TripleBatch, change: bool) -> f64 {
+    let ahead = batch.ahead.expect("a rollout");
+    let b = batch.len;
+    let p = nets.encoder().n_in();
+    let n_u = batch.controls.len() / b;
+    let frame = |frames: &[f32], k: usize, i: usize| -> Vec<f64> {
+        frames[(k * b + i) * p..(k * b + i + 1) * p]
+            .iter()
+            .map(|&v| v as f64)
+            .collect()
+    };
+    let step = |a: &[f64], c: &[f64], u: &[f32]| -> Vec<f64> {
+        let mut input = a.to_vec();
+        input.extend(c);
+        input.extend(u.iter().map(|&u| u as f64));
+        let mut next = forward_f64(nets.predictor(), &input);
+        if change {
+            next.iter_mut()
+                .zip(a.iter().zip(c))
+                .for_each(|(n, (a, c))| *n += 2.0 * c - a);
+        }
+        next
+    };
+    let mut total = 0.0;
+    for i in 0..b {
+        let z_prev = forward_f64(nets.encoder(), &frame(batch.frames, 0, i));
+        let z_now = forward_f64(nets.encoder(), &frame(batch.frames, 1, i));
+        let mut sequence = vec![
+            z_now.clone(),
+            step(&z_prev, &z_now, &batch.controls[i * n_u..(i + 1) * n_u]),
+        ];
+        for j in 0..ahead.steps {
+            let u = &ahead.controls[(j * b + i) * n_u..(j * b + i + 1) * n_u];
+            let next = step(&sequence[j], &sequence[j + 1], u);
+            let target = forward_f64(frozen.encoder(), &frame(ahead.frames, j, i));
+            total += ahead.weight as f64 * ahead.present[j * b + i] as f64 * sq(&next, &target);
+            sequence.push(next);
+        }
+    }
+    total / b as f64
+}
+
+/// With a rollout of three predictions beyond ẑ_{t+1}, one of them past an episode's end, the
+/// loss's gradient is the directional derivative of eq. 6 and the rollout's term written out
+/// in f64 (the rollout's targets held), and the rollout's value is its term: for a predictor
+/// of ẑ_{t+1} and for one of the change from the constant-velocity guess.
+#[test]
+fn the_rollout_gradient_matches_its_f64_reference() {
+    for change in [false, true] {
+        rollout_gradient_matches_its_f64_reference(change);
+    }
+}
+
+fn rollout_gradient_matches_its_f64_reference(change: bool) {
+    let (p, z, b, steps) = (6, 3, 4, 3);
+    let plain = small_nets(p, z, 7, 9, 1, 5);
+    let config = DdmConfig {
+        pca_dim: p,
+        z_dim: z,
+        hidden: 7,
+        pred_hidden: 9,
+        previous_torque: false,
+        predict_change: change,
+    };
+    let [encoder, decoder, predictor] = plain.nets().map(|n| n.clone());
+    let nets = DdmNets::from_parts(&config, 1, encoder, decoder, predictor).unwrap();
+    let wave = |n: usize, phase: f32| -> Vec<f32> {
+        (0..n)
+            .map(|i| 0.3 * (i as f32 * 0.37 + phase).sin())
+            .collect()
+    };
+    let frames = wave(3 * b * p, 0.0);
+    let controls = wave(b, 1.0);
+    let ahead_frames = wave(steps * b * p, 2.0);
+    let ahead_controls = wave(steps * b, 3.0);
+    let mut present = vec![1.0f32; steps * b];
+    present[steps * b - 1] = 0.0;
+    let ahead = Ahead {
+        steps,
+        frames: &ahead_frames,
+        controls: &ahead_controls,
+        present: &present,
+        weight: 0.7,
+    };
+    let with = TripleBatch {
+        len: b,
+        frames: &frames,
+        controls: &controls,
+        ahead: Some(ahead),
+    };
+    let options = LossOptions {
+        alpha: 1.0,
+        stop_gradient_target: false,
+    };
+    let gradient = |batch: TripleBatch| {
+        let mut grad = nets.zeros_like();
+        let terms =
+            JointLoss::new().evaluate(&nets, batch, options, Some((&mut grad, 1.0 / b as f32)));
+        (terms, grad.params_flat())
+    };
+    let (terms, g_with) = gradient(with);
+    let reference = rollout_loss_f64(&nets, &nets, &with, change);
+    let value = terms.rollout / b as f64;
+    assert!(
+        (value - reference).abs() < 1e-4 * reference,
+        "change {change}: rollout {value} against {reference}"
+    );
+
+    let flat = nets.params_flat();
+    let direction: Vec<f32> = (0..flat.len())
+        .map(|i| ((i * 7919) % 13) as f32 / 6.0 - 1.0)
+        .collect();
+    let along = |t: f64| {
+        let moved: Vec<f32> = flat
+            .iter()
+            .zip(&direction)
+            .map(|(p, d)| p + (t as f32) * d)
+            .collect();
+        let mut probe = nets.clone();
+        probe.set_params_flat(&moved).unwrap();
+        joint_loss_f64_predicting(&probe, &probe, &with, 1.0, false, change)
+            + rollout_loss_f64(&probe, &nets, &with, change)
+    };
+    // Central differences at h and h/2, extrapolated (Richardson) so that the h² term
+    // cancels; h stays large against the f32 spacing of the moved weights.
+    let central = |h: f64| (along(h) - along(-h)) / (2.0 * h);
+    let h = 4e-4;
+    let numeric = (4.0 * central(h / 2.0) - central(h)) / 3.0;
+    let analytic: f64 = g_with
+        .iter()
+        .zip(&direction)
+        .map(|(g, d)| *g as f64 * *d as f64)
+        .sum();
+    // A ReLU that changes sides within ±h leaves errors of a few 1e-3 on nets this small;
+    // a wrong term in the adjoint leaves errors of order 1.
+    let relative = (numeric - analytic).abs() / numeric.abs();
+    assert!(
+        relative < 1e-2,
+        "change {change}: directional derivative {analytic} against {numeric}: {relative:.1e}"
+    );
+}
+
 #[test]
 fn stop_gradient_changes_only_the_encoder_gradient() {
     let nets = small_nets(4, 2, 5, 5, 1, 11);
@@ -305,6 +471,7 @@ fn stop_gradient_changes_only_the_encoder_gradient() {
         len: 3,
         frames: &frames,
         controls: &controls,
+        ahead: None,
     };
     let mut grads = Vec::new();
     for stop in [false, true] {

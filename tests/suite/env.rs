@@ -251,9 +251,14 @@ fn cartpole(friction: f64) -> CartPole {
     CartPole::new(config).unwrap()
 }
 
+/// The preset's pole length, metres.
+fn pole_length() -> f64 {
+    Preset::CartpoleSwingup.env_config().length[0]
+}
+
 /// Horizontal momentum of the cart and pole, `(M + m) ẋ + (m l/2) cos θ θ̇`.
 fn cartpole_momentum(state: &[f64]) -> f64 {
-    let (big_m, m, l) = (0.5, 0.5, 0.6);
+    let (big_m, m, l) = (0.5, 0.5, pole_length());
     (big_m + m) * state[3] + m * l / 2.0 * state[0].cos() * state[1]
 }
 
@@ -262,7 +267,7 @@ fn cartpole_momentum(state: &[f64]) -> f64 {
 fn cartpole_conserves_energy_and_momentum_without_friction() {
     let mut env = cartpole(0.0);
     // Zero momentum: the centre of mass stays put, and the cart clear of the stops.
-    let v = -0.5 * 0.6 / 2.0 * 2.5f64.cos() * 1.0;
+    let v = -0.5 * pole_length() / 2.0 * 2.5f64.cos() * 1.0;
     env.set_state(&[2.5, 1.0, 0.0, v]).unwrap();
     let (e0, p0) = (env.energy(), cartpole_momentum(env.state().unwrap()));
     for _ in 0..100 {
@@ -280,7 +285,7 @@ fn cartpole_conserves_energy_and_momentum_without_friction() {
 /// gravity and the pivot's force `(f_x, f_y)`, which turns it about that centre and pushes
 /// back on the cart. Unknowns `(ẍ, θ̈, f_x, f_y)`, solved by Gaussian elimination.
 fn newton_euler(s: [f64; 4], u: f64) -> [f64; 4] {
-    let (big_m, m, l, b, g) = (0.5, 0.5, 0.6, 0.1, 9.82);
+    let (big_m, m, l, b, g) = (0.5, 0.5, pole_length(), 0.1, 9.82);
     let (th, w, v) = (s[0], s[1], s[3]);
     let (sin, cos) = th.sin_cos();
     let h = l / 2.0;
@@ -316,17 +321,19 @@ fn newton_euler(s: [f64; 4], u: f64) -> [f64; 4] {
 }
 
 /// The simulator against Newton–Euler's equations integrated by the explicit midpoint rule at
-/// a 50th of the simulator's sub-step: after 2 s of changing force, the same state.
+/// a 50th of the simulator's sub-step: after 2 s of changing force, the same state to 1e-5.
 #[test]
 fn cartpole_matches_newton_euler_under_an_independent_integrator() {
     let mut env = cartpole(0.1);
     let mut reference = [0.3, -1.0, 0.1, 0.0];
     env.set_state(&reference).unwrap();
+    let config = Preset::CartpoleSwingup.env_config();
+    let periods = (2.0 / config.dt).round() as usize;
     let forces = [3.0, -5.0, 1.5, 4.0, -1.0, -3.5, 5.0, -4.0, -2.0, 2.5];
-    let h = 0.2 / 40.0 / 50.0;
-    for &u in &forces {
+    let h = config.dt / config.substeps as f64 / 50.0;
+    for &u in forces.iter().cycle().take(periods) {
         env.step(&[u]).unwrap();
-        for _ in 0..2000 {
+        for _ in 0..50 * config.substeps {
             let k1 = newton_euler(reference, u);
             let mid: [f64; 4] = std::array::from_fn(|i| reference[i] + 0.5 * h * k1[i]);
             let k2 = newton_euler(mid, u);
@@ -338,9 +345,10 @@ fn cartpole_matches_newton_euler_under_an_independent_integrator() {
         reference[2].abs() < 1.0,
         "the reference reached a stop: {reference:?}"
     );
+    // RK4 at the simulator's 5-ms sub-step leaves a few 1e-6 after 2 s of the 0.5-m pole.
     for i in 0..4 {
         assert!(
-            (state[i] - reference[i]).abs() < 1e-6,
+            (state[i] - reference[i]).abs() < 1e-5,
             "component {i}: {} against {}",
             state[i],
             reference[i]
