@@ -79,3 +79,42 @@ def test_a_number_changed_on_one_page_only_is_caught() -> None:
     assert _numbers("| `pendulum` | 23 s a run; 44 later trials |") - _numbers(section) == {"23"}
     assert _numbers("1 010 frames, −222, Pendulum-v1, 4 of 5") == {"1 010", "-222", "4", "5"}
     assert "361" in _numbers("scores 290 361 809", also_plain=True)
+
+
+def _results_tables():
+    """The results-tables command as a module (it is a script without a .py suffix)."""
+    import importlib.util
+    from importlib.machinery import SourceFileLoader
+    loader = SourceFileLoader("results_tables", str(ROOT / "scripts" / "results-tables"))
+    spec = importlib.util.spec_from_loader("results_tables", loader)
+    module = importlib.util.module_from_spec(spec)
+    loader.exec_module(module)
+    return module
+
+
+def test_the_pages_tables_are_what_the_committed_runs_give():
+    tables = _results_tables()
+    for page in tables.PAGES:
+        text = (ROOT / page).read_text()
+        assert tables.rewrite(text, page) == text, (
+            f"a table of {page} differs from what results/ gives: run python scripts/results-tables")
+
+
+def test_a_table_typed_over_is_written_back_from_its_runs():
+    tables = _results_tables()
+    page = (ROOT / "docs" / "results.md").read_text()
+    marked = [m for m in tables.MARKER.finditer(page)]
+    assert marked, "docs/results.md has no table made from results/"
+    first = marked[0]
+    row = next(line for line in first["body"].splitlines() if re.match(r"^\| \d+ \|", line))
+    cells = row.split(" | ")
+    typed_over = page.replace(row, " | ".join([cells[0], "9.99°", *cells[2:]]), 1)
+    assert typed_over != page
+    assert tables.rewrite(typed_over, "docs/results.md") == page
+    unknown = "<!-- table no-such-kind results/x -->\n<!-- end table -->\n"
+    try:
+        tables.rewrite(unknown, "page")
+    except tables.TableError as err:
+        assert "unknown table kind 'no-such-kind'" in str(err)
+    else:
+        raise AssertionError("an unknown kind was written")

@@ -1,7 +1,7 @@
 //! The model rung of the ladder at the top: does the model know that an upright pole falls?
 //!
 //! A pole started a few degrees off upright, at rest and with no force, falls; the error grows
-//! by a fixed factor each period (about 1.9-fold at the cart-pole's 0.1 s). A model that
+//! by a fixed factor each period (2.0-fold at the cart-pole's 0.1 s, linearised). A model that
 //! predicts it staying cannot balance it, whatever the planner does, because the plan sees no
 //! reason to push. This module starts the true system and the model from the same frames and
 //! puts the two falls side by side, period by period, in degrees read off the frames the
