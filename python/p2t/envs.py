@@ -4,9 +4,10 @@ the tasks p2t learns: ``gymnasium.make("p2t/Pendulum-v0")``, ``"p2t/DoublePendul
 imported).
 
 Each is one of p2t's presets (design §2): uniform rods with joint friction, torques clamped
-to ±6 N·m and held over each 0.2 s step, integrated with RK4; or the cart-pole, a 0.6-m pole
-on a cart pushed by at most ±10 N along a rail of ±1 m between stops. An episode starts at
-rest, hanging down, and lasts 100 steps (20 s), as p2t's own episodes.
+to ±6 N·m and held over each 0.2 s step, integrated with RK4; or the cart-pole as PILCO's
+code runs it, a 0.5-m pole on a cart pushed by at most ±10 N held over each 0.1 s step, along a
+rail of ±1 m between stops. An episode starts at rest, hanging down, and lasts 100 steps (20 s;
+the cart-pole's 10 s), as p2t's own episodes.
 
 - Observation: the camera frame, ``(side, side, 1)`` uint8 (40×40 for one link, 48×48 for
   two and for the cart-pole), the rods white on black, the cart grey; the true state is in
@@ -17,7 +18,7 @@ rest, hanging down, and lasts 100 steps (20 s), as p2t's own episodes.
 - Reward: for an arm minus the sum over links of the squared angle error to "up", in
   radians: 0 upright, −π² ≈ −9.87 per link hanging down. p2t itself scores the mean angle
   error over an episode's last 10 steps; success is below 10°. For the cart-pole minus the
-  distance of the pole's tip to where it stands upright above the mark, in metres (−1.2
+  distance of the pole's tip to where it stands upright above the mark, in metres (−1.0
   hanging at rest); p2t scores its mean over the last 10 steps, success below 0.1 m.
 - ``render_mode="rgb_array"``: the frame as ``(side, side, 3)`` uint8.
 """
@@ -72,7 +73,7 @@ class PresetEnv(gymnasium.Env[np.ndarray, np.ndarray]):
     def step(
         self, action: np.ndarray
     ) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        """Holds ``action`` (clamped to the limits) for one 0.2 s period."""
+        """Holds ``action`` (clamped to the limits) for one period (0.2 s; the cart-pole's 0.1 s)."""
         torques = np.asarray(action, dtype=np.float64).reshape(-1)
         reward = self.system.step(torques.tolist())
         return self._observation(), float(reward), False, False, self._info()

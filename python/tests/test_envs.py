@@ -66,7 +66,8 @@ def test_the_cartpole_pushes_its_cart_and_rewards_the_tip_distance() -> None:
     theta, _, x, velocity = info["state"]
     assert x > 0.0 and velocity > 0.0, "a positive force pushes the cart towards +x"
     assert theta < 0.0, "the pole lags behind the cart"
-    tip = math.hypot(x + 0.6 * math.sin(theta), -0.6 * math.cos(theta) - 0.6)
+    pole = 0.5  # PILCO's code's pole, metres
+    tip = math.hypot(x + pole * math.sin(theta), -pole * math.cos(theta) - pole)
     assert reward == pytest.approx(-tip)
     for _ in range(30):
         _, _, _, _, info = env.step(np.array([10.0], dtype=np.float32))
