@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
 
-use p2t::ddm::{falls_from_the_top, Ddm, FallRow};
+use p2t::ddm::{falls_from_the_top, mean_gap_deg, Ddm, FallRow};
 use p2t::runs::ModelSource;
 
 #[derive(Debug, clap::Args)]
@@ -41,17 +41,11 @@ pub fn run(args: Args) -> Result<()> {
         .context("the fall from the top needs a system p2t can simulate")?;
     let rows = falls_from_the_top(&ddm, env.as_mut(), &args.offsets, args.periods as usize)?;
     print!("{}", markdown_table(&rows, ddm.system().dt));
-    let mean_error = |read: fn(&FallRow) -> f64| {
-        rows.iter()
-            .map(|r| angle_gap_deg(read(r), r.true_deg))
-            .sum::<f64>()
-            / rows.len().max(1) as f64
-    };
     println!(
         "\nmean |predicted − true| {:.1}° (what the model sees of the true frames: {:.1}°) over \
          {} starts × {} periods",
-        mean_error(|r| r.predicted_deg),
-        mean_error(|r| r.seen_deg),
+        mean_gap_deg(&rows, |r| r.predicted_deg),
+        mean_gap_deg(&rows, |r| r.seen_deg),
         args.offsets.len(),
         args.periods
     );
@@ -61,12 +55,6 @@ pub fn run(args: Args) -> Result<()> {
         eprintln!("rows -> {}", path.display());
     }
     Ok(())
-}
-
-/// `|a − b|` of two angles in degrees, the short way round.
-fn angle_gap_deg(a: f64, b: f64) -> f64 {
-    let gap = (a - b).rem_euclid(360.0);
-    gap.min(360.0 - gap)
 }
 
 fn markdown_table(rows: &[FallRow], dt: f64) -> String {

@@ -8,7 +8,7 @@
 //! model predicts and in the feature distance to the goal that the plan's cost sees.
 
 use super::Ddm;
-use crate::env::Env;
+use crate::env::{wrapped_error_deg, Env};
 use crate::{Error, Result};
 
 /// One period of one fall, truth against model.
@@ -163,6 +163,16 @@ pub fn falls_from_the_top(
         }
     }
     Ok(rows)
+}
+
+/// The mean over `rows` of how far the angle `read` gives (degrees off upright: the predicted
+/// or the seen one) is from the true angle, the short way round: the rung's one number.
+pub fn mean_gap_deg(rows: &[FallRow], read: impl Fn(&FallRow) -> f64) -> f64 {
+    let gaps: f64 = rows
+        .iter()
+        .map(|r| wrapped_error_deg(read(r).to_radians(), r.true_deg.to_radians()))
+        .sum();
+    gaps / rows.len().max(1) as f64
 }
 
 #[cfg(test)]

@@ -348,16 +348,15 @@ impl RolloutBuffers {
                     row,
                 );
             }
-            let mut next = predictor
-                .forward_batch(rows, b, &mut self.workspaces[j])
-                .to_vec();
-            for (i, zn) in next.chunks_exact_mut(z_dim).enumerate() {
-                let z = i * z_dim;
-                input.add_guess(
-                    &self.sequence[before + z..before + z + z_dim],
-                    &self.sequence[now + z..now + z + z_dim],
-                    zn,
-                );
+            let output = predictor.forward_batch(rows, b, &mut self.workspaces[j]);
+            self.sequence.extend_from_slice(output);
+            let [before, now, next] = step_blocks(&mut self.sequence, j, row_block);
+            for ((p, n), o) in before
+                .chunks_exact(z_dim)
+                .zip(now.chunks_exact(z_dim))
+                .zip(next.chunks_exact_mut(z_dim))
+            {
+                input.add_guess(p, n, o);
             }
             let target = &self.targets[j * row_block..(j + 1) * row_block];
             for (i, (zn, zt)) in next
@@ -373,7 +372,6 @@ impl RolloutBuffers {
                     .sum();
                 error += present * e;
             }
-            self.sequence.extend_from_slice(&next);
         }
         ahead.weight as f64 * error
     }
@@ -428,14 +426,24 @@ impl RolloutBuffers {
                     self.d_sequence[before + z + k] += dp;
                     self.d_sequence[now + z + k] += dn;
                 }
-                if input.predicts_change() {
-                    for k in 0..z_dim {
-                        let g = self.d_sequence[out + z + k];
-                        self.d_sequence[before + z + k] -= g;
-                        self.d_sequence[now + z + k] += 2.0 * g;
-                    }
-                }
+            }
+            let [d_before, d_now, d_next] = step_blocks(&mut self.d_sequence, j, row_block);
+            for ((p, n), g) in d_before
+                .chunks_exact_mut(z_dim)
+                .zip(d_now.chunks_exact_mut(z_dim))
+                .zip(d_next.chunks_exact(z_dim))
+            {
+                input.add_guess_adjoint(g, p, n);
             }
         }
     }
+}
+
+/// Step `j`'s three blocks of `row_block` values in a rollout's sequence (or its gradient):
+/// its inputs `â_j`, `â_{j+1}` and its output `â_{j+2}`, apart so that one can be written
+/// from the others.
+fn step_blocks(sequence: &mut [f32], j: usize, row_block: usize) -> [&mut [f32]; 3] {
+    let (before, rest) = sequence[j * row_block..(j + 3) * row_block].split_at_mut(row_block);
+    let (now, next) = rest.split_at_mut(row_block);
+    [before, now, next]
 }

@@ -28,7 +28,7 @@ mod model;
 mod train;
 
 pub use config::{DdmConfig, TrainConfig};
-pub use fall::{falls_from_the_top, FallRow};
+pub use fall::{falls_from_the_top, mean_gap_deg, FallRow};
 pub use input::PredictorInput;
 pub use latent::principal_plane;
 pub use latent::{latent_sweep, winding_number, LatentSweep};
