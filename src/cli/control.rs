@@ -10,7 +10,7 @@ use rand_chacha::ChaCha8Rng;
 use p2t::control::{oracle_episode, NmpcConfig, SolveReport};
 use p2t::data::episode_csv;
 use p2t::ddm::Ddm;
-use p2t::env::{make_env, Env, Measure, Renderer};
+use p2t::env::{make_env, Env, Measure, Renderer, StartedOffUpright};
 use p2t::learn::{controlled_episode, greedy_controller, median, score_episodes, Stream};
 use p2t::report::{write_gif, GifFrame};
 use p2t::runs::ModelSource;
@@ -43,6 +43,16 @@ pub struct Args {
     /// config.toml, `nmpc.*`, as `p2t learn --set` takes them; repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
+    /// Start the pole this many degrees off upright, at rest (the cart on its mark), instead
+    /// of hanging: the balance rung, whether the learned model's controller holds a pole it
+    /// did not swing up (one pole, alone or on a cart).
+    #[arg(
+        long,
+        value_name = "DEG",
+        requires = "model",
+        allow_negative_numbers = true
+    )]
+    pub start_deg: Option<f64>,
     /// Enlarge the animation this many times.
     #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(1..=32))]
     pub scale: u32,
@@ -58,6 +68,8 @@ struct Outcome {
     dt: f64,
     measure: Measure,
     score: f64,
+    /// Periods from the start the pole stayed within 15° of upright, for a start off upright.
+    held: Option<usize>,
     /// Medians over the planned decisions: solver iterations, evaluations, wall time (ms).
     iterations: f64,
     evaluations: f64,
@@ -77,8 +89,12 @@ pub fn run(args: Args) -> Result<()> {
         .with_context(|| format!("writing {}", args.out.display()))?;
     let gif_path = args.out.with_extension("gif");
     write_animation(&gif_path, &outcome, args.scale as usize)?;
+    let start = match args.start_deg {
+        Some(deg) => format!("{deg}° off upright at rest"),
+        None => "rest".to_string(),
+    };
     eprintln!(
-        "{label} (K = {}, λ = {}), {} steps from rest; median solve {:.0} iteration(s), {:.0} \
+        "{label} (K = {}, λ = {}), {} steps from {start}; median solve {:.0} iteration(s), {:.0} \
          evaluation(s), {:.2} ms",
         nmpc.horizon,
         nmpc.lambda,
@@ -100,6 +116,12 @@ pub fn run(args: Args) -> Result<()> {
         ),
         Measure::Return { .. } => format!("return {:.3}", outcome.score),
     };
+    if let Some(held) = outcome.held {
+        println!(
+            "the pole stayed within 15° of upright for {held} of {} periods",
+            args.steps
+        );
+    }
     println!("{score} -> {}, {}", args.out.display(), gif_path.display());
     Ok(())
 }
@@ -132,6 +154,7 @@ fn oracle(args: &Args) -> Result<(String, NmpcConfig, Outcome)> {
         iterations: median_of(|s| s.iterations as f64),
         evaluations: median_of(|s| s.evaluations as f64),
         control_ms: median_of(|s| s.elapsed.as_secs_f64() * 1e3),
+        held: None,
     };
     Ok((format!("{preset}: oracle NMPC"), nmpc, outcome))
 }
@@ -155,6 +178,9 @@ fn learned(args: &Args, model: &Path) -> Result<(String, NmpcConfig, Outcome)> {
         (None, Some(run)) => (p2t::env::make(&run.system)?, run.nmpc.clone()),
         (None, None) => (p2t::env::make(ddm.system())?, preset_nmpc(ddm.system())),
     };
+    if let Some(deg) = args.start_deg {
+        env = Box::new(StartedOffUpright::new(env, deg).context("--start-deg")?);
+    }
     check_model_fits(&ddm, env.as_ref())?;
     let nmpc = nmpc_config(&base_nmpc, &args.set)?;
     let mut controller = greedy_controller(&nmpc, &ddm, ddm.encode(&env.target_frame()))?;
@@ -192,6 +218,9 @@ fn learned(args: &Args, model: &Path) -> Result<(String, NmpcConfig, Outcome)> {
         iterations,
         evaluations,
         control_ms: episode.control_ms_median(),
+        held: args
+            .start_deg
+            .map(|_| periods_held_upright(&episode.episode, env.state_dim(), 15.0)),
         frames: episode.episode.frames,
     };
     Ok((
@@ -199,6 +228,24 @@ fn learned(args: &Args, model: &Path) -> Result<(String, NmpcConfig, Outcome)> {
         nmpc,
         outcome,
     ))
+}
+
+/// Periods after the start before the pole first leaves `band_deg` of upright (all of them if
+/// it never does), from the episode's true states (θ first, 0 hanging).
+fn periods_held_upright(episode: &p2t::data::Episode, state_dim: usize, band_deg: f64) -> usize {
+    let off_upright = |theta: f64| theta.to_degrees().rem_euclid(360.0) - 180.0;
+    let angles: Vec<f64> = episode
+        .states
+        .chunks_exact(state_dim.max(1))
+        .map(|s| off_upright(s[0]).abs())
+        .collect();
+    let steps = angles.len().saturating_sub(1);
+    angles
+        .get(1..)
+        .unwrap_or_default()
+        .iter()
+        .position(|&a| a > band_deg)
+        .unwrap_or(steps)
 }
 
 /// Refuses a model whose images or torques do not match the system it would control.

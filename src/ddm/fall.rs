@@ -8,7 +8,7 @@
 //! model predicts and in the feature distance to the goal that the plan's cost sees.
 
 use super::Ddm;
-use crate::env::{wrapped_error_deg, Env};
+use crate::env::{pole_off_upright, wrapped_error_deg, Env};
 use crate::{Error, Result};
 
 /// One period of one fall, truth against model.
@@ -62,7 +62,7 @@ impl PoseLibrary {
         let mut offsets_deg = Vec::new();
         for &x in &cart_positions {
             for degree in -179..=180 {
-                env.set_state(&pole_state(env.state_dim(), degree as f64, x))?;
+                env.set_state(&pole_off_upright(env.state_dim(), degree as f64, x)?)?;
                 frames.extend(env.render());
                 offsets_deg.push(degree as f64);
             }
@@ -89,16 +89,6 @@ impl PoseLibrary {
             .min_by(|a, b| a.0.total_cmp(&b.0))
             .map_or(f64::NAN, |(_, &deg)| deg)
     }
-}
-
-/// The state of a pole `offset_deg` off upright, at rest, on a cart at `x` if there is one.
-fn pole_state(state_dim: usize, offset_deg: f64, x: f64) -> Vec<f64> {
-    let mut state = vec![0.0; state_dim];
-    state[0] = std::f64::consts::PI + offset_deg.to_radians();
-    if state_dim == 4 {
-        state[2] = x;
-    }
-    state
 }
 
 /// An angle off upright in `(−180°, 180°]`, from a pole angle θ (radians, 0 hanging).
@@ -141,7 +131,7 @@ pub fn falls_from_the_top(
     };
     let mut rows = Vec::with_capacity(offsets_deg.len() * periods);
     for &start_deg in offsets_deg {
-        env.set_state(&pole_state(env.state_dim(), start_deg, 0.0))?;
+        env.set_state(&pole_off_upright(env.state_dim(), start_deg, 0.0)?)?;
         let start = env.render();
         let controls = vec![no_force.clone(); periods];
         let predicted = ddm.rollout_latent(&start, &start, &no_force, &controls);

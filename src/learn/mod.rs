@@ -122,8 +122,15 @@ pub fn learn(
 
         // ε-greedy NMPC trial, appended to the data.
         let explored_first = chosen.explored.is_some();
+        let mut refit_seconds = 0.0;
         let fresh = match chosen.explored {
             Some(fresh) => fresh,
+            None if config.refit_steps > 0 => {
+                let (fresh, seconds) =
+                    trial.explore_refitting(&ddm, &data, &target, env, observer)?;
+                refit_seconds = seconds;
+                fresh
+            }
             None => {
                 controller.set_epsilon(config.nmpc.epsilon)?;
                 trial.explore(&ddm, &mut controller, env, observer)?
@@ -147,7 +154,8 @@ pub fn learn(
             &report,
             config.train.alpha as f64,
             TrialTimes {
-                control: controlled.elapsed().as_secs_f64(),
+                train: fit_times.train + refit_seconds,
+                control: controlled.elapsed().as_secs_f64() - refit_seconds,
                 ..fit_times
             },
             &test,

@@ -2,9 +2,11 @@
 //! what an uninterrupted one would: the random trial's, the greedy tests, and the ε-greedy
 //! data episodes (side by side on the cores where the system can be copied).
 
+use std::time::Instant;
+
 use crate::control::NmpcController;
 use crate::data::{collect_random_held, Dataset, Episode};
-use crate::ddm::Ddm;
+use crate::ddm::{train, Ddm, TrainConfig, TrainReport};
 use crate::env::Env;
 use crate::{Error, Result};
 
@@ -176,6 +178,88 @@ impl Trial<'_> {
             &mut self.rng(Stream::Start, e as u64),
             on_step,
         )
+    }
+
+    /// The trial's ε-greedy episodes one after another, each planned with a copy of `ddm`
+    /// that was trained on after every episode before it ([`LearnConfig::refit_steps`]):
+    /// the "retraining more often" of Kamthe & Deisenroth (2018), whose MPC puts each new
+    /// transition into the model before the next plan, here once an episode and warm. The
+    /// copy keeps `ddm`'s PCA; the refits draw from their own streams. Returns the episodes
+    /// and the seconds the refits took.
+    pub(crate) fn explore_refitting(
+        &self,
+        ddm: &Ddm,
+        data: &Dataset,
+        target: &[f32],
+        env: &mut dyn Env,
+        observer: &mut dyn Observer,
+    ) -> Result<(Vec<Episode>, f64)> {
+        let config = self.config;
+        let (n, full) = (config.episodes_per_trial, config.episode_steps);
+        let mut model = ddm.clone();
+        let mut seen = data.clone();
+        let mut fresh: Vec<Episode> = Vec::with_capacity(n);
+        let mut refit_seconds = 0.0;
+        let steps_of_next = |fresh: &[Episode]| match fresh.len() < n {
+            true => Some(full),
+            false => decisions_left(config, fresh).map(|left| left.min(full)),
+        };
+        while let Some(steps) = steps_of_next(&fresh) {
+            if !fresh.is_empty() {
+                let started = Instant::now();
+                let report = self.refit(&mut model, &mut seen, &fresh, observer)?;
+                refit_seconds += started.elapsed().as_secs_f64();
+                let loss = report.validation.unwrap_or(report.train);
+                let message = format!(
+                    "refit after ε-greedy episode {} of trial {}: {} steps on {} frames, \
+                     validation loss {:.3}",
+                    fresh.len(),
+                    self.number,
+                    report.steps,
+                    seen.len(),
+                    loss.total(config.train.alpha as f64)
+                );
+                tell(observer, Event::Note { message: &message })?;
+            }
+            let mut controller =
+                NmpcController::from_ddm(&model, model.encode(target), &config.nmpc)?;
+            controller.set_epsilon(config.nmpc.epsilon)?;
+            let e = fresh.len();
+            let run_e = self.episode(&model, &mut controller, env, e, steps, |step| {
+                episode_progress(observer, "ε-greedy", step, steps)
+            })?;
+            fresh.push(run_e.episode);
+        }
+        Ok((fresh, refit_seconds))
+    }
+
+    /// Adds the newest of `fresh` to `seen` and trains `model` on `seen` for `refit_steps`
+    /// more steps from its weights, from the stream of the refit after that episode.
+    fn refit(
+        &self,
+        model: &mut Ddm,
+        seen: &mut Dataset,
+        fresh: &[Episode],
+        observer: &mut dyn Observer,
+    ) -> Result<TrainReport> {
+        seen.extend(fresh.last().cloned())?;
+        let refit = TrainConfig {
+            max_steps: self.config.refit_steps,
+            ..self.config.train.clone()
+        };
+        let mut rng = self.rng(Stream::Train, fresh.len() as u64);
+        let alpha = refit.alpha as f64;
+        train(model, seen, &refit, &mut rng, |epoch| {
+            tell(
+                observer,
+                Event::Training {
+                    step: epoch.step,
+                    max_steps: refit.max_steps,
+                    probing: false,
+                    val_loss: epoch.validation.map(|v| v.total(alpha)),
+                },
+            )
+        })
     }
 
     /// The episodes one after another on `env`, progress told at every step.

@@ -58,7 +58,8 @@ pub struct TrialRecord {
     /// Wall time of fitting the PCA, seconds.
     #[serde(default)]
     pub pca_seconds: f64,
-    /// Wall time of DDM training (initialisation probes included), seconds.
+    /// Wall time of DDM training (initialisation probes included, and a trial's refits
+    /// between its episodes where `refit_steps` asks for them), seconds.
     pub train_seconds: f64,
     /// Adam steps taken (early stopping may end before the cap).
     pub train_steps: usize,

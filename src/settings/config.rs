@@ -88,6 +88,13 @@ pub struct LearnConfig {
     /// frame than the retrained model's): guards against a retrained model that is worse.
     #[serde(default)]
     pub model_choice: ModelChoiceRule,
+    /// Adam steps the model is trained on after each ε-greedy episode of a trial but its
+    /// last, from its weights and with its PCA, on all data so far, so that the next
+    /// episode plans with a model that has seen the previous one (0: the paper's one update
+    /// per trial). The episodes then run one after another. The trial's test and its saved
+    /// model are the trial's retrained one; the next trial retrains on all data as always.
+    #[serde(default)]
+    pub refit_steps: usize,
     /// The system and its camera: what recreates it, and its task measure. For a preset,
     /// `system.params` holds its physics (e.g. `--set system.params.friction=[0.1]`).
     pub system: SystemSpec,
@@ -120,6 +127,14 @@ impl LearnConfig {
             return Err(Error::invalid(format!(
                 "score_steps ({}) cannot exceed test_steps ({})",
                 self.score_steps, self.test_steps
+            )));
+        }
+        if self.refit_steps > 0 && self.model_choice == ModelChoiceRule::BetterEpisodes {
+            return Err(Error::invalid(format!(
+                "refit_steps ({}) needs model_choice = \"retrained\" or \"better-prediction\": \
+                 \"better-episodes\" judges the retrained model by its data episodes, which \
+                 refits would change",
+                self.refit_steps
             )));
         }
         let section =

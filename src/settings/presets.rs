@@ -118,6 +118,7 @@ impl LearnConfig {
             } else {
                 ModelChoiceRule::Retrained
             },
+            refit_steps: 0,
             system: SystemSpec::preset(preset, &preset.env_config())
                 .expect("every preset's physics are valid (tests/suite/env.rs)"),
             ddm: DdmConfig {
@@ -152,6 +153,7 @@ impl LearnConfig {
             explore_hold: 5,
             pca_include_target: true,
             model_choice: ModelChoiceRule::BetterEpisodes,
+            refit_steps: 0,
             system,
             ddm: DdmConfig {
                 previous_torque: true,

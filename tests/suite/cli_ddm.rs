@@ -310,6 +310,35 @@ fn the_oracles_data_train_a_model_whose_fall_from_the_top_is_reported() {
         5.0 < first && first < last,
         "the pole falls: {first}° then {last}°"
     );
+
+    // The balance rung: the same model's controller from a pole 5° off upright at rest.
+    let out = p2t(d)
+        .args(["control", "--model", "model", "--start-deg", "5"])
+        .args(["--steps", "4", "--out", "held.csv"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let said = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        said.contains("within 15° of upright for") && said.contains("of 4 periods"),
+        "{said}"
+    );
+    let held = std::fs::read_to_string(d.join("held.csv")).unwrap();
+    let first_row: Vec<f64> = held
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert!(
+        (first_row[1] - (std::f64::consts::PI + 5f64.to_radians())).abs() < 1e-9,
+        "the episode starts 5° off upright: {first_row:?}"
+    );
 }
 
 #[test]

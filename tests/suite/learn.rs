@@ -815,3 +815,67 @@ fn an_episode_the_system_ends_stops_there_and_the_trial_spends_its_budget_in_mor
         );
     }
 }
+
+#[test]
+fn a_refit_between_episodes_changes_the_later_episodes_and_not_the_tested_model() {
+    use p2t::learn::{learn, Quiet};
+    use p2t::runs::RunFolder;
+    let dir = tempfile::tempdir().unwrap();
+    let run = |name: &str, refit: &str| {
+        let overrides = tiny_overrides(&["trials=1", "episodes_per_trial=3", refit]);
+        let config = assemble(&Request {
+            overrides: &overrides,
+            ..Request::new(SystemSource::Preset(p2t::env::Preset::Pendulum))
+        })
+        .unwrap();
+        let mut env = p2t::env::make(&config.system).unwrap();
+        let out = dir.path().join(name);
+        let folder = RunFolder::create(&out).unwrap();
+        learn(&config, &folder, env.as_mut(), &mut Quiet).unwrap();
+        (
+            out.clone(),
+            p2t::data::Dataset::load(&out.join("dataset")).unwrap(),
+        )
+    };
+    let (once, data_once) = run("once", "refit_steps=0");
+    let (refitted, data_refitted) = run("refitted", "refit_steps=40");
+    assert_same_files(
+        &once,
+        &refitted,
+        &["checkpoints/trial-1/weights.safetensors"],
+    );
+    let episodes: Vec<_> = data_once.episodes().collect();
+    assert_eq!(episodes, data_refitted.episodes().collect::<Vec<_>>());
+    let controls = |data: &p2t::data::Dataset, rows: &std::ops::Range<usize>| {
+        rows.clone()
+            .flat_map(|i| data.control(i).to_vec())
+            .collect::<Vec<f64>>()
+    };
+    let trial_1 = &episodes[episodes.len() - 3..];
+    assert_eq!(
+        controls(&data_once, &trial_1[0]),
+        controls(&data_refitted, &trial_1[0]),
+        "the first episode plans with the trial's model either way"
+    );
+    for rows in &trial_1[1..] {
+        assert_ne!(
+            controls(&data_once, rows),
+            controls(&data_refitted, rows),
+            "a later episode plans with the refitted model"
+        );
+    }
+}
+
+#[test]
+fn a_refit_is_refused_where_the_model_choice_judges_the_data_episodes() {
+    let overrides = tiny_overrides(&["refit_steps=40", "model_choice=better-episodes"]);
+    let err = assemble(&Request {
+        overrides: &overrides,
+        ..Request::new(SystemSource::Preset(p2t::env::Preset::Pendulum))
+    })
+    .map(|_| ())
+    .unwrap_err()
+    .to_string();
+    assert!(err.contains("refit_steps (40)"), "{err}");
+    assert!(err.contains("better-episodes"), "{err}");
+}
