@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import hashlib
 import json
 import os
 import resource
@@ -256,6 +257,56 @@ def progress(bench: Bench, agent: str, seed: int, e: Evaluation) -> None:
           f"return {e.mean_return:8.1f}", file=sys.stderr, flush=True)
 
 
+REPOSITORY = Path(__file__).resolve().parents[2]
+
+
+def p2t_commit() -> Optional[str]:
+    """The commit of the p2t checkout this harness runs from (``None`` outside a git checkout),
+    with ``+changes-HASH`` where tracked files differ from it (HASH: of the difference, so the
+    same uncommitted changes give the same name): what a p2t result is made by."""
+    def git(*args: str) -> Optional[str]:
+        try:
+            done = subprocess.run(["git", "-C", str(REPOSITORY), *args], capture_output=True,
+                                  text=True, timeout=30)
+        except (OSError, subprocess.TimeoutExpired):
+            return None
+        return done.stdout.strip() if done.returncode == 0 else None
+
+    head = git("rev-parse", "HEAD")
+    if head is None:
+        return None
+    changes = git("diff", "HEAD", "--binary")
+    if not changes:
+        return head
+    return f"{head}+changes-{hashlib.sha256(changes.encode()).hexdigest()[:12]}"
+
+
+def provenance(folder: Path) -> dict[str, Optional[str]]:
+    """What a p2t result was made by: the checkout's commit and the SHA-256 of the run's
+    ``config.toml`` (the whole configuration p2t ran with)."""
+    config = folder / "run" / "config.toml"
+    return {
+        "commit": p2t_commit(),
+        "config_sha256": hashlib.sha256(config.read_bytes()).hexdigest() if config.is_file()
+        else None,
+    }
+
+
+def stale_reason(result: dict[str, Any], current: Optional[str]) -> Optional[str]:
+    """Why a p2t result may not stand for the p2t of commit ``current`` (``None`` if it may):
+    made by another commit, from uncommitted changes, or before results said what made them."""
+    if result.get("agent") != "p2t":
+        return None
+    made_by = (result.get("p2t") or {}).get("commit")
+    if made_by is None:
+        return "it does not say which p2t made it"
+    if current is not None and made_by == current:
+        return None
+    if "+changes" in made_by:
+        return f"p2t at {made_by[:12]} with other uncommitted changes made it"
+    return f"p2t at {made_by[:12]} made it, and this is {(current or 'no checkout')[:12]}"
+
+
 def run_one(bench: Bench, agent: str, seed: int, folder: Path, threads: int) -> dict[str, Any]:
     """One agent on one environment and seed, in this process; its result."""
     folder.mkdir(parents=True, exist_ok=True)
@@ -264,10 +315,12 @@ def run_one(bench: Bench, agent: str, seed: int, folder: Path, threads: int) -> 
         evaluations = run_p2t(bench, seed, folder)
     else:
         evaluations = run_sac(bench, agent, seed, threads)
+    made_by = {"p2t": provenance(folder)} if agent == "p2t" else {}
     return {
         "env": bench.env_id,
         "agent": agent,
         "seed": seed,
+        **made_by,
         "settings": settings(bench, agent),
         "evaluations": [asdict(e) for e in evaluations],
         "process_wall_s": time.perf_counter() - start,
@@ -318,16 +371,24 @@ def result_path(out: Path, bench: Bench, agent: str, seed: int) -> Path:
     return out / bench.slug / agent / f"seed-{seed}" / "result.json"
 
 
-def pending(out: Path, bench: Bench, agent: str, seed: int) -> bool:
-    """Whether this run still has to be done; a finished one of other settings is an error."""
+def pending(out: Path, bench: Bench, agent: str, seed: int, accept_stale: bool = False) -> bool:
+    """Whether this run still has to be done; a finished one of other settings is an error, and
+    so is a p2t result another p2t made (stale), unless ``accept_stale``."""
     path = result_path(out, bench, agent, seed)
     if not path.is_file():
         return True
-    saved = json.loads(path.read_text())["settings"]
+    result = json.loads(path.read_text())
+    saved = result["settings"]
     if saved != settings(bench, agent):
         raise SystemExit(
             f"error: {path} holds a run of other settings ({saved}); use another --out, or "
             "remove it to run it again"
+        )
+    reason = stale_reason(result, p2t_commit())
+    if reason and not accept_stale:
+        raise SystemExit(
+            f"error: {path} is stale: {reason}; remove it to run it again, or pass "
+            "--accept-stale to keep it (the report marks it stale)"
         )
     return False
 
@@ -338,7 +399,7 @@ def command_run(args: argparse.Namespace) -> int:
         benches = [quick(b) for b in benches]
     out = Path(args.out)
     jobs = [(b, a, s) for b in benches for a in args.agents for s in (args.seeds or b.seeds)
-            if pending(out, b, a, s)]
+            if pending(out, b, a, s, args.accept_stale)]
     print(f"{len(jobs)} runs to do in {out} ({args.jobs} at a time)", file=sys.stderr)
     threads = args.threads or max(1, (os.cpu_count() or 1) // args.jobs)
     running: list[tuple[subprocess.Popen, str]] = []
@@ -350,6 +411,8 @@ def command_run(args: argparse.Namespace) -> int:
                    "--seed", str(seed), "--out", str(out), "--threads", str(threads)]
             if args.quick:
                 cmd.append("--quick")
+            if args.accept_stale:
+                cmd.append("--accept-stale")
             env = {**os.environ, "RAYON_NUM_THREADS": str(threads),
                    "OMP_NUM_THREADS": str(threads)}
             running.append((subprocess.Popen(cmd, env=env), f"{bench.env_id} {agent} {seed}"))
@@ -390,7 +453,7 @@ def command_one(args: argparse.Namespace) -> int:
     path = result_path(Path(args.out), bench, args.agent, args.seed)
     # Another `run` on the same folder may have done this run, or be doing it, since this one
     # listed it: two of them can share the work.
-    if not pending(Path(args.out), bench, args.agent, args.seed):
+    if not pending(Path(args.out), bench, args.agent, args.seed, args.accept_stale):
         return 0
     path.parent.mkdir(parents=True, exist_ok=True)
     marker = path.with_name("running")
@@ -422,6 +485,8 @@ def main(argv: Optional[list[str]] = None) -> int:
     run.add_argument("--jobs", type=int, default=2, help="runs side by side")
     run.add_argument("--threads", type=int, help="threads per run (default: cores / jobs)")
     run.add_argument("--quick", action="store_true", help="a minutes-long smoke version")
+    run.add_argument("--accept-stale", action="store_true",
+                     help="keep p2t results another p2t commit made (reported as stale)")
     one = sub.add_parser("one", help=argparse.SUPPRESS)
     one.add_argument("--env", required=True, choices=list(BENCHES))
     one.add_argument("--agent", required=True, choices=AGENTS)
@@ -429,6 +494,7 @@ def main(argv: Optional[list[str]] = None) -> int:
     one.add_argument("--out", required=True)
     one.add_argument("--threads", type=int, default=1)
     one.add_argument("--quick", action="store_true")
+    one.add_argument("--accept-stale", action="store_true")
     report = sub.add_parser("report", help="the table and figures of the runs in --out")
     report.add_argument("--out", help="default runs/peers (runs/peers-quick with --quick)")
     report.add_argument("--page", default="docs/peers.md")

@@ -209,7 +209,32 @@ def write_report(out: Path, page: Path, quick_run: bool = False) -> int:
     return 0
 
 
+def provenance_line(results: list[dict[str, Any]], current: Optional[str]) -> str:
+    """Which p2t made p2t's results, and whether they are stale for the checkout at
+    ``current``: a result another commit made no longer stands for p2t as it is."""
+    from peers import stale_reason
+
+    said = [r["p2t"] for r in results if (r.get("p2t") or {}).get("commit")]
+    stale = [(r["seed"], stale_reason(r, current)) for r in results]
+    stale = [(seed, why) for seed, why in stale if why]
+    if said:
+        made = sorted({p["commit"][:12] for p in said})
+        configs = sorted({(p.get("config_sha256") or "unknown")[:12] for p in said})
+        line = (f"- p2t's results were made by p2t at {', '.join(made)} "
+                f"(`config.toml` SHA-256 {', '.join(configs)})")
+    else:
+        seeds = ", ".join(str(r["seed"]) for r in results)
+        return (f"- p2t's results (seeds {seeds}) do not say which p2t made them: **stale**, "
+                "made before results recorded it.")
+    if stale:
+        seeds = ", ".join(str(seed) for seed, _ in stale)
+        line += f". **Stale** for this checkout (seeds {seeds}): {stale[0][1]}"
+    return line + "."
+
+
 def settings_lines(bench: Bench, found: dict[str, list[dict[str, Any]]]) -> list[str]:
+    from peers import p2t_commit
+
     lines = []
     for agent, results in found.items():
         s = results[0]["settings"]
@@ -219,4 +244,6 @@ def settings_lines(bench: Bench, found: dict[str, list[dict[str, Any]]]) -> list
             + (f"; SAC {s['sac'] or 'SB3 defaults'}" if agent != "p2t" else "")
             + (f"; frames {s['side']}×{s['side']} gray" if agent != "sac-state" else "")
         )
+    if "p2t" in found:
+        lines.append(provenance_line(found["p2t"], p2t_commit()))
     return lines

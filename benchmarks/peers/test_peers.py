@@ -82,6 +82,40 @@ def test_a_run_of_other_settings_is_refused(quick_run: Path, tmp_path: Path):
     assert "other settings" in refused.stderr
 
 
+def test_a_p2t_result_says_what_made_it_and_another_commits_is_refused_as_stale(
+        quick_run: Path, tmp_path: Path):
+    bench = peers.quick(peers.BENCHES["Pendulum-v1"])
+    made = json.loads(peers.result_path(quick_run, bench, "p2t", 1).read_text())
+    assert made["p2t"]["commit"] == peers.p2t_commit()
+    assert len(made["p2t"]["config_sha256"]) == 64
+    out = tmp_path / "out"
+    copy = peers.result_path(out, bench, "p2t", 1)
+    copy.parent.mkdir(parents=True)
+    made["p2t"]["commit"] = "0" * 40
+    copy.write_text(json.dumps(made))
+    args = ("run", "--quick", "--env", "Pendulum-v1", "--agents", "p2t", "--seeds", "1",
+            "--out", str(out))
+    refused = peers_cli(*args)
+    assert refused.returncode != 0
+    assert "is stale: p2t at 000000000000 made it" in refused.stderr, refused.stderr
+    kept = peers_cli(*args, "--accept-stale")
+    assert kept.returncode == 0 and "0 runs to do" in kept.stderr, kept.stderr
+    page = tmp_path / "page" / "peers.md"
+    assert peers_cli("report", "--quick", "--out", str(out), "--page", str(page)).returncode == 0
+    assert "**Stale** for this checkout (seeds 1)" in page.read_text()
+
+
+def test_a_result_without_a_maker_is_stale():
+    assert "does not say" in peers.stale_reason({"agent": "p2t"}, "abc")
+    assert peers.stale_reason({"agent": "sac-state"}, "abc") is None
+    fresh = {"agent": "p2t", "p2t": {"commit": "abc"}}
+    assert peers.stale_reason(fresh, "abc") is None
+    changed = {"agent": "p2t", "p2t": {"commit": "abc+changes-123"}}
+    assert peers.stale_reason(changed, "abc+changes-123") is None
+    assert "uncommitted" in peers.stale_reason(changed, "abc+changes-456")
+    assert "uncommitted" in peers.stale_reason(changed, "abc")
+
+
 def test_the_report_has_every_agent(quick_run: Path, tmp_path: Path):
     page = tmp_path / "page" / "peers.md"
     done = peers_cli("report", "--quick", "--out", str(quick_run), "--page", str(page))
