@@ -118,3 +118,34 @@ def test_a_table_typed_over_is_written_back_from_its_runs():
         assert "unknown table kind 'no-such-kind'" in str(err)
     else:
         raise AssertionError("an unknown kind was written")
+
+
+def _docs_commands():
+    import importlib.util
+    from importlib.machinery import SourceFileLoader
+    loader = SourceFileLoader("docs_commands", str(ROOT / "scripts" / "docs-commands"))
+    spec = importlib.util.spec_from_loader("docs_commands", loader)
+    module = importlib.util.module_from_spec(spec)
+    loader.exec_module(module)
+    return module
+
+
+def test_commands_another_page_ran_are_left_out_and_run_again_where_a_later_one_differs(
+        tmp_path: Path, capsys):
+    docs = _docs_commands()
+    write = "python -c \"open('a', 'w').write('1')\""
+    read = "python -c \"import os; assert os.path.exists('a')\""
+    more = "python -c \"import os; assert os.path.exists('a'); open('b', 'w')\""
+    first, second = tmp_path / "first.md", tmp_path / "second.md"
+    first.write_text(f"```sh\n{write}\n{read}\n```\n")
+    second.write_text(f"```sh\n{write}  # the same\n{more}\n```\n")
+    ran: dict[str, list[str]] = {}
+    assert docs.run_document(str(first), ran) == []
+    assert docs.run_document(str(second), ran) == [], capsys.readouterr().out
+    said = capsys.readouterr().out
+    assert f"same  {write}" in said
+    assert f"ok    {write}" in said and "again: a later command differs" in said
+    assert ran[str(second)] == [write, more]
+    assert docs.run_document(str(first), ran) == []
+    again = capsys.readouterr().out
+    assert "  ok    " not in again and again.count("  same  ") == 2, again
