@@ -7,10 +7,10 @@ use anyhow::{bail, Context, Result};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use p2t::control::{oracle_episode, NmpcConfig, SolveReport};
+use p2t::control::{learned_cost_episode, oracle_episode, NmpcConfig, OracleEpisode, SolveReport};
 use p2t::data::episode_csv;
 use p2t::ddm::Ddm;
-use p2t::env::{make_env, Env, Measure, Renderer, StartedOffUpright};
+use p2t::env::{make_env, pole_off_upright, Env, Measure, Renderer, StartedOffUpright};
 use p2t::learn::{controlled_episode, greedy_controller, median, score_episodes, Stream};
 use p2t::report::{write_gif, GifFrame};
 use p2t::runs::ModelSource;
@@ -29,6 +29,11 @@ pub struct Args {
     /// settings) or a checkpoint folder (`RUN/checkpoints/trial-K`, or `p2t train --out`).
     #[arg(long)]
     pub model: Option<PathBuf>,
+    /// With --oracle: plan on the true dynamics with this learned model's cost instead of the
+    /// oracle's, the distance of the features of the frames the true states would give to the
+    /// goal frame's (the ladder's middle rung; a run or checkpoint folder, as --model).
+    #[arg(long, value_name = "MODEL", requires = "oracle")]
+    pub cost_of: Option<PathBuf>,
     /// Output CSV (`t,q1,w1,u1` or `t,q1,q2,w1,w2,u1,u2`); the animation goes beside it as
     /// `.gif`.
     #[arg(long)]
@@ -44,8 +49,9 @@ pub struct Args {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
     /// Start the pole this many degrees off upright, at rest (the cart on its mark), instead
-    /// of hanging: the balance rung, whether the learned model's controller holds a pole it
-    /// did not swing up (one pole, alone or on a cart).
+    /// of hanging: the balance rung, whether the learned model's controller (or, with
+    /// --cost-of, the learned cost on the true dynamics) holds a pole it did not swing up
+    /// (one pole, alone or on a cart).
     #[arg(
         long,
         value_name = "DEG",
@@ -77,8 +83,12 @@ struct Outcome {
 }
 
 pub fn run(args: Args) -> Result<()> {
+    if args.start_deg.is_some() && args.model.is_none() && args.cost_of.is_none() {
+        bail!("--start-deg needs --model, or --oracle with --cost-of: the oracle alone starts at rest");
+    }
     let (label, nmpc, outcome) = match &args.model {
         Some(model) => learned(&args, model)?,
+        None if args.cost_of.is_some() => true_dynamics_learned_cost(&args)?,
         None if args.oracle => oracle(&args)?,
         None => bail!(
             "control needs a model: pass --model DIR (a run folder of `p2t learn` or a checkpoint) \
@@ -134,17 +144,26 @@ fn oracle(args: &Args) -> Result<(String, NmpcConfig, Outcome)> {
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
     let episode = oracle_episode(&env, &nmpc, args.steps as usize, &mut rng)
         .with_context(|| format!("oracle NMPC on {preset}"))?;
+    Ok((
+        format!("{preset}: oracle NMPC"),
+        nmpc,
+        oracle_outcome(&env, &episode),
+    ))
+}
+
+/// What an episode on the true dynamics produced, its frames drawn by the system's camera.
+fn oracle_outcome(env: &p2t::env::EnvConfig, episode: &OracleEpisode) -> Outcome {
     let median_of =
         |f: fn(&SolveReport) -> f64| median(&episode.solves.iter().map(f).collect::<Vec<_>>());
-    let renderer = Renderer::new(&env);
+    let renderer = Renderer::new(env);
     let trajectory = &episode.trajectory;
     let frames = (0..trajectory.states.len())
         .flat_map(|i| {
             renderer.render_at(&trajectory.absolute_angles(i), trajectory.cart_position(i))
         })
         .collect();
-    let measure = Measure::of_config(&env);
-    let outcome = Outcome {
+    let measure = Measure::of_config(env);
+    Outcome {
         csv: trajectory.to_csv(),
         frames,
         side: env.image_side,
@@ -155,8 +174,63 @@ fn oracle(args: &Args) -> Result<(String, NmpcConfig, Outcome)> {
         evaluations: median_of(|s| s.evaluations as f64),
         control_ms: median_of(|s| s.elapsed.as_secs_f64() * 1e3),
         held: None,
+    }
+}
+
+/// The ladder's middle rung: the NMPC on the true dynamics with a learned model's cost, from
+/// rest or from a pole off upright.
+fn true_dynamics_learned_cost(args: &Args) -> Result<(String, NmpcConfig, Outcome)> {
+    let path = args.cost_of.as_deref().context("--cost-of")?;
+    let source = ModelSource::find(path).context("--cost-of")?;
+    let ddm = Ddm::load(&source.checkpoint)
+        .with_context(|| format!("loading the model in {}", source.checkpoint.display()))?;
+    let (preset, env) = match &args.env {
+        Some(name) => super::env_config(name)?,
+        None => ddm
+            .system()
+            .preset_parts()
+            .context("--cost-of needs a model of one of p2t's presets, which it simulates")?,
     };
-    Ok((format!("{preset}: oracle NMPC"), nmpc, outcome))
+    let base = match &source.run_config {
+        Some(run) => run.nmpc.clone(),
+        None => p2t::settings::preset_nmpc(preset),
+    };
+    let nmpc = nmpc_config(&base, &args.set)?;
+    let start = match args.start_deg {
+        Some(deg) => pole_off_upright(env.state_dim(), deg, 0.0).context("--start-deg")?,
+        None => env.rest_state(),
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
+    let episode = learned_cost_episode(&env, &ddm, &nmpc, &start, args.steps as usize, &mut rng)
+        .with_context(|| format!("NMPC on the true dynamics of {preset} with a learned cost"))?;
+    let mut outcome = oracle_outcome(&env, &episode);
+    outcome.held = args
+        .start_deg
+        .map(|_| held_in_trajectory(&episode.trajectory, 15.0));
+    Ok((
+        format!(
+            "{preset}: NMPC on the true dynamics with the cost of {}",
+            path.display()
+        ),
+        nmpc,
+        outcome,
+    ))
+}
+
+/// Periods from the start before the pole first leaves `band_deg` of upright, in a recorded
+/// trajectory.
+fn held_in_trajectory(trajectory: &p2t::data::Trajectory, band_deg: f64) -> usize {
+    let off = |i: usize| {
+        (trajectory.absolute_angles(i)[0]
+            .to_degrees()
+            .rem_euclid(360.0)
+            - 180.0)
+            .abs()
+    };
+    let n = trajectory.states.len();
+    (1..n)
+        .position(|i| off(i) > band_deg)
+        .unwrap_or(n.saturating_sub(1))
 }
 
 /// A greedy episode under the latent NMPC of a learned model, from pixels only.

@@ -1,5 +1,6 @@
 //! `p2t fall`: the model rung of the ladder at the top. From a few angles off upright, at rest
-//! and with no force, the true fall beside the one the model predicts.
+//! and with no force (or a held push, `--force`), the true fall beside the one the model
+//! predicts.
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -21,6 +22,11 @@ pub struct Args {
     /// Periods to follow each fall.
     #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..=100))]
     pub periods: u32,
+    /// A force (N, or N·m for a pendulum) held over every period instead of none: whether the
+    /// model knows what a push does near the top, the lever the plan pulls (the true force is
+    /// clamped to the system's limit).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub force: f64,
     /// Also write the rows as CSV here.
     #[arg(long)]
     pub csv: Option<PathBuf>,
@@ -39,8 +45,14 @@ pub fn run(args: Args) -> Result<()> {
         .with_context(|| format!("loading the model in {}", source.checkpoint.display()))?;
     let mut env = p2t::env::make(ddm.system())
         .context("the fall from the top needs a system p2t can simulate")?;
-    let rows = falls_from_the_top(&ddm, env.as_mut(), &args.offsets, args.periods as usize)?;
-    print!("{}", markdown_table(&rows, ddm.system().dt));
+    let rows = falls_from_the_top(
+        &ddm,
+        env.as_mut(),
+        &args.offsets,
+        args.periods as usize,
+        args.force,
+    )?;
+    print!("{}", markdown_table(&rows, ddm.system().dt, args.force));
     println!(
         "\nmean |predicted − true| {:.1}° (what the model sees of the true frames: {:.1}°) over \
          {} starts × {} periods",
@@ -57,9 +69,14 @@ pub fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
-fn markdown_table(rows: &[FallRow], dt: f64) -> String {
+fn markdown_table(rows: &[FallRow], dt: f64, force: f64) -> String {
+    let push = if force == 0.0 {
+        "no force".to_string()
+    } else {
+        format!("a force of {force} held")
+    };
     let mut out = format!(
-        "Falls from the top at rest, no force ({dt} s a period): degrees off upright, true, as \
+        "Falls from the top at rest, {push} ({dt} s a period): degrees off upright, true, as \
          the model sees the true frame, as it predicts; feature distance to the goal, true and \
          predicted; prediction error in features.\n\n\
          | start | period | true ° | seen ° | predicted ° | true ‖z−goal‖ | predicted ‖ẑ−goal‖ | ‖ẑ−z‖ |\n\

@@ -52,6 +52,7 @@ pub fn run(args: Args) -> Result<()> {
     ddm_config.validate()?;
     train_config.validate()?;
 
+    let data = p2t::ddm::training_data(&data, &train_config)?.into_owned();
     let (d, k) = (data.frame_len(), ddm_config.pca_dim);
     let pca = Pca::fit_blurred(data.frames(), &[], d, k, system.frame_blur)
         .with_context(|| format!("fitting the PCA on {}", args.data.display()))?;

@@ -18,6 +18,7 @@
 
 mod config;
 mod controller;
+mod learned_cost;
 mod mlp_model;
 mod model;
 mod oracle;
@@ -26,6 +27,7 @@ mod solver;
 
 pub use config::{NmpcConfig, REAL_TIME_MAX_ITER};
 pub use controller::{Action, NmpcController, Plan};
+pub use learned_cost::{learned_cost_episode, LearnedCostTape, TrueDynamicsLearnedCost};
 pub use mlp_model::{MlpPredictor, MlpTape};
 pub use model::LatentModel;
 pub use oracle::{

@@ -406,6 +406,29 @@ impl Dataset {
         Ok(())
     }
 
+    /// This dataset with every episode also seen in a mirror: each frame flipped left to right
+    /// and each input negated, appended after the originals. For a system whose camera looks
+    /// square-on at a left–right symmetric scene (p2t's arms and cart-pole: a push to the
+    /// right in the mirror is a push to the left), the mirrored episodes are episodes the
+    /// system could have given, so a model trained on both sees the top's two sides equally
+    /// and cannot prefer one. The true states, rewards and angles are copied unchanged: they
+    /// are for scoring and records, which read the originals; training never reads them.
+    pub fn with_mirror(&self) -> Result<Dataset> {
+        let side = self.image_side();
+        let mut both = self.clone();
+        for rows in self.episodes() {
+            let mut episode = self.episode(rows);
+            for frame in episode.frames.chunks_exact_mut(side * side) {
+                for row in frame.chunks_exact_mut(side) {
+                    row.reverse();
+                }
+            }
+            episode.controls.iter_mut().for_each(|u| *u = -*u);
+            both.push_episode(episode)?;
+        }
+        Ok(both)
+    }
+
     /// Appends several episodes.
     pub fn extend(&mut self, episodes: impl IntoIterator<Item = Episode>) -> Result<()> {
         episodes.into_iter().try_for_each(|e| self.push_episode(e))

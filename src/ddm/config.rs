@@ -170,6 +170,12 @@ pub struct TrainConfig {
     #[serde(default = "default_rollout_weight")]
     #[serde(serialize_with = "crate::config::f32_as_typed")]
     pub rollout_weight: f32,
+    /// Fit the PCA and train on every episode and its mirror image (frames flipped left to
+    /// right, inputs negated; [`Dataset::with_mirror`](crate::data::Dataset::with_mirror)):
+    /// for a camera square-on to a left–right symmetric system, twice the data and a model
+    /// with no side to prefer at a symmetric goal (false: the data as recorded).
+    #[serde(default)]
+    pub mirror: bool,
 }
 
 impl Default for TrainConfig {
@@ -203,6 +209,7 @@ impl Default for TrainConfig {
             parallel: true,
             rollout_steps: default_rollout_steps(),
             rollout_weight: default_rollout_weight(),
+            mirror: false,
         }
     }
 }

@@ -102,16 +102,23 @@ fn off_upright_deg(theta: f64) -> f64 {
 }
 
 /// For each start `offsets_deg` off upright (the cart, if any, at its mark), `periods`
-/// periods of the true fall under no force beside the model's open-loop prediction of it
-/// from the same two frames (at rest, the previous frame is the same), with no torque before
-/// or during. Needs a system of one pole whose state can be set (p2t's single pendulums and
-/// cart-pole).
+/// periods of the true fall beside the model's open-loop prediction of it from the same two
+/// frames (at rest, the previous frame is the same), with no torque before and `force` (N or
+/// N·m, on every input) held over every period: 0 asks whether the model knows the top is
+/// unstable, a push whether it knows what a force does there (the plan's lever). Needs a
+/// system of one pole whose state can be set (p2t's single pendulums and cart-pole).
 pub fn falls_from_the_top(
     ddm: &Ddm,
     env: &mut dyn Env,
     offsets_deg: &[f64],
     periods: usize,
+    force: f64,
 ) -> Result<Vec<FallRow>> {
+    if !force.is_finite() {
+        return Err(Error::invalid(format!(
+            "the force must be finite, got {force}"
+        )));
+    }
     if env.image_side() != ddm.image_side() {
         return Err(Error::invalid(format!(
             "the model reads {0}×{0} frames, the system renders {1}×{1}",
@@ -122,6 +129,7 @@ pub fn falls_from_the_top(
     let library = PoseLibrary::new(ddm, env)?;
     let goal = ddm.encode(&env.target_frame());
     let no_force = vec![0.0; env.n_controls()];
+    let pushed = vec![force; env.n_controls()];
     let distance = |a: &[f32], b: &[f32]| -> f64 {
         a.iter()
             .zip(b)
@@ -133,10 +141,10 @@ pub fn falls_from_the_top(
     for &start_deg in offsets_deg {
         env.set_state(&pole_off_upright(env.state_dim(), start_deg, 0.0)?)?;
         let start = env.render();
-        let controls = vec![no_force.clone(); periods];
+        let controls = vec![pushed.clone(); periods];
         let predicted = ddm.rollout_latent(&start, &start, &no_force, &controls);
         for (k, z_hat) in predicted.iter().enumerate() {
-            env.step(&no_force)?;
+            env.step(&pushed)?;
             let theta = env.state().map_or(f64::NAN, |s| s[0]);
             let z = ddm.encode(&env.render());
             let decoder = ddm.nets().decoder();

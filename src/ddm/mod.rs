@@ -34,4 +34,6 @@ pub use latent::principal_plane;
 pub use latent::{latent_sweep, winding_number, LatentSweep};
 pub use loss::{Ahead, JointLoss, LossOptions, LossTerms, TripleBatch};
 pub use model::{Ddm, DdmNets};
-pub use train::{train, train_fresh, ColdStartProgress, EpochReport, TrainReport, TrainingStop};
+pub use train::{
+    train, train_fresh, training_data, ColdStartProgress, EpochReport, TrainReport, TrainingStop,
+};

@@ -361,6 +361,19 @@ pub fn train_fresh<R: Rng + Clone + Send + Sync>(
     })
 }
 
+/// The episodes a model is fitted to: `data` as recorded, and with its mirror image as well
+/// where `config.mirror` asks ([`Dataset::with_mirror`]).
+pub fn training_data<'a>(
+    data: &'a Dataset,
+    config: &TrainConfig,
+) -> Result<std::borrow::Cow<'a, Dataset>> {
+    Ok(if config.mirror {
+        std::borrow::Cow::Owned(data.with_mirror()?)
+    } else {
+        std::borrow::Cow::Borrowed(data)
+    })
+}
+
 /// Trains `ddm` on the triples of `data`, continuing from its current weights (a fresh
 /// [`Ddm::new`] is a cold start; the learning loop decides which it wants).
 ///

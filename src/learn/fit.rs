@@ -7,13 +7,14 @@ use super::observer::{tell, Event, Observer};
 use super::record::TrialTimes;
 use super::streams::{stream_rng, Stream};
 use crate::data::Dataset;
-use crate::ddm::{train_fresh, Ddm, TrainReport};
+use crate::ddm::{train_fresh, training_data, Ddm, TrainReport};
 use crate::pca::Pca;
 use crate::settings::LearnConfig;
 use crate::Result;
 
-/// PCA on all frames (and the target frame if configured), blurred as the system's camera
-/// needs, then the DDM trained on all triples from fresh orthogonal initialisations (the
+/// PCA on all frames (and the target frame if configured; with their mirror images where
+/// `train.mirror` asks), blurred as the system's camera needs, then the DDM trained on all
+/// triples from fresh orthogonal initialisations (the
 /// paper's "retrain on all data"; continuing the previous trial's weights was measured and
 /// dropped: docs/results.md, "Warm starts").
 pub(crate) fn fit_model(
@@ -25,6 +26,7 @@ pub(crate) fn fit_model(
 ) -> Result<(Ddm, TrainReport, TrialTimes)> {
     let d = data.frame_len();
     let started = Instant::now();
+    let data = &*training_data(data, &config.train)?;
     let extra = if config.pca_include_target {
         target
     } else {

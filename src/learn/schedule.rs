@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use crate::control::NmpcController;
 use crate::data::{collect_random_held, Dataset, Episode};
-use crate::ddm::{train, Ddm, TrainConfig, TrainReport};
+use crate::ddm::{train, training_data, Ddm, TrainConfig, TrainReport};
 use crate::env::Env;
 use crate::{Error, Result};
 
@@ -197,7 +197,7 @@ impl Trial<'_> {
         let config = self.config;
         let (n, full) = (config.episodes_per_trial, config.episode_steps);
         let mut model = ddm.clone();
-        let mut seen = data.clone();
+        let mut seen = training_data(data, &config.train)?.into_owned();
         let mut fresh: Vec<Episode> = Vec::with_capacity(n);
         let mut refit_seconds = 0.0;
         let steps_of_next = |fresh: &[Episode]| match fresh.len() < n {
@@ -242,7 +242,16 @@ impl Trial<'_> {
         fresh: &[Episode],
         observer: &mut dyn Observer,
     ) -> Result<TrainReport> {
-        seen.extend(fresh.last().cloned())?;
+        if let Some(newest) = fresh.last() {
+            let mut one = Dataset::new(
+                seen.system().clone(),
+                seen.state_dim(),
+                seen.n_links(),
+                self.config.seed,
+            )?;
+            one.push_episode(newest.clone())?;
+            seen.append(&*training_data(&one, &self.config.train)?)?;
+        }
         let refit = TrainConfig {
             max_steps: self.config.refit_steps,
             ..self.config.train.clone()

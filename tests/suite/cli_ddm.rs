@@ -311,6 +311,37 @@ fn the_oracles_data_train_a_model_whose_fall_from_the_top_is_reported() {
         "the pole falls: {first}° then {last}°"
     );
 
+    // A held push tips even the upright pole: the rung of what a force does at the top.
+    let out = p2t(d)
+        .args([
+            "fall",
+            "--model",
+            "model",
+            "--offsets",
+            "0",
+            "--periods",
+            "3",
+        ])
+        .args(["--force", "2", "--csv", "pushed.csv"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    assert!(String::from_utf8_lossy(&out.stdout).contains("a force of 2 held"));
+    let pushed = std::fs::read_to_string(d.join("pushed.csv")).unwrap();
+    let tipped: f64 = pushed
+        .lines()
+        .nth(3)
+        .unwrap()
+        .split(',')
+        .nth(2)
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(
+        tipped.abs() > 5.0,
+        "pushed for 3 periods the pole leaves upright: {tipped}°"
+    );
+
     // The balance rung: the same model's controller from a pole 5° off upright at rest.
     let out = p2t(d)
         .args(["control", "--model", "model", "--start-deg", "5"])
@@ -339,6 +370,43 @@ fn the_oracles_data_train_a_model_whose_fall_from_the_top_is_reported() {
         (first_row[1] - (std::f64::consts::PI + 5f64.to_radians())).abs() < 1e-9,
         "the episode starts 5° off upright: {first_row:?}"
     );
+
+    // The middle rung: the true dynamics planned on with the same model's cost.
+    let out = p2t(d)
+        .args([
+            "control",
+            "--oracle",
+            "--cost-of",
+            "model",
+            "--start-deg",
+            "5",
+        ])
+        .args(["--steps", "2", "--out", "truth.csv"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let said = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        said.contains("true dynamics with the cost of model"),
+        "{said}"
+    );
+    let truth = std::fs::read_to_string(d.join("truth.csv")).unwrap();
+    assert_eq!(
+        truth.lines().count(),
+        4,
+        "a header, the start and two steps"
+    );
+    let err = one_line_error(
+        p2t(d)
+            .args(["control", "--oracle", "--start-deg", "5", "--out", "x.csv"])
+            .output()
+            .unwrap(),
+    );
+    assert!(err.contains("--start-deg needs --model"), "{err}");
 }
 
 #[test]

@@ -171,3 +171,43 @@ fn held_random_torques_change_every_hold_periods() {
             .is_err()
     );
 }
+
+#[test]
+fn the_mirror_flips_each_frame_negates_each_input_and_is_what_the_system_gives_mirrored() {
+    let data = random_dataset(Preset::CartpoleSwingup, 2, 6, 3);
+    let both = data.with_mirror().unwrap();
+    assert_eq!(both.len(), 2 * data.len());
+    assert_eq!(both.episode_starts(), &[0, 7, 14, 21][..]);
+    let side = data.image_side();
+    let flip = |frame: &[f32]| -> Vec<f32> {
+        frame
+            .chunks_exact(side)
+            .flat_map(|row| row.iter().rev().copied())
+            .collect()
+    };
+    for i in 0..data.len() {
+        let j = data.len() + i;
+        assert_eq!(both.frame(j), flip(data.frame(i)).as_slice());
+        assert_eq!(both.control(j), [-data.control(i)[0]]);
+        assert_eq!(
+            both.state(j),
+            data.state(i),
+            "states are copied for the records"
+        );
+    }
+    // The cart-pole seen in a mirror is the cart-pole in the mirrored state: pole angle
+    // −θ, cart at −x. So the mirrored episodes are ones it could have given.
+    let config = Preset::CartpoleSwingup.env_config();
+    let mut env = make_env(&config).unwrap();
+    for i in [3, 5, 9] {
+        let s = data.state(i).to_vec();
+        env.set_state(&[-s[0], -s[1], -s[2], -s[3]]).unwrap();
+        let mirrored = env.render();
+        let gap = mirrored
+            .iter()
+            .zip(both.frame(data.len() + i))
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0f32, f32::max);
+        assert!(gap < 1e-4, "row {i}: the mirrored frame is off by {gap}");
+    }
+}
