@@ -8,11 +8,10 @@
 
 use rand::Rng;
 
-use super::oracle::OracleEpisode;
+use super::oracle::{dense_vjp, run_on_truth, OracleEpisode};
 use super::{LatentModel, NmpcConfig, NmpcController};
-use crate::data::Trajectory;
 use crate::ddm::Ddm;
-use crate::env::{angle_errors_deg, make_env, Env, EnvConfig};
+use crate::env::{make_env, Env, EnvConfig};
 use crate::{Error, Result};
 
 /// How much of the cost the true state carried along beside the features may take: the state
@@ -175,15 +174,7 @@ impl LatentModel for TrueDynamicsLearnedCost {
         _g_u_prev: &mut [f64],
         g_u: &mut [f64],
     ) {
-        let (n_z, n_u) = (self.n_z(), self.n_u());
-        for (r, &g) in g_next.iter().enumerate() {
-            for (acc, &d) in g_now.iter_mut().zip(&tape.d_z[r * n_z..(r + 1) * n_z]) {
-                *acc += g * d;
-            }
-            for (acc, &d) in g_u.iter_mut().zip(&tape.d_u[r * n_u..(r + 1) * n_u]) {
-                *acc += g * d;
-            }
-        }
+        dense_vjp(&tape.d_z, &tape.d_u, g_next, g_now, g_u);
     }
 }
 
@@ -212,32 +203,14 @@ pub fn learned_cost_episode<R: Rng + ?Sized>(
         .map(f64::from)
         .collect();
     z_ref.extend(goal.iter().map(|s| CARRIED_STATE_WEIGHT * s));
-    let mut z_prev = camera.features(start)?;
     let greedy = NmpcConfig {
         epsilon: 0.0,
         ..nmpc.clone()
     };
     env.set_state(start)?;
-    let mut controller = NmpcController::new(model, env.torque_limits(), &z_ref, &greedy)?;
-    let mut trajectory = Trajectory::starting_at(env.as_ref());
-    let (mut errors_deg, mut rewards, mut solves) = (Vec::new(), Vec::new(), Vec::new());
-    for _ in 0..steps {
+    let controller = NmpcController::new(model, env.torque_limits(), &z_ref, &greedy)?;
+    run_on_truth(env.as_mut(), controller, steps, rng, |env| {
         let state = env.state().map(<[f64]>::to_vec).unwrap_or_default();
-        let z_now = camera.features(&state)?;
-        let action = controller.act_f64(&z_prev, &z_now, rng)?;
-        rewards.push(trajectory.record_step(env.as_mut(), &action.torques)?);
-        errors_deg.push(
-            angle_errors_deg(env.as_ref())
-                .into_iter()
-                .fold(0.0, f64::max),
-        );
-        solves.extend(action.solve);
-        z_prev = z_now;
-    }
-    Ok(OracleEpisode {
-        trajectory,
-        errors_deg,
-        rewards,
-        solves,
+        camera.features(&state)
     })
 }

@@ -218,16 +218,7 @@ impl LatentModel for SimulatorModel {
         _g_u_prev: &mut [f64],
         g_u: &mut [f64],
     ) {
-        let n_z = self.n_z();
-        let n_u = self.links;
-        for (r, &g) in g_next.iter().enumerate() {
-            for (acc, &d) in g_now.iter_mut().zip(&tape.d_z[r * n_z..(r + 1) * n_z]) {
-                *acc += g * d;
-            }
-            for (acc, &d) in g_u.iter_mut().zip(&tape.d_u[r * n_u..(r + 1) * n_u]) {
-                *acc += g * d;
-            }
-        }
+        dense_vjp(&tape.d_z, &tape.d_u, g_next, g_now, g_u);
     }
 }
 
@@ -328,24 +319,32 @@ pub fn oracle_episode_exploring<R: Rng + ?Sized>(
     };
     let mut env = make_env(env_config)?;
     env.set_state(&env_config.rest_state())?;
-    let mut controller = NmpcController::new(model, env.torque_limits(), &z_ref, &greedy)?;
-    let mut trajectory = Trajectory::starting_at(env.as_ref());
-    let features = |env: &dyn Env, c: &NmpcController<SimulatorModel>| {
-        true_state(env).map(|state| c.problem().model().features(state))
-    };
-    let mut z_prev = features(env.as_ref(), &controller)?;
+    let features = SimulatorModel::new(env_config, rate_weight)?;
+    let controller = NmpcController::new(model, env.torque_limits(), &z_ref, &greedy)?;
+    run_on_truth(env.as_mut(), controller, steps, rng, |env| {
+        true_state(env).map(|state| features.features(state))
+    })
+}
+
+/// `steps` decisions of `controller` on `env`, from where `env` is, each on the features
+/// `features` makes of its true state; the episode as [`OracleEpisode`] records it.
+pub(crate) fn run_on_truth<M: LatentModel, R: Rng + ?Sized>(
+    env: &mut dyn Env,
+    mut controller: NmpcController<M>,
+    steps: usize,
+    rng: &mut R,
+    mut features: impl FnMut(&dyn Env) -> Result<Vec<f64>>,
+) -> Result<OracleEpisode> {
+    let mut trajectory = Trajectory::starting_at(env);
+    let mut z_prev = features(env)?;
     let mut errors_deg = Vec::with_capacity(steps);
     let mut rewards = Vec::with_capacity(steps);
     let mut solves = Vec::with_capacity(steps);
     for _ in 0..steps {
-        let z_now = features(env.as_ref(), &controller)?;
+        let z_now = features(env)?;
         let action = controller.act_f64(&z_prev, &z_now, rng)?;
-        rewards.push(trajectory.record_step(env.as_mut(), &action.torques)?);
-        errors_deg.push(
-            angle_errors_deg(env.as_ref())
-                .into_iter()
-                .fold(0.0, f64::max),
-        );
+        rewards.push(trajectory.record_step(env, &action.torques)?);
+        errors_deg.push(angle_errors_deg(env).into_iter().fold(0.0, f64::max));
         solves.extend(action.solve);
         z_prev = z_now;
     }
@@ -355,6 +354,27 @@ pub fn oracle_episode_exploring<R: Rng + ?Sized>(
         rewards,
         solves,
     })
+}
+
+/// `g_now += g_nextᵀ d_z` and `g_u += g_nextᵀ d_u` for a step's dense Jacobians
+/// (`d_z`: `n_z × n_z`, `d_u`: `n_z × n_u`, row-major): the adjoint of a model whose tape holds
+/// them, as the finite-difference models' do.
+pub(crate) fn dense_vjp(
+    d_z: &[f64],
+    d_u: &[f64],
+    g_next: &[f64],
+    g_now: &mut [f64],
+    g_u: &mut [f64],
+) {
+    let (n_z, n_u) = (g_now.len(), g_u.len());
+    for (r, &g) in g_next.iter().enumerate() {
+        for (acc, &d) in g_now.iter_mut().zip(&d_z[r * n_z..(r + 1) * n_z]) {
+            *acc += g * d;
+        }
+        for (acc, &d) in g_u.iter_mut().zip(&d_u[r * n_u..(r + 1) * n_u]) {
+            *acc += g * d;
+        }
+    }
 }
 
 /// The arm's true state (the oracle's privilege: p2t's arms always report it).
