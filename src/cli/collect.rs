@@ -89,7 +89,7 @@ fn oracle_episodes(
     env: &mut dyn p2t::env::Env,
     start: &mut dyn rand::RngCore,
 ) -> Result<Vec<Episode>> {
-    let nmpc = p2t::settings::preset_nmpc(preset);
+    let nmpc = p2t::settings::oracle_nmpc(preset);
     (0..args.episodes)
         .map(|i| {
             let mut first = ChaCha8Rng::seed_from_u64(args.seed + i as u64);

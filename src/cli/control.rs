@@ -140,7 +140,7 @@ pub fn run(args: Args) -> Result<()> {
 /// simulator's own dynamics, so that it checks the controller `p2t learn` would run.
 fn oracle(args: &Args) -> Result<(String, NmpcConfig, Outcome)> {
     let (preset, env) = super::env_config(args.env.as_deref().unwrap_or("pendulum"))?;
-    let nmpc = nmpc_config(&p2t::settings::preset_nmpc(preset), &args.set)?;
+    let nmpc = nmpc_config(&p2t::settings::oracle_nmpc(preset), &args.set)?;
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
     let episode = oracle_episode(&env, &nmpc, args.steps as usize, &mut rng)
         .with_context(|| format!("oracle NMPC on {preset}"))?;

@@ -16,4 +16,4 @@ mod presets;
 pub use assemble::{assemble, preset_named_in, Request, SystemSource};
 pub use config::{LearnConfig, Learner, ModelChoiceRule};
 pub(crate) use legacy::read_config;
-pub use presets::{paper_ddm, preset_nmpc};
+pub use presets::{oracle_nmpc, paper_ddm, preset_nmpc};

@@ -33,20 +33,21 @@ pub fn paper_ddm(preset: Preset) -> DdmConfig {
     }
 }
 
-/// A preset's controller: the paper's, but K = 8 under gravity (12 for the cart-pole's shorter
-/// period) and twice the iteration cap for two links (design §8.2; docs/results.md, "The swing-up under gravity" and "The double
-/// pendulum").
+/// A preset's controller: the paper's, but K = 8 under gravity (5 for the cart-pole's learned
+/// models) and twice the iteration cap for two links (design §8.2; docs/results.md, "The
+/// swing-up under gravity" and "The double pendulum").
 pub fn preset_nmpc(preset: Preset) -> NmpcConfig {
     match preset {
         Preset::PendulumSwingup | Preset::PendulumGravity => NmpcConfig {
             horizon: 8,
             ..NmpcConfig::default()
         },
-        // A plan of 1.2 s at PILCO's 0.1-s period: with the true dynamics K = 12 swings the
-        // pole up and holds it from each of 10 first sequences, K = 8 (0.8 s) lets it out
-        // again (docs/results.md, "The cart-pole swing-up").
+        // A plan as long as the model's training rollout (5 periods, 0.5 s): planned on for
+        // 12, the learned models' errors compound and no seed of 1-10 holds the pole; at 5
+        // the first successes come (docs/results.md, "The cart-pole swing-up"). The true
+        // dynamics need 12 ([`oracle_nmpc`]).
         Preset::CartpoleSwingup => NmpcConfig {
-            horizon: 12,
+            horizon: 5,
             ..NmpcConfig::default()
         },
         Preset::DoublePendulum => NmpcConfig {
@@ -54,6 +55,20 @@ pub fn preset_nmpc(preset: Preset) -> NmpcConfig {
             ..NmpcConfig::default()
         },
         Preset::Pendulum => NmpcConfig::default(),
+    }
+}
+
+/// The controller of a preset's oracle check: its learner's ([`preset_nmpc`]) but for the
+/// cart-pole's horizon. On the true dynamics K = 12 (1.2 s at PILCO's 0.1-s period) swings the
+/// pole up and holds it from each of 10 first sequences, where K = 8 lets it out again; the
+/// learner plans 5 periods on its model, which is trained to be right over 5.
+pub fn oracle_nmpc(preset: Preset) -> NmpcConfig {
+    match preset {
+        Preset::CartpoleSwingup => NmpcConfig {
+            horizon: 12,
+            ..preset_nmpc(preset)
+        },
+        _ => preset_nmpc(preset),
     }
 }
 

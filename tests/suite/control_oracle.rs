@@ -1,4 +1,5 @@
-//! The oracle check: the NMPC each preset's learner runs, driven by the true dynamics,
+//! The oracle check: the NMPC each preset's learner runs (the cart-pole's over the 12 periods
+//! the true dynamics need, `settings::oracle_nmpc`), driven by the true dynamics,
 //! swings every preset up from rest.
 
 use p2t::control::oracle_episode;
@@ -8,7 +9,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 fn final_error(preset: Preset) -> f64 {
-    let nmpc = LearnConfig::for_preset(preset).nmpc;
+    let nmpc = p2t::settings::oracle_nmpc(preset);
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let episode = oracle_episode(&preset.env_config(), &nmpc, 100, &mut rng).unwrap();
     assert_eq!(episode.trajectory.steps(), 100);
@@ -49,7 +50,8 @@ fn oracle_swings_up_the_cartpole_and_brings_the_cart_back() {
     let config = LearnConfig::for_preset(preset);
     for seed in 0..5 {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let episode = oracle_episode(&preset.env_config(), &config.nmpc, 60, &mut rng).unwrap();
+        let nmpc = p2t::settings::oracle_nmpc(preset);
+        let episode = oracle_episode(&preset.env_config(), &nmpc, 60, &mut rng).unwrap();
         let tip = episode.final_score(&config.system.measure);
         assert!(
             config.system.measure.is_success(tip),
