@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import hashlib
 import json
 import os
 import resource
@@ -38,6 +37,7 @@ import numpy as np
 
 # The comparison's definitions, here too for those who import this module (its tests).
 from benches import AGENTS, BENCHES, EVAL_EPISODES, EVAL_SEED, FRAME_STACK, Bench, quick  # noqa: F401
+from provenance import p2t_commit, provenance, stale_reason
 from report import write_report
 
 # ---------------------------------------------------------------------------------------
@@ -255,56 +255,6 @@ def learning_seconds(records: list[dict[str, str]]) -> float:
 def progress(bench: Bench, agent: str, seed: int, e: Evaluation) -> None:
     print(f"{bench.env_id} {agent} seed {seed}: {e.env_steps:>6} steps, {e.wall_s:7.1f} s, "
           f"return {e.mean_return:8.1f}", file=sys.stderr, flush=True)
-
-
-REPOSITORY = Path(__file__).resolve().parents[2]
-
-
-def p2t_commit() -> Optional[str]:
-    """The commit of the p2t checkout this harness runs from (``None`` outside a git checkout),
-    with ``+changes-HASH`` where tracked files differ from it (HASH: of the difference, so the
-    same uncommitted changes give the same name): what a p2t result is made by."""
-    def git(*args: str) -> Optional[str]:
-        try:
-            done = subprocess.run(["git", "-C", str(REPOSITORY), *args], capture_output=True,
-                                  text=True, timeout=30)
-        except (OSError, subprocess.TimeoutExpired):
-            return None
-        return done.stdout.strip() if done.returncode == 0 else None
-
-    head = git("rev-parse", "HEAD")
-    if head is None:
-        return None
-    changes = git("diff", "HEAD", "--binary")
-    if not changes:
-        return head
-    return f"{head}+changes-{hashlib.sha256(changes.encode()).hexdigest()[:12]}"
-
-
-def provenance(folder: Path) -> dict[str, Optional[str]]:
-    """What a p2t result was made by: the checkout's commit and the SHA-256 of the run's
-    ``config.toml`` (the whole configuration p2t ran with)."""
-    config = folder / "run" / "config.toml"
-    return {
-        "commit": p2t_commit(),
-        "config_sha256": hashlib.sha256(config.read_bytes()).hexdigest() if config.is_file()
-        else None,
-    }
-
-
-def stale_reason(result: dict[str, Any], current: Optional[str]) -> Optional[str]:
-    """Why a p2t result may not stand for the p2t of commit ``current`` (``None`` if it may):
-    made by another commit, from uncommitted changes, or before results said what made them."""
-    if result.get("agent") != "p2t":
-        return None
-    made_by = (result.get("p2t") or {}).get("commit")
-    if made_by is None:
-        return "it does not say which p2t made it"
-    if current is not None and made_by == current:
-        return None
-    if "+changes" in made_by:
-        return f"p2t at {made_by[:12]} with other uncommitted changes made it"
-    return f"p2t at {made_by[:12]} made it, and this is {(current or 'no checkout')[:12]}"
 
 
 def run_one(bench: Bench, agent: str, seed: int, folder: Path, threads: int) -> dict[str, Any]:

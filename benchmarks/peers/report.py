@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any, Optional
 
 from benches import AGENTS, BENCHES, EVAL_EPISODES, EVAL_SEED, Bench, quick
+from provenance import p2t_commit, stale_reason
 
 LABELS = {
     "p2t": "p2t (from pixels)",
@@ -212,8 +213,6 @@ def write_report(out: Path, page: Path, quick_run: bool = False) -> int:
 def provenance_line(results: list[dict[str, Any]], current: Optional[str]) -> str:
     """Which p2t made p2t's results, and whether they are stale for the checkout at
     ``current``: a result another commit made no longer stands for p2t as it is."""
-    from peers import stale_reason
-
     said = [r["p2t"] for r in results if (r.get("p2t") or {}).get("commit")]
     stale = [(r["seed"], stale_reason(r, current)) for r in results]
     stale = [(seed, why) for seed, why in stale if why]
@@ -233,8 +232,6 @@ def provenance_line(results: list[dict[str, Any]], current: Optional[str]) -> st
 
 
 def settings_lines(bench: Bench, found: dict[str, list[dict[str, Any]]]) -> list[str]:
-    from peers import p2t_commit
-
     lines = []
     for agent, results in found.items():
         s = results[0]["settings"]

@@ -81,15 +81,20 @@ def test_a_number_changed_on_one_page_only_is_caught() -> None:
     assert "361" in _numbers("scores 290 361 809", also_plain=True)
 
 
-def _results_tables():
-    """The results-tables command as a module (it is a script without a .py suffix)."""
+def _script(name: str):
+    """One of scripts/ as a module (they are scripts without a .py suffix)."""
     import importlib.util
     from importlib.machinery import SourceFileLoader
-    loader = SourceFileLoader("results_tables", str(ROOT / "scripts" / "results-tables"))
-    spec = importlib.util.spec_from_loader("results_tables", loader)
+    loader = SourceFileLoader(name.replace("-", "_"), str(ROOT / "scripts" / name))
+    spec = importlib.util.spec_from_loader(loader.name, loader)
     module = importlib.util.module_from_spec(spec)
     loader.exec_module(module)
     return module
+
+
+def _results_tables():
+    """The results-tables command as a module."""
+    return _script("results-tables")
 
 
 def test_the_pages_tables_are_what_the_committed_runs_give():
@@ -121,13 +126,8 @@ def test_a_table_typed_over_is_written_back_from_its_runs():
 
 
 def _docs_commands():
-    import importlib.util
-    from importlib.machinery import SourceFileLoader
-    loader = SourceFileLoader("docs_commands", str(ROOT / "scripts" / "docs-commands"))
-    spec = importlib.util.spec_from_loader("docs_commands", loader)
-    module = importlib.util.module_from_spec(spec)
-    loader.exec_module(module)
-    return module
+    """The docs-commands command as a module."""
+    return _script("docs-commands")
 
 
 def test_commands_another_page_ran_are_left_out_and_run_again_where_a_later_one_differs(
