@@ -10,10 +10,11 @@ use rand_chacha::ChaCha8Rng;
 use p2t::control::{learned_cost_episode, oracle_episode, NmpcConfig, OracleEpisode, SolveReport};
 use p2t::data::episode_csv;
 use p2t::ddm::Ddm;
-use p2t::env::{make_env, pole_off_upright, Env, Measure, Renderer, StartedOffUpright};
+use p2t::env::{
+    make_env, periods_within_upright, pole_off_upright, Env, Measure, Renderer, StartedOffUpright,
+};
 use p2t::learn::{controlled_episode, greedy_controller, median, score_episodes, Stream};
 use p2t::report::{write_gif, GifFrame};
-use p2t::runs::ModelSource;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -181,9 +182,7 @@ fn oracle_outcome(env: &p2t::env::EnvConfig, episode: &OracleEpisode) -> Outcome
 /// rest or from a pole off upright.
 fn true_dynamics_learned_cost(args: &Args) -> Result<(String, NmpcConfig, Outcome)> {
     let path = args.cost_of.as_deref().context("--cost-of")?;
-    let source = ModelSource::find(path).context("--cost-of")?;
-    let ddm = Ddm::load(&source.checkpoint)
-        .with_context(|| format!("loading the model in {}", source.checkpoint.display()))?;
+    let (source, ddm) = super::load_model(path, "--cost-of")?;
     let (preset, env) = match &args.env {
         Some(name) => super::env_config(name)?,
         None => ddm
@@ -206,7 +205,7 @@ fn true_dynamics_learned_cost(args: &Args) -> Result<(String, NmpcConfig, Outcom
     let mut outcome = oracle_outcome(&env, &episode);
     outcome.held = args
         .start_deg
-        .map(|_| held_in_trajectory(&episode.trajectory, 15.0));
+        .map(|_| held_upright(&episode.trajectory.states));
     Ok((
         format!(
             "{preset}: NMPC on the true dynamics with the cost of {}",
@@ -217,27 +216,9 @@ fn true_dynamics_learned_cost(args: &Args) -> Result<(String, NmpcConfig, Outcom
     ))
 }
 
-/// Periods from the start before the pole first leaves `band_deg` of upright, in a recorded
-/// trajectory.
-fn held_in_trajectory(trajectory: &p2t::data::Trajectory, band_deg: f64) -> usize {
-    let off = |i: usize| {
-        (trajectory.absolute_angles(i)[0]
-            .to_degrees()
-            .rem_euclid(360.0)
-            - 180.0)
-            .abs()
-    };
-    let n = trajectory.states.len();
-    (1..n)
-        .position(|i| off(i) > band_deg)
-        .unwrap_or(n.saturating_sub(1))
-}
-
 /// A greedy episode under the latent NMPC of a learned model, from pixels only.
 fn learned(args: &Args, model: &Path) -> Result<(String, NmpcConfig, Outcome)> {
-    let source = ModelSource::find(model).context("--model")?;
-    let ddm = Ddm::load(&source.checkpoint)
-        .with_context(|| format!("loading the model in {}", source.checkpoint.display()))?;
+    let (source, ddm) = super::load_model(model, "--model")?;
     // Without a run's own settings, the preset's learner settings (the library's for a
     // system made outside p2t).
     let preset_nmpc = |spec: &p2t::env::SystemSpec| match spec.preset_parts() {
@@ -292,9 +273,10 @@ fn learned(args: &Args, model: &Path) -> Result<(String, NmpcConfig, Outcome)> {
         iterations,
         evaluations,
         control_ms: episode.control_ms_median(),
-        held: args
-            .start_deg
-            .map(|_| periods_held_upright(&episode.episode, env.state_dim(), 15.0)),
+        held: args.start_deg.map(|_| {
+            let rows = episode.episode.states.chunks_exact(env.state_dim().max(1));
+            periods_within_upright(rows.map(|s| s[0]), HELD_BAND_DEG)
+        }),
         frames: episode.episode.frames,
     };
     Ok((
@@ -304,22 +286,12 @@ fn learned(args: &Args, model: &Path) -> Result<(String, NmpcConfig, Outcome)> {
     ))
 }
 
-/// Periods after the start before the pole first leaves `band_deg` of upright (all of them if
-/// it never does), from the episode's true states (θ first, 0 hanging).
-fn periods_held_upright(episode: &p2t::data::Episode, state_dim: usize, band_deg: f64) -> usize {
-    let off_upright = |theta: f64| theta.to_degrees().rem_euclid(360.0) - 180.0;
-    let angles: Vec<f64> = episode
-        .states
-        .chunks_exact(state_dim.max(1))
-        .map(|s| off_upright(s[0]).abs())
-        .collect();
-    let steps = angles.len().saturating_sub(1);
-    angles
-        .get(1..)
-        .unwrap_or_default()
-        .iter()
-        .position(|&a| a > band_deg)
-        .unwrap_or(steps)
+/// How far off upright a pole may lean and still count as held, for the balance rung.
+const HELD_BAND_DEG: f64 = 15.0;
+
+/// Periods a recorded trajectory's pole stays within [`HELD_BAND_DEG`] of upright.
+fn held_upright(states: &[Vec<f64>]) -> usize {
+    periods_within_upright(states.iter().map(|s| s[0]), HELD_BAND_DEG)
 }
 
 /// Refuses a model whose images or torques do not match the system it would control.

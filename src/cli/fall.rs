@@ -7,8 +7,7 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
 
-use p2t::ddm::{falls_from_the_top, mean_gap_deg, Ddm, FallRow};
-use p2t::runs::ModelSource;
+use p2t::ddm::{falls_from_the_top, mean_gap_deg, FallRow};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -40,9 +39,7 @@ pub fn run(args: Args) -> Result<()> {
     {
         bail!("--offsets are degrees off upright, each within ±180");
     }
-    let source = ModelSource::find(&args.model).context("--model")?;
-    let ddm = Ddm::load(&source.checkpoint)
-        .with_context(|| format!("loading the model in {}", source.checkpoint.display()))?;
+    let (_, ddm) = super::load_model(&args.model, "--model")?;
     let mut env = p2t::env::make(ddm.system())
         .context("the fall from the top needs a system p2t can simulate")?;
     let rows = falls_from_the_top(

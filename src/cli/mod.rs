@@ -88,3 +88,16 @@ pub(crate) fn env_config(name: &str) -> Result<(Preset, EnvConfig)> {
     let preset: Preset = name.parse()?;
     Ok((preset, preset.env_config()))
 }
+
+/// The learned model at `path` (a run folder or a checkpoint folder) and where it was found,
+/// errors naming the command-line `flag` that gave it.
+pub(crate) fn load_model(
+    path: &std::path::Path,
+    flag: &str,
+) -> Result<(p2t::runs::ModelSource, p2t::ddm::Ddm)> {
+    use anyhow::Context;
+    let source = p2t::runs::ModelSource::find(path).context(flag.to_string())?;
+    let ddm = p2t::ddm::Ddm::load(&source.checkpoint)
+        .with_context(|| format!("loading the model in {}", source.checkpoint.display()))?;
+    Ok((source, ddm))
+}

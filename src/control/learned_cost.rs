@@ -8,7 +8,7 @@
 
 use rand::Rng;
 
-use super::oracle::{dense_vjp, run_on_truth, OracleEpisode};
+use super::oracle::{dense_vjp, force_columns, run_on_truth, OracleEpisode};
 use super::{LatentModel, NmpcConfig, NmpcController};
 use crate::ddm::Ddm;
 use crate::env::{make_env, Env, EnvConfig};
@@ -130,7 +130,7 @@ impl LatentModel for TrueDynamicsLearnedCost {
         z_next: &mut [f64],
         tape: &mut LearnedCostTape,
     ) -> Result<()> {
-        let (n_z, n_u) = (self.n_z(), self.n_u());
+        let n_z = self.n_z();
         let state = self.carried_state(z_now);
         z_next.copy_from_slice(&self.transition(&state, u)?);
         tape.d_z.fill(0.0);
@@ -148,21 +148,21 @@ impl LatentModel for TrueDynamicsLearnedCost {
                     (plus[r] - minus[r]) / (2.0 * STATE_FD_STEP * CARRIED_STATE_WEIGHT);
             }
         }
-        let mut v = u.to_vec();
-        for j in 0..n_u {
-            // One-sided at a bound, where the simulator would clamp the perturbed force.
-            let up = FORCE_FD_STEP.min(self.u_max[j] - u[j]).max(0.0);
-            let down = FORCE_FD_STEP.min(self.u_max[j] + u[j]).max(0.0);
-            v[j] = u[j] + up;
-            let plus = self.transition(&state, &v)?;
-            v[j] = u[j] - down;
-            let minus = self.transition(&state, &v)?;
-            v[j] = u[j];
-            for r in 0..n_z {
-                tape.d_u[r * n_u + j] = (plus[r] - minus[r]) / (up + down);
-            }
-        }
-        Ok(())
+        let u_max = std::mem::take(&mut self.u_max);
+        let (mut v, mut plus, mut minus) = (Vec::new(), vec![0.0; n_z], vec![0.0; n_z]);
+        let columns = force_columns(
+            u,
+            &u_max,
+            FORCE_FD_STEP,
+            [&mut v, &mut plus, &mut minus],
+            &mut tape.d_u,
+            |v, out| {
+                out.copy_from_slice(&self.transition(&state, v)?);
+                Ok(())
+            },
+        );
+        self.u_max = u_max;
+        columns
     }
 
     fn step_vjp(

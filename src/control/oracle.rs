@@ -172,7 +172,6 @@ impl LatentModel for SimulatorModel {
         tape: &mut SimulatorTape,
     ) -> Result<()> {
         let n_z = self.n_z();
-        let n_u = self.links;
         self.transition(z_now, u, z_next)?;
         let mut z = std::mem::take(&mut self.features);
         let (mut plus, mut minus) = (
@@ -191,22 +190,23 @@ impl LatentModel for SimulatorModel {
             }
         }
         let mut v = std::mem::take(&mut self.u_work);
-        v.copy_from_slice(u);
-        for j in 0..n_u {
-            // One-sided at a bound, where the simulator would clamp the perturbed torque.
-            let up = FD_STEP.min(self.u_max[j] - u[j]).max(0.0);
-            let down = FD_STEP.min(self.u_max[j] + u[j]).max(0.0);
-            v[j] = u[j] + up;
-            self.transition(z_now, &v, &mut plus)?;
-            v[j] = u[j] - down;
-            self.transition(z_now, &v, &mut minus)?;
-            v[j] = u[j];
-            for r in 0..n_z {
-                tape.d_u[r * n_u + j] = (plus[r] - minus[r]) / (up + down);
-            }
-        }
-        (self.features, self.z_plus, self.z_minus, self.u_work) = (z, plus, minus, v);
-        Ok(())
+        let u_max = std::mem::take(&mut self.u_max);
+        let columns = force_columns(
+            u,
+            &u_max,
+            FD_STEP,
+            [&mut v, &mut plus, &mut minus],
+            &mut tape.d_u,
+            |v, out| self.transition(z_now, v, out),
+        );
+        (
+            self.features,
+            self.z_plus,
+            self.z_minus,
+            self.u_work,
+            self.u_max,
+        ) = (z, plus, minus, v, u_max);
+        columns
     }
 
     fn step_vjp(
@@ -354,6 +354,37 @@ pub(crate) fn run_on_truth<M: LatentModel, R: Rng + ?Sized>(
         rewards,
         solves,
     })
+}
+
+/// Writes `∂z_next/∂u` of one step into `d_u` (`n_z × n_u`, row-major) by central
+/// differences of `next(v, out)`, the step's outcome under the forces `v`, with `step` in force
+/// units. A difference is one-sided at a bound, where the simulator would clamp the perturbed
+/// force. `work` is scratch: the perturbed forces and the two outcomes.
+pub(crate) fn force_columns(
+    u: &[f64],
+    u_max: &[f64],
+    step: f64,
+    work: [&mut Vec<f64>; 3],
+    d_u: &mut [f64],
+    mut next: impl FnMut(&[f64], &mut [f64]) -> Result<()>,
+) -> Result<()> {
+    let [v, plus, minus] = work;
+    let n_u = u.len();
+    v.clear();
+    v.extend_from_slice(u);
+    for j in 0..n_u {
+        let up = step.min(u_max[j] - u[j]).max(0.0);
+        let down = step.min(u_max[j] + u[j]).max(0.0);
+        v[j] = u[j] + up;
+        next(v, plus)?;
+        v[j] = u[j] - down;
+        next(v, minus)?;
+        v[j] = u[j];
+        for (r, (p, m)) in plus.iter().zip(minus.iter()).enumerate() {
+            d_u[r * n_u + j] = (p - m) / (up + down);
+        }
+    }
+    Ok(())
 }
 
 /// `g_now += g_nextᵀ d_z` and `g_u += g_nextᵀ d_u` for a step's dense Jacobians

@@ -68,6 +68,17 @@ impl Episode {
         self.rewards.is_empty()
     }
 
+    /// The episode seen in a mirror ([`Dataset::with_mirror`]): each `side × side` frame
+    /// flipped left to right and each input negated, the rest as it is.
+    pub fn mirrored(&self, side: usize) -> Episode {
+        let mut episode = self.clone();
+        for row in episode.frames.chunks_exact_mut(side.max(1)) {
+            row.reverse();
+        }
+        episode.controls.iter_mut().for_each(|u| *u = -*u);
+        episode
+    }
+
     /// The return: the sum of the rewards.
     pub(crate) fn total_reward(&self) -> f64 {
         self.rewards.iter().sum()
@@ -417,14 +428,7 @@ impl Dataset {
         let side = self.image_side();
         let mut both = self.clone();
         for rows in self.episodes() {
-            let mut episode = self.episode(rows);
-            for frame in episode.frames.chunks_exact_mut(side * side) {
-                for row in frame.chunks_exact_mut(side) {
-                    row.reverse();
-                }
-            }
-            episode.controls.iter_mut().for_each(|u| *u = -*u);
-            both.push_episode(episode)?;
+            both.push_episode(self.episode(rows).mirrored(side))?;
         }
         Ok(both)
     }

@@ -8,7 +8,7 @@
 //! model predicts and in the feature distance to the goal that the plan's cost sees.
 
 use super::Ddm;
-use crate::env::{pole_off_upright, wrapped_error_deg, Env};
+use crate::env::{off_upright_deg, pole_off_upright, wrapped_error_deg, Env};
 use crate::{Error, Result};
 
 /// One period of one fall, truth against model.
@@ -91,16 +91,6 @@ impl PoseLibrary {
     }
 }
 
-/// An angle off upright in `(−180°, 180°]`, from a pole angle θ (radians, 0 hanging).
-fn off_upright_deg(theta: f64) -> f64 {
-    let deg = (theta.to_degrees() - 180.0).rem_euclid(360.0);
-    if deg > 180.0 {
-        deg - 360.0
-    } else {
-        deg
-    }
-}
-
 /// For each start `offsets_deg` off upright (the cart, if any, at its mark), `periods`
 /// periods of the true fall beside the model's open-loop prediction of it from the same two
 /// frames (at rest, the previous frame is the same), with no torque before and `force` (N or
@@ -171,19 +161,4 @@ pub fn mean_gap_deg(rows: &[FallRow], read: impl Fn(&FallRow) -> f64) -> f64 {
         .map(|r| wrapped_error_deg(read(r).to_radians(), r.true_deg.to_radians()))
         .sum();
     gaps / rows.len().max(1) as f64
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn angles_off_upright_wrap_to_a_half_turn_either_side() {
-        let pi = std::f64::consts::PI;
-        assert!((off_upright_deg(pi) - 0.0).abs() < 1e-12);
-        assert!((off_upright_deg(pi + 0.1) - 0.1f64.to_degrees()).abs() < 1e-9);
-        assert!((off_upright_deg(pi - 0.1) + 0.1f64.to_degrees()).abs() < 1e-9);
-        assert!((off_upright_deg(0.0) - 180.0).abs() < 1e-9);
-        assert!((off_upright_deg(3.0 * pi + 0.2) - 0.2f64.to_degrees()).abs() < 1e-9);
-    }
 }

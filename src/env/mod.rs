@@ -25,7 +25,7 @@ pub use cartpole::CartPole;
 pub use config::{CartConfig, EnvConfig, Preset};
 pub use double::DoublePendulum;
 pub use image::{frame_from_image, CameraImage, Pixels};
-pub use posed::{pole_off_upright, StartedOffUpright};
+pub use posed::{off_upright_deg, periods_within_upright, pole_off_upright, StartedOffUpright};
 pub use render::Renderer;
 pub use rk4::rk4_step;
 pub use single::Pendulum;

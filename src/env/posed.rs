@@ -24,6 +24,30 @@ pub fn pole_off_upright(state_dim: usize, offset_deg: f64, x: f64) -> Result<Vec
     Ok(state)
 }
 
+/// An angle off upright in `(−180°, 180°]`, from a pole angle θ (radians, 0 hanging).
+pub fn off_upright_deg(theta: f64) -> f64 {
+    let deg = (theta.to_degrees() - 180.0).rem_euclid(360.0);
+    if deg > 180.0 {
+        deg - 360.0
+    } else {
+        deg
+    }
+}
+
+/// Periods after the first of `thetas` (pole angles, radians, 0 hanging; one per period from
+/// the start) before the pole first leaves `band_deg` of upright; all of them if it never does.
+pub fn periods_within_upright(thetas: impl IntoIterator<Item = f64>, band_deg: f64) -> usize {
+    let mut after_start = thetas.into_iter().skip(1);
+    let mut held = 0;
+    for theta in &mut after_start {
+        if off_upright_deg(theta).abs() > band_deg {
+            return held;
+        }
+        held += 1;
+    }
+    held
+}
+
 /// `inner` with every episode started `offset_deg` off upright, at rest (the cart, if any, on
 /// its mark): [`Env::reset`] resets `inner` and then puts it there. Everything else is
 /// `inner`'s.
@@ -103,5 +127,28 @@ mod tests {
         let start = posed.state().unwrap().to_vec();
         assert_eq!(start, pole_off_upright(4, 10.0, 0.0).unwrap());
         assert!(StartedOffUpright::new(crate::env::make_env(&config).unwrap(), f64::NAN).is_err());
+    }
+
+    #[test]
+    fn angles_off_upright_wrap_to_a_half_turn_either_side() {
+        let pi = std::f64::consts::PI;
+        assert!((off_upright_deg(pi) - 0.0).abs() < 1e-12);
+        assert!((off_upright_deg(pi + 0.1) - 0.1f64.to_degrees()).abs() < 1e-9);
+        assert!((off_upright_deg(pi - 0.1) + 0.1f64.to_degrees()).abs() < 1e-9);
+        assert!((off_upright_deg(0.0) - 180.0).abs() < 1e-9);
+        assert!((off_upright_deg(3.0 * pi + 0.2) - 0.2f64.to_degrees()).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_periods_held_count_from_the_start_to_the_first_leaving_the_band() {
+        let up = std::f64::consts::PI;
+        let deg = |d: f64| up + d.to_radians();
+        assert_eq!(
+            periods_within_upright([deg(20.0), deg(3.0), deg(-14.0), deg(16.0), deg(1.0)], 15.0),
+            2
+        );
+        assert_eq!(periods_within_upright([deg(0.0), deg(5.0)], 15.0), 1);
+        assert_eq!(periods_within_upright([deg(0.0)], 15.0), 0);
+        assert_eq!(periods_within_upright([deg(0.0), 0.0], 15.0), 0);
     }
 }

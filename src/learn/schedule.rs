@@ -221,9 +221,9 @@ impl Trial<'_> {
                 );
                 tell(observer, Event::Note { message: &message })?;
             }
+            // ε-greedy: the configuration's ε, which a controller made from it has.
             let mut controller =
                 NmpcController::from_ddm(&model, model.encode(target), &config.nmpc)?;
-            controller.set_epsilon(config.nmpc.epsilon)?;
             let e = fresh.len();
             let run_e = self.episode(&model, &mut controller, env, e, steps, |step| {
                 episode_progress(observer, "ε-greedy", step, steps)
@@ -243,14 +243,10 @@ impl Trial<'_> {
         observer: &mut dyn Observer,
     ) -> Result<TrainReport> {
         if let Some(newest) = fresh.last() {
-            let mut one = Dataset::new(
-                seen.system().clone(),
-                seen.state_dim(),
-                seen.n_links(),
-                self.config.seed,
-            )?;
-            one.push_episode(newest.clone())?;
-            seen.append(&*training_data(&one, &self.config.train)?)?;
+            seen.push_episode(newest.clone())?;
+            if self.config.train.mirror {
+                seen.push_episode(newest.mirrored(seen.image_side()))?;
+            }
         }
         let refit = TrainConfig {
             max_steps: self.config.refit_steps,
