@@ -237,7 +237,7 @@ fn closed_loop(c: &mut Criterion) {
     // 30 s), a model of a first trial, which does not yet succeed.
     for (preset, max_steps) in [(Preset::Pendulum, 10_000), (Preset::DoublePendulum, 3_000)] {
         let (ddm, mut env) = trained_model(preset, 10, max_steps);
-        let target = env.target_frame();
+        let target = env.target_frame().expect("a preset has a goal frame");
         let z_ref = ddm.encode(&target);
         for max_iter in [NmpcConfig::default().max_iter, 100] {
             let config = NmpcConfig {

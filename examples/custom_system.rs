@@ -133,8 +133,8 @@ impl Env for Cart {
         Cart::draw(self.state[0])
     }
 
-    fn target_frame(&self) -> Vec<f32> {
-        Cart::draw(MARK)
+    fn target_frame(&self) -> Option<Vec<f32>> {
+        Some(Cart::draw(MARK))
     }
 
     /// Recorded for the run's test CSVs, never seen by the learner.

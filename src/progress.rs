@@ -186,12 +186,15 @@ impl Observer for RunProgress {
                 let agreement = record.cost_agreement.map_or(String::new(), |rho| {
                     format!("; cost-task rank agreement ρ {rho:.2}")
                 });
+                let reward = record.reward_fit.map_or(String::new(), |fit| {
+                    format!("; reward predicted to R² {:.2}", fit.r2)
+                });
                 let score = match measure {
                     Measure::AngleError => format!("test error {:.1}°", record.score),
                     _ => format!("test {} {:.3}", measure.name(), record.score),
                 };
                 self.line(&format!(
-                    "trial {}: {score} ({} frames; PCA {:.1} s, training {:.1} s over {} steps, control {:.1} s at {:.2} ms per decision{agreement}) {mark}",
+                    "trial {}: {score} ({} frames; PCA {:.1} s, training {:.1} s over {} steps, control {:.1} s at {:.2} ms per decision{agreement}{reward}) {mark}",
                     record.trial,
                     record.frames,
                     record.pca_seconds,

@@ -28,7 +28,7 @@ import subprocess
 import sys
 import time
 from collections import deque
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any, Callable, Optional
 
@@ -344,7 +344,7 @@ def pending(out: Path, bench: Bench, agent: str, seed: int, accept_stale: bool =
 
 
 def command_run(args: argparse.Namespace) -> int:
-    benches = [BENCHES[e] for e in args.env]
+    benches = [with_p2t_settings(BENCHES[e], args.p2t_set) for e in args.env]
     if args.quick:
         benches = [quick(b) for b in benches]
     out = Path(args.out)
@@ -363,6 +363,8 @@ def command_run(args: argparse.Namespace) -> int:
                 cmd.append("--quick")
             if args.accept_stale:
                 cmd.append("--accept-stale")
+            for setting in args.p2t_set:
+                cmd += ["--p2t-set", setting]
             env = {**os.environ, "RAYON_NUM_THREADS": str(threads),
                    "OMP_NUM_THREADS": str(threads)}
             running.append((subprocess.Popen(cmd, env=env), f"{bench.env_id} {agent} {seed}"))
@@ -396,8 +398,17 @@ def claim(marker: Path) -> bool:
             return True
 
 
+def with_p2t_settings(bench: Bench, settings: list[str]) -> Bench:
+    """``bench`` with p2t also run under ``settings`` (``KEY=VALUE``, the keys of a run's
+    config.toml), which its results record: a result made without them is not reused."""
+    bad = [s for s in settings if "=" not in s]
+    if bad:
+        raise SystemExit(f"error: --p2t-set takes KEY=VALUE, got {bad[0]!r}")
+    return replace(bench, p2t_overrides=(*bench.p2t_overrides, *settings))
+
+
 def command_one(args: argparse.Namespace) -> int:
-    bench = BENCHES[args.env]
+    bench = with_p2t_settings(BENCHES[args.env], args.p2t_set)
     if args.quick:
         bench = quick(bench)
     path = result_path(Path(args.out), bench, args.agent, args.seed)
@@ -445,6 +456,10 @@ def main(argv: Optional[list[str]] = None) -> int:
     one.add_argument("--threads", type=int, default=1)
     one.add_argument("--quick", action="store_true")
     one.add_argument("--accept-stale", action="store_true")
+    for command in (run, one):
+        command.add_argument("--p2t-set", action="append", default=[], metavar="KEY=VALUE",
+                             help="a setting p2t also runs with, e.g. nmpc.cost=goal+reward "
+                                  "(repeatable; recorded in its results)")
     report = sub.add_parser("report", help="the table and figures of the runs in --out")
     report.add_argument("--out", help="default runs/peers (runs/peers-quick with --quick)")
     report.add_argument("--page", default="docs/peers.md")

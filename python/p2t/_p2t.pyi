@@ -16,7 +16,7 @@ def learn(
     env: Any,
     *,
     out: Optional[_Path],
-    target: _Target,
+    target: Optional[_Target],
     frame_skip: int,
     seed: Optional[int] = None,
     trials: Optional[int] = None,
@@ -32,7 +32,7 @@ def resume(
     env: Any,
     *,
     out: _Path,
-    target: _Target,
+    target: Optional[_Target],
     trials: Optional[int] = None,
     quiet: bool = False,
 ) -> tuple[dict[str, Any], str]: ...
@@ -72,7 +72,7 @@ class Controller:
     def __init__(
         self,
         model: Model,
-        target: npt.ArrayLike,
+        target: Optional[npt.ArrayLike],
         *,
         seed: int = 0,
         overrides: Sequence[str] = ...,

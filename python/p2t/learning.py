@@ -76,7 +76,8 @@ def learn(
             for Pendulum-v1, whose steps are 0.05 s; else 1).
         target: the goal's image, or a function that puts the environment into the goal and
             returns its frame (default: p2t's own for well-known environments, see
-            :mod:`p2t.known`).
+            :mod:`p2t.known`; for any other, none: p2t then steers by the reward its model
+            learns to predict, ``nmpc.cost`` in ``config.toml``).
         dt: seconds per environment step, if the environment does not say (``unwrapped.dt``).
         success_at: mean return that counts as success (default: p2t's for well-known
             environments, else none).
@@ -240,18 +241,13 @@ def _continue(
     return Run(out=Path(out), summary=summary, table=table)
 
 
-def _target(target: Optional[Target], env_id: Optional[str]) -> Target:
-    """The goal: the caller's, else p2t's own for a well-known environment."""
+def _target(target: Optional[Target], env_id: Optional[str]) -> Optional[Target]:
+    """The goal: the caller's, else p2t's own for a well-known environment, else none (the
+    reward alone steers)."""
     if target is not None:
         return target
     defaults = known(env_id)
-    if defaults is None:
-        raise ValueError(
-            f"p2t does not know what the goal of {env_id or 'this environment'} looks like: "
-            "pass target=, an image as env.render() returns it, or a function that puts "
-            "the environment into its goal and returns env.render()"
-        )
-    return defaults.target
+    return None if defaults is None else defaults.target
 
 
 def recreate(out: Path) -> tuple[gymnasium.Env, str]:

@@ -69,10 +69,11 @@ pub struct GymEnv {
     state_dim: usize,
     /// Shape of the rendered images; the target image must match it.
     camera_shape: Vec<usize>,
-    /// The camera image of the goal, kept so that the frame can be made at another side.
-    target_image: Py<PyAny>,
+    /// The camera image of the goal, kept so that the frame can be made at another side
+    /// (none where the caller gave no goal: the learner steers by the reward alone).
+    target_image: Option<Py<PyAny>>,
     frame: Vec<f32>,
-    target: Vec<f32>,
+    target: Option<Vec<f32>>,
     state: Vec<f64>,
     /// Steps since the last reset.
     steps: usize,
@@ -87,7 +88,7 @@ impl GymEnv {
     /// first frame's shape and to render the target.
     pub fn new(
         env: &Bound<'_, PyAny>,
-        target: Target<'_>,
+        target: Option<Target<'_>>,
         view: &View,
         errors: ErrorSlot,
     ) -> PyResult<Self> {
@@ -110,19 +111,26 @@ impl GymEnv {
         let first = env.call_method0("render")?;
         let camera_shape = array_shape(&first)?;
         let target_image = match target {
-            Target::Image(image) => image,
-            Target::Function(f) => f.call1((env,))?,
+            Some(Target::Image(image)) => Some(image),
+            Some(Target::Function(f)) => Some(f.call1((env,))?),
+            None => None,
         };
-        let target_shape = array_shape(&target_image)?;
-        if target_shape != camera_shape {
-            return Err(PyValueError::new_err(format!(
-                "the target image has shape {}, but {name} renders images of shape {}: pass an \
-                 image as env.render() returns it",
-                shape_text(&target_shape),
-                shape_text(&camera_shape)
-            )));
-        }
-        let target = frame_of(&target_image, view.image_side, "the target image")?;
+        let target = match &target_image {
+            Some(image) => {
+                let target_shape = array_shape(image)?;
+                if target_shape != camera_shape {
+                    return Err(PyValueError::new_err(format!(
+                        "the target image has shape {}, but {name} renders images of shape \
+                         {}: pass an image as env.render() returns it",
+                        shape_text(&target_shape),
+                        shape_text(&camera_shape)
+                    )));
+                }
+                Some(frame_of(image, view.image_side, "the target image")?)
+            }
+            None => None,
+        };
+        let first_frame = frame_of(&first, view.image_side, "a rendered frame")?;
         let state_dim = observation_width(env)?;
 
         let mut params = toml::Table::new();
@@ -158,8 +166,8 @@ impl GymEnv {
             max_episode_steps,
             state_dim,
             camera_shape,
-            target_image: target_image.unbind(),
-            frame: target.clone(),
+            target_image: target_image.map(Bound::unbind),
+            frame: first_frame,
             target,
             state: vec![0.0; state_dim],
             spec,
@@ -180,9 +188,11 @@ impl GymEnv {
     pub fn set_view(&mut self, configured: &SystemSpec) -> PyResult<()> {
         let image_side = configured.image_side;
         if image_side != self.spec.image_side {
-            self.target = Python::attach(|py| {
-                frame_of(self.target_image.bind(py), image_side, "the target image")
-            })?;
+            if let Some(image) = &self.target_image {
+                self.target = Some(Python::attach(|py| {
+                    frame_of(image.bind(py), image_side, "the target image")
+                })?);
+            }
             self.spec.image_side = image_side;
         }
         self.spec.measure = configured.measure.clone();
@@ -332,7 +342,7 @@ impl Env for GymEnv {
         self.frame.clone()
     }
 
-    fn target_frame(&self) -> Vec<f32> {
+    fn target_frame(&self) -> Option<Vec<f32>> {
         self.target.clone()
     }
 

@@ -121,12 +121,14 @@ pub fn resume(
     run_loop(py, gym, &run, &config, true, (quiet, label), errors)
 }
 
-/// An image, or a function that makes one.
-fn target_of<'py>(target: &Bound<'py, PyAny>) -> Target<'py> {
-    if target.is_callable() {
-        Target::Function(target.clone())
+/// An image, or a function that makes one; `None` for no goal frame (the reward alone).
+fn target_of<'py>(target: &Bound<'py, PyAny>) -> Option<Target<'py>> {
+    if target.is_none() {
+        None
+    } else if target.is_callable() {
+        Some(Target::Function(target.clone()))
     } else {
-        Target::Image(target.clone())
+        Some(Target::Image(target.clone()))
     }
 }
 

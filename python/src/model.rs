@@ -209,9 +209,16 @@ impl PyController {
         overrides: Vec<String>,
     ) -> PyResult<Self> {
         let nmpc = model.nmpc.with_overrides(&overrides).map_err(to_py)?;
-        let target = frame_of(target, model.ddm.image_side(), "the target image")?;
-        let inner =
-            PixelController::new((*model.ddm).clone(), &nmpc, &target, seed).map_err(to_py)?;
+        let target = match target.is_none() {
+            true => None,
+            false => Some(frame_of(
+                target,
+                model.ddm.image_side(),
+                "the target image",
+            )?),
+        };
+        let inner = PixelController::new((*model.ddm).clone(), &nmpc, target.as_deref(), seed)
+            .map_err(to_py)?;
         Ok(PyController {
             inner: Mutex::new(inner),
         })

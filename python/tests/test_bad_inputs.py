@@ -42,10 +42,11 @@ CASES: dict[str, tuple[Callable[[], dict[str, Any]], type[Exception], str]] = {
         ValueError,
         "RescaleAction",
     ),
-    "an unknown goal": (
-        lambda: {"env": gymnasium.make("MountainCarContinuous-v0", render_mode="rgb_array")},
+    "a goal frame asked of an environment that has none": (
+        lambda: {"env": gymnasium.make("MountainCarContinuous-v0", render_mode="rgb_array"),
+                 "overrides": ["nmpc.cost=goal"]},
         ValueError,
-        "pass target=",
+        "needs a goal frame",
     ),
     "episodes past the time limit": (
         lambda: {"env": pendulum(), "overrides": [*TINY, "episode_steps=60"]},

@@ -356,3 +356,17 @@ def test_an_episode_the_environment_ends_stops_there(tmp_path: Path) -> None:
     assert list(starts) == list(range(0, 72, 6)), "no frame after an end, the next one afresh"
     assert [t["env_steps"] for t in run.summary["trials"]] == [30], "the steps taken"
     assert np.load(run.out / "dataset" / "frames.npy").shape[0] == 72
+
+
+def test_an_environment_without_a_goal_frame_is_learned_from_its_reward(tmp_path: Path) -> None:
+    """MountainCarContinuous-v0 has no goal frame p2t knows: each trial's model predicts its
+    reward, and the plan steers by that alone; a model keeps its reward head."""
+    env = gymnasium.make("MountainCarContinuous-v0", render_mode="rgb_array")
+    run = p2t.learn(env, out=tmp_path / "run", trials=1, quiet=True,
+                    overrides=[*TINY, "nmpc.cost=reward"])
+    rows = list(csv.DictReader(open(run.out / "trials.csv")))
+    assert rows[0]["target_feature_gap"] == ""
+    assert 0.0 < float(rows[0]["reward_r2"]) <= 1.0
+    controller = p2t.Controller(p2t.Model.load(run.out), None)
+    env.reset(seed=0)
+    assert controller.act(env.render()).shape == (1,)

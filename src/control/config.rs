@@ -46,6 +46,87 @@ pub struct NmpcConfig {
     /// Probability ε of applying a uniform random torque instead of the NMPC torque
     /// (paper: 0.2 while collecting data; 0 for test episodes).
     pub epsilon: f64,
+    /// What the plan's cost is made of: the goal frame's feature distance, the predicted
+    /// reward, or both ([`CostTerms`]). A configuration written before this existed meant
+    /// the goal alone.
+    #[serde(default = "CostTerms::goal_only")]
+    pub cost: CostTerms,
+    /// Weight of the predicted reward where the cost uses it: the plan's cost is reduced by
+    /// `reward_weight · s · Σ_k r̂_k`, with `r̂` the reward in units of its spread over the
+    /// data and `s` the goal cost's mean over the data (1 without a goal), so that at 1 a
+    /// standard deviation of reward weighs as much as the goal cost's mean (design §6.2).
+    pub reward_weight: f64,
+}
+
+/// The terms of the plan's cost, chosen by the sources of information a system gives.
+///
+/// - `goal`: `Σ‖ẑ_k − z_ref‖²`, the distance to the goal frame's features (the paper's eq. 7);
+/// - `reward`: minus the reward head's predicted reward ([`crate::ddm::RewardHead`]);
+/// - `goal+reward`: both, weighted by `reward_weight`;
+/// - `auto`: whatever the system gives: both where it has a goal frame and the model a reward
+///   head (the system reports a reward that varies), either where it has one of them.
+///
+/// Each adds the torque penalty `λ Σ‖u_k‖²` and the rate penalty as configured.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum CostTerms {
+    #[serde(rename = "goal")]
+    Goal,
+    #[serde(rename = "reward")]
+    Reward,
+    #[serde(rename = "goal+reward")]
+    GoalAndReward,
+    #[serde(rename = "auto")]
+    Auto,
+}
+
+impl CostTerms {
+    /// `goal`: what a configuration without the key meant.
+    pub fn goal_only() -> Self {
+        CostTerms::Goal
+    }
+
+    /// Whether the goal term and the reward term are used, for a system with a goal frame
+    /// (`has_goal`) and a model with a reward head (`has_reward`); an error naming what is
+    /// missing where the terms ask for something there is not.
+    pub fn resolve(self, has_goal: bool, has_reward: bool) -> Result<(bool, bool)> {
+        let (goal, reward) = match self {
+            CostTerms::Goal => (true, false),
+            CostTerms::Reward => (false, true),
+            CostTerms::GoalAndReward => (true, true),
+            CostTerms::Auto => (has_goal, has_reward),
+        };
+        if !goal && !reward {
+            return Err(Error::invalid(
+                "nothing to steer by: the system gives no goal frame, and the model has no \
+                 reward head (the system reports no reward that varies)",
+            ));
+        }
+        if goal && !has_goal {
+            return Err(Error::invalid(format!(
+                "nmpc.cost = \"{}\" needs a goal frame, and the system gives none (set \
+                 nmpc.cost = \"reward\" or \"auto\")",
+                self.name()
+            )));
+        }
+        if reward && !has_reward {
+            return Err(Error::invalid(format!(
+                "nmpc.cost = \"{}\" needs the reward, and the model has no reward head: the \
+                 system reports no reward that varies (set nmpc.cost = \"goal\")",
+                self.name()
+            )));
+        }
+        Ok((goal, reward))
+    }
+
+    /// The name a configuration gives it.
+    pub fn name(self) -> &'static str {
+        match self {
+            CostTerms::Goal => "goal",
+            CostTerms::Reward => "reward",
+            CostTerms::GoalAndReward => "goal+reward",
+            CostTerms::Auto => "auto",
+        }
+    }
 }
 
 /// The default iteration cap of one NMPC solve.
@@ -71,6 +152,8 @@ impl Default for NmpcConfig {
             samples: 0,
             sample_hold: 2,
             epsilon: 0.2,
+            cost: CostTerms::Goal,
+            reward_weight: 1.0,
         }
     }
 }
@@ -110,6 +193,7 @@ impl NmpcConfig {
         for (name, value) in [
             ("lambda", self.lambda),
             ("rate_weight", self.rate_weight),
+            ("reward_weight", self.reward_weight),
             ("gradient_tolerance", self.gradient_tolerance),
             ("cost_tolerance", self.cost_tolerance),
         ] {

@@ -87,11 +87,31 @@ impl NmpcController<MlpPredictor> {
     }
 
     /// The controller of a learned model: its predictor as the model's configuration says
-    /// it predicts ([`MlpPredictor::predicting_change`]), toward `z_ref`.
-    pub fn from_ddm(ddm: &crate::ddm::Ddm, z_ref: Vec<f32>, config: &NmpcConfig) -> Result<Self> {
+    /// it predicts ([`MlpPredictor::predicting_change`]), toward `z_ref` (the goal frame's
+    /// feature, `None` for a system without one).
+    ///
+    /// The cost's terms are `config.cost`'s for this goal and model
+    /// ([`CostTerms::resolve`](super::CostTerms::resolve)): the predicted reward where they
+    /// ask for it, the goal's distance where they ask for that.
+    pub fn from_ddm(
+        ddm: &crate::ddm::Ddm,
+        z_ref: Option<Vec<f32>>,
+        config: &NmpcConfig,
+    ) -> Result<Self> {
+        let (with_goal, with_reward) = config
+            .cost
+            .resolve(z_ref.is_some(), ddm.reward().is_some())?;
         let model = MlpPredictor::new(ddm.predictor(), ddm.u_max())?
             .predicting_change(ddm.config().predict_change);
-        Self::from_model(model, ddm.u_max(), z_ref, config)
+        let z_ref = z_ref.unwrap_or_else(|| vec![0.0; ddm.z_dim()]);
+        let mut controller = Self::from_model(model, ddm.u_max(), z_ref, config)?;
+        if let (true, Some(head)) = (with_reward, ddm.reward()) {
+            controller.problem =
+                controller
+                    .problem
+                    .with_reward(head, config.reward_weight, with_goal)?;
+        }
+        Ok(controller)
     }
 
     fn from_model(

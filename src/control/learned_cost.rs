@@ -198,7 +198,7 @@ pub fn learned_cost_episode<R: Rng + ?Sized>(
     goal.iter_mut().for_each(|v| *v = 0.0);
     goal[0] = std::f64::consts::PI;
     let mut z_ref: Vec<f64> = ddm
-        .encode(&env.target_frame())
+        .encode(&crate::env::required_target_frame(env.as_ref())?)
         .into_iter()
         .map(f64::from)
         .collect();

@@ -253,6 +253,26 @@ impl MlpPredictor {
             return Err(Error::invalid("u_max needs at least one torque limit"));
         }
         let input = PredictorInput::from_widths(predictor.n_in(), n_z, n_u)?;
+        Self::with_layout(predictor, u_max, input)
+    }
+
+    /// A network read with an explicit input layout, its output of any width: the reward
+    /// head's `[z_t, z_{t+1}, u_t/u_max] → r̂` ([`crate::ddm::RewardHead::input`]), whose
+    /// output is not a feature. Checked as [`MlpPredictor::new`] checks.
+    pub fn with_layout(predictor: &Mlp, u_max: &[f64], input: PredictorInput) -> Result<Self> {
+        let n_u = u_max.len();
+        if predictor.layers().is_empty() {
+            return Err(Error::invalid("the network has no layers"));
+        }
+        if n_u == 0 || input.n_u() != n_u || predictor.n_in() != input.width() {
+            return Err(Error::invalid(format!(
+                "a network of {} input(s) does not read {} feature(s) and {n_u} torque(s) as \
+                 laid out ({} inputs)",
+                predictor.n_in(),
+                input.n_z(),
+                input.width()
+            )));
+        }
         if !predictor.tensors().flatten().all(|v| v.is_finite()) {
             return Err(Error::NonFinite("a predictor weight".into()));
         }

@@ -25,7 +25,7 @@ mod oracle;
 mod problem;
 mod solver;
 
-pub use config::{NmpcConfig, REAL_TIME_MAX_ITER};
+pub use config::{CostTerms, NmpcConfig, REAL_TIME_MAX_ITER};
 pub use controller::{Action, NmpcController, Plan};
 pub use learned_cost::{learned_cost_episode, LearnedCostTape, TrueDynamicsLearnedCost};
 pub use mlp_model::{MlpPredictor, MlpTape};

@@ -1,7 +1,8 @@
 //! The NMPC problem of eq. 7: cost of a torque sequence under a latent model, and its exact
 //! gradient by reverse mode through the rollout. It knows nothing of the optimiser.
 
-use super::{LatentModel, Objective};
+use super::{LatentModel, MlpPredictor, MlpTape, Objective};
+use crate::ddm::RewardHead;
 use crate::{Error, Result};
 
 /// `J(u) = Σ_{k=1..K} ‖ẑ_k − z_ref‖² + λ Σ_{k=0..K−1} ‖u_k‖²`, with `ẑ_{k+1} =
@@ -41,6 +42,21 @@ pub struct NmpcProblem<M: LatentModel> {
     /// `∂J/∂u_{−1}`, which the reverse sweep computes but nobody decides: scratch.
     g_u_prev: Vec<f64>,
     tapes: Vec<M::Tape>,
+    /// Weight of the goal term `Σ‖ẑ_k − z_ref‖²` (1, or 0 in a plan on the reward alone).
+    goal_weight: f64,
+    /// The predicted reward's term, where the cost has one.
+    reward: Option<RewardTerm>,
+}
+
+/// The predicted reward's part of the cost, `−w Σ_{k=0..K−1} r̂(ẑ_k, ẑ_{k+1}, u_k)`, with
+/// `r̂` the reward head's standardised output and `ẑ_0 = z_0` (design §6.2).
+#[derive(Clone)]
+struct RewardTerm {
+    /// The head's network on the predictor's kernels: its `z_prev` slot takes `ẑ_k`, its
+    /// `z_now` slot `ẑ_{k+1}`.
+    head: MlpPredictor,
+    weight: f64,
+    tapes: Vec<MlpTape>,
 }
 
 impl<M: LatentModel> NmpcProblem<M> {
@@ -87,6 +103,8 @@ impl<M: LatentModel> NmpcProblem<M> {
             adjoint: vec![0.0; (horizon + 2) * n_z],
             g_u_prev: vec![0.0; n_u],
             tapes,
+            goal_weight: 1.0,
+            reward: None,
         };
         problem.set_reference(z_ref)?;
         Ok(problem)
@@ -102,6 +120,32 @@ impl<M: LatentModel> NmpcProblem<M> {
             )));
         }
         self.rate_weight = rate_weight;
+        Ok(self)
+    }
+
+    /// The same problem with the reward head's term `−reward_weight · s · Σ_k r̂(ẑ_k, ẑ_{k+1},
+    /// u_k)` (`s`, the head's goal scale; `r̂`, standardised), and the goal term kept where
+    /// `with_goal` or dropped. The head must read this problem's features and torques.
+    pub fn with_reward(
+        mut self,
+        head: &RewardHead,
+        reward_weight: f64,
+        with_goal: bool,
+    ) -> Result<Self> {
+        if !(reward_weight.is_finite() && reward_weight >= 0.0) {
+            return Err(Error::invalid(format!(
+                "reward_weight must be finite and ≥ 0, got {reward_weight}"
+            )));
+        }
+        let input = RewardHead::input(self.n_z(), self.n_u());
+        let head_model = MlpPredictor::with_layout(head.net(), &self.u_max, input)?;
+        let tapes = (0..self.horizon).map(|_| head_model.new_tape()).collect();
+        self.goal_weight = if with_goal { 1.0 } else { 0.0 };
+        self.reward = Some(RewardTerm {
+            head: head_model,
+            weight: reward_weight * head.goal_scale(),
+            tapes,
+        });
         Ok(self)
     }
 
@@ -247,6 +291,7 @@ impl<M: LatentModel> NmpcProblem<M> {
     fn rollout(&mut self, u: &[f64]) -> Result<f64> {
         let (n_z, n_u) = (self.n_z(), self.n_u());
         let mut state_cost = 0.0;
+        let mut reward_sum = 0.0;
         for k in 0..self.horizon {
             // Rows k, k+1 hold z_{k−1}, z_k; row k+2 receives z_{k+1}.
             let (history, ahead) = self.z.split_at_mut((k + 2) * n_z);
@@ -261,9 +306,17 @@ impl<M: LatentModel> NmpcProblem<M> {
             self.model
                 .step(z_prev, z_now, u_prev, u_k, z_next, &mut self.tapes[k])?;
             state_cost += squared_distance(z_next, &self.z_ref);
+            if let Some(term) = &mut self.reward {
+                let mut r = [0.0];
+                term.head
+                    .step(z_now, z_next, &[], u_k, &mut r, &mut term.tapes[k])?;
+                reward_sum += r[0];
+            }
         }
         let control_cost: f64 = u.iter().map(|v| v * v).sum();
-        let cost = state_cost + self.lambda * control_cost;
+        let reward_weight = self.reward.as_ref().map_or(0.0, |t| t.weight);
+        let cost =
+            self.goal_weight * state_cost - reward_weight * reward_sum + self.lambda * control_cost;
         if self.rate_weight == 0.0 {
             return Ok(cost);
         }
@@ -286,7 +339,7 @@ impl<M: LatentModel> NmpcProblem<M> {
             .zip(self.z[2 * n_z..].chunks_exact(n_z))
         {
             for ((a, &z), &r) in row.iter_mut().zip(z).zip(&self.z_ref) {
-                *a = 2.0 * (z - r);
+                *a = 2.0 * self.goal_weight * (z - r);
             }
         }
         if self.rate_weight > 0.0 {
@@ -303,6 +356,19 @@ impl<M: LatentModel> NmpcProblem<M> {
         }
         for (g, &v) in gradient.iter_mut().zip(u) {
             *g = 2.0 * self.lambda * v;
+        }
+        if let Some(term) = &mut self.reward {
+            // Step k's reward reads ẑ_k (row k + 1; row 1, z_0, is fixed: scratch), ẑ_{k+1}
+            // (row k + 2) and u_k.
+            let g_reward = [-term.weight];
+            for k in 0..self.horizon {
+                let (earlier, later) = self.adjoint.split_at_mut((k + 2) * n_z);
+                let g_prev = &mut earlier[(k + 1) * n_z..];
+                let g_now = &mut later[..n_z];
+                let g_u = &mut gradient[k * n_u..(k + 1) * n_u];
+                term.head
+                    .step_vjp(&term.tapes[k], &g_reward, g_prev, g_now, &mut [], g_u);
+            }
         }
         // Step k maps (z_{k−1}, z_k, u_{k−1}, u_k) to z_{k+1}; z_{k+1} feeds only steps k+1
         // and k+2, already swept, so its adjoint is complete when step k is reached. u_k

@@ -10,7 +10,7 @@ use std::path::Path;
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
 
-use super::{Ddm, DdmConfig, DdmNets, TrainConfig};
+use super::{Ddm, DdmConfig, DdmNets, RewardFit, RewardHead, TrainConfig};
 use crate::env::SystemSpec;
 use crate::nn::{Linear, Mlp};
 use crate::pca::Pca;
@@ -42,6 +42,21 @@ struct ModelMeta {
     train: Option<TrainConfig>,
     sizes: NetSizes,
     n_params: usize,
+    /// The reward head's widths and standardisation, where the model has one (its tensors are
+    /// `reward.*`); absent from models saved before it existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    reward: Option<RewardMeta>,
+}
+
+/// What `model.json` records of a reward head beside its tensors.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RewardMeta {
+    sizes: Vec<usize>,
+    mean: f64,
+    scale: f64,
+    goal_scale: f64,
+    fit: RewardFit,
 }
 
 /// A tensor ready to be written: name, shape, dtype and little-endian bytes.
@@ -86,6 +101,9 @@ impl Ddm {
         net_tensors("encoder", self.nets.encoder(), &mut tensors);
         net_tensors("decoder", self.nets.decoder(), &mut tensors);
         net_tensors("predictor", self.nets.predictor(), &mut tensors);
+        if let Some(head) = &self.reward {
+            net_tensors("reward", head.net(), &mut tensors);
+        }
         let (d, k) = (self.pca.input_dim(), self.pca.n_components());
         tensors.push(f32_tensor("pca.mean".into(), vec![d], self.pca.mean()));
         tensors.push(f32_tensor(
@@ -133,6 +151,13 @@ impl Ddm {
                 predictor: self.nets.predictor().sizes(),
             },
             n_params: self.n_params(),
+            reward: self.reward.as_ref().map(|head| RewardMeta {
+                sizes: head.net().sizes(),
+                mean: head.mean(),
+                scale: head.scale(),
+                goal_scale: head.goal_scale(),
+                fit: *head.fit(),
+            }),
         };
         let meta_path = dir.join(META);
         let json = serde_json::to_string_pretty(&meta)
@@ -207,6 +232,21 @@ impl Ddm {
             read_net("predictor", &meta.sizes.predictor)?,
         )
         .map_err(in_weights)?;
+        let reward = match &meta.reward {
+            Some(r) => Some(
+                RewardHead::from_parts(
+                    read_net("reward", &r.sizes)?,
+                    meta.ddm.z_dim,
+                    meta.system.n_controls,
+                    r.mean,
+                    r.scale,
+                    r.goal_scale,
+                    r.fit,
+                )
+                .map_err(in_weights)?,
+            ),
+            None => None,
+        };
         let (d, k) = (meta.system.frame_len(), meta.ddm.pca_dim);
         let mean = as_f32(read("pca.mean", &[d], Dtype::F32)?);
         let components = as_f32(read("pca.components", &[k, d], Dtype::F32)?);
@@ -220,6 +260,9 @@ impl Ddm {
             1.0
         };
         let all_finite = nets.params_flat().iter().all(|v| v.is_finite())
+            && reward
+                .iter()
+                .all(|head| head.net().tensors().flatten().all(|v| v.is_finite()))
             && mean.iter().chain(&components).all(|v| v.is_finite());
         if !all_finite {
             return Err(corrupt(
@@ -236,6 +279,7 @@ impl Ddm {
             pca,
             nets,
             trained_with: meta.train,
+            reward,
         })
     }
 }

@@ -117,7 +117,7 @@ pub fn falls_from_the_top(
         )));
     }
     let library = PoseLibrary::new(ddm, env)?;
-    let goal = ddm.encode(&env.target_frame());
+    let goal = ddm.encode(&crate::env::required_target_frame(env)?);
     let no_force = vec![0.0; env.n_controls()];
     let pushed = vec![force; env.n_controls()];
     let distance = |a: &[f32], b: &[f32]| -> f64 {

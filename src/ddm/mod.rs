@@ -12,6 +12,8 @@
 //! - [`PredictorInput`]: the order of the predictor's inputs, for everything that builds them
 //!   or reads their gradient.
 //! - checkpoints ([`Ddm::save`], [`Ddm::load`]) and the latent sweeps of paper Fig. 4.
+//! - [`RewardHead`], [`fit_reward_head`]: the environment's reward of a period predicted from
+//!   the features at its two ends, fitted after the DDM on its features.
 //! - [`falls_from_the_top`]: the model rung at the top, a pole's fall from near upright,
 //!   predicted against true.
 //!
@@ -25,6 +27,7 @@ mod input;
 mod latent;
 mod loss;
 mod model;
+mod reward;
 mod train;
 
 pub use config::{DdmConfig, TrainConfig};
@@ -34,6 +37,7 @@ pub use latent::principal_plane;
 pub use latent::{latent_sweep, winding_number, LatentSweep};
 pub use loss::{Ahead, JointLoss, LossOptions, LossTerms, TripleBatch};
 pub use model::{Ddm, DdmNets};
+pub use reward::{fit_reward_head, RewardConfig, RewardFit, RewardHead};
 pub use train::{
     train, train_fresh, training_data, ColdStartProgress, EpochReport, TrainReport, TrainingStop,
 };

@@ -172,6 +172,8 @@ pub struct Ddm {
     pub(crate) pca: Pca,
     pub(crate) nets: DdmNets,
     pub(crate) trained_with: Option<super::TrainConfig>,
+    /// The reward head fitted on this model's features, where the system reports a reward.
+    pub(crate) reward: Option<super::RewardHead>,
 }
 
 impl Ddm {
@@ -214,6 +216,7 @@ impl Ddm {
             pca,
             nets,
             trained_with: None,
+            reward: None,
         })
     }
 
@@ -277,6 +280,27 @@ impl Ddm {
     /// The training configuration of the last [`train`](super::train) on this model.
     pub fn trained_with(&self) -> Option<&super::TrainConfig> {
         self.trained_with.as_ref()
+    }
+
+    /// The reward head fitted on this model's features ([`super::fit_reward_head`]), if any.
+    pub fn reward(&self) -> Option<&super::RewardHead> {
+        self.reward.as_ref()
+    }
+
+    /// The same model with `head` as its reward head (`None` removes it). The head must read
+    /// this model's features and inputs.
+    pub fn with_reward(mut self, head: Option<super::RewardHead>) -> Result<Self> {
+        if let Some(head) = &head {
+            let width = super::RewardHead::input(self.z_dim(), self.n_controls()).width();
+            if head.net().n_in() != width {
+                return Err(Error::invalid(format!(
+                    "the reward head reads {} values, this model's periods have {width}",
+                    head.net().n_in()
+                )));
+            }
+        }
+        self.reward = head;
+        Ok(self)
     }
 
     /// `z = f_enc(PCA(x))` for one frame of `side²` pixels.

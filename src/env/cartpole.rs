@@ -150,8 +150,8 @@ impl Env for CartPole {
     }
 
     /// The pole upright above the mark.
-    fn target_frame(&self) -> Vec<f32> {
-        self.renderer.render_at(&[std::f64::consts::PI], 0.0)
+    fn target_frame(&self) -> Option<Vec<f32>> {
+        Some(self.renderer.render_at(&[std::f64::consts::PI], 0.0))
     }
 
     fn state(&self) -> Option<&[f64]> {

@@ -133,8 +133,8 @@ impl Env for DoublePendulum {
             .render(&[self.state[0], self.state[0] + self.state[1]])
     }
 
-    fn target_frame(&self) -> Vec<f32> {
-        self.renderer.render(&[PI, PI])
+    fn target_frame(&self) -> Option<Vec<f32>> {
+        Some(self.renderer.render(&[PI, PI]))
     }
 
     fn state(&self) -> Option<&[f64]> {

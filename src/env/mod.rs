@@ -89,8 +89,11 @@ pub trait Env: Send {
     /// the top.
     fn render(&self) -> Vec<f32>;
 
-    /// The camera image of the target, the only description of the task the learner gets.
-    fn target_frame(&self) -> Vec<f32>;
+    /// The camera image of the target, the learner's description of the task beside the
+    /// reward. `None` for a system with no image of its goal (a target placed anew each
+    /// episode, "run forward"): the learner then steers by the reward it reports alone, and a
+    /// system that gives neither is refused.
+    fn target_frame(&self) -> Option<Vec<f32>>;
 
     /// Optional: the true state, recorded for evaluation and plots only. `None` (the default)
     /// for a system that does not report one.
@@ -193,6 +196,34 @@ pub fn make(spec: &SystemSpec) -> Result<Box<dyn Env>> {
         ..SystemSpec::preset(preset, &config)?
     };
     arm_of_spec(&config, own)
+}
+
+/// The system's goal frame, checked against its spec's image size; `None` where it gives no
+/// image of its goal.
+pub fn checked_target_frame(env: &dyn Env) -> Result<Option<Vec<f32>>> {
+    let Some(target) = env.target_frame() else {
+        return Ok(None);
+    };
+    let frame_len = env.spec().frame_len();
+    if target.len() != frame_len || target.iter().any(|v| !v.is_finite()) {
+        return Err(Error::invalid(format!(
+            "system '{}' gave a target frame of {} values, expected {frame_len} finite ones",
+            env.spec().name,
+            target.len()
+        )));
+    }
+    Ok(Some(target))
+}
+
+/// The goal frame of a system a tool needs one of (the rungs of the ladder, `p2t control`):
+/// an error naming the system where it gives none.
+pub fn required_target_frame(env: &dyn Env) -> Result<Vec<f32>> {
+    checked_target_frame(env)?.ok_or_else(|| {
+        Error::invalid(format!(
+            "system '{}' gives no goal frame, and this needs one",
+            env.spec().name
+        ))
+    })
 }
 
 /// Absolute angle error of each link of `env` to "up", degrees in `[0, 180]` (empty for a

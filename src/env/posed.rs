@@ -85,7 +85,7 @@ impl Env for StartedOffUpright {
     fn render(&self) -> Vec<f32> {
         self.inner.render()
     }
-    fn target_frame(&self) -> Vec<f32> {
+    fn target_frame(&self) -> Option<Vec<f32>> {
         self.inner.target_frame()
     }
     fn state(&self) -> Option<&[f64]> {

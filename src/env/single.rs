@@ -98,8 +98,8 @@ impl Env for Pendulum {
         self.renderer.render(&[self.state[0]])
     }
 
-    fn target_frame(&self) -> Vec<f32> {
-        self.renderer.render(&[std::f64::consts::PI])
+    fn target_frame(&self) -> Option<Vec<f32>> {
+        Some(self.renderer.render(&[std::f64::consts::PI]))
     }
 
     fn state(&self) -> Option<&[f64]> {

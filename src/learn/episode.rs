@@ -125,7 +125,11 @@ fn decide<R: Rng + ?Sized>(
 
 /// The greedy (ε = 0) controller of a model with the settings `nmpc`: latent NMPC toward
 /// `z_ref`, the target frame's feature.
-pub fn greedy_controller(nmpc: &NmpcConfig, ddm: &Ddm, z_ref: Vec<f32>) -> Result<NmpcController> {
+pub fn greedy_controller(
+    nmpc: &NmpcConfig,
+    ddm: &Ddm,
+    z_ref: Option<Vec<f32>>,
+) -> Result<NmpcController> {
     let mut controller = NmpcController::from_ddm(ddm, z_ref, nmpc)?;
     controller.set_epsilon(0.0)?;
     Ok(controller)
@@ -147,9 +151,12 @@ impl PixelController {
     /// The greedy (ε = 0) NMPC of `ddm` with the settings `nmpc`, toward `target`, the frame
     /// of the goal (`side²` values in `[0, 1]`). `seed` draws each episode's first initial
     /// plan (design §6).
-    pub fn new(ddm: Ddm, nmpc: &NmpcConfig, target: &[f32], seed: u64) -> Result<Self> {
-        check_frame(&ddm, target, "the target frame")?;
-        let controller = greedy_controller(nmpc, &ddm, ddm.encode(target))?;
+    pub fn new(ddm: Ddm, nmpc: &NmpcConfig, target: Option<&[f32]>, seed: u64) -> Result<Self> {
+        if let Some(target) = target {
+            check_frame(&ddm, target, "the target frame")?;
+        }
+        let z_ref = target.map(|t| ddm.encode(t));
+        let controller = greedy_controller(nmpc, &ddm, z_ref)?;
         Ok(PixelController {
             ddm,
             controller,

@@ -7,7 +7,7 @@ use super::observer::{tell, Event, Observer};
 use super::record::TrialTimes;
 use super::streams::{stream_rng, Stream};
 use crate::data::Dataset;
-use crate::ddm::{train_fresh, training_data, Ddm, TrainReport};
+use crate::ddm::{fit_reward_head, train_fresh, training_data, Ddm, TrainReport};
 use crate::pca::Pca;
 use crate::settings::LearnConfig;
 use crate::Result;
@@ -20,17 +20,16 @@ use crate::Result;
 pub(crate) fn fit_model(
     config: &LearnConfig,
     data: &Dataset,
-    target: &[f32],
+    target: Option<&[f32]>,
     trial: usize,
     observer: &mut dyn Observer,
 ) -> Result<(Ddm, TrainReport, TrialTimes)> {
     let d = data.frame_len();
     let started = Instant::now();
     let data = &*training_data(data, &config.train)?;
-    let extra = if config.pca_include_target {
-        target
-    } else {
-        &[]
+    let extra = match target {
+        Some(target) if config.pca_include_target => target,
+        _ => &[],
     };
     let pca = Pca::fit_blurred(
         data.frames(),
@@ -59,10 +58,29 @@ pub(crate) fn fit_model(
             },
         )
     })?;
+    let ddm = with_reward_head(config, ddm, data, target, trial)?;
     let times = TrialTimes {
         pca: pca_seconds,
         train: trained.elapsed().as_secs_f64(),
         control: 0.0,
     };
     Ok((ddm, report, times))
+}
+
+/// `ddm` with a reward head fitted on its features to `data`'s rewards, from the trial's own
+/// stream, where the rewards vary ([`fit_reward_head`]); as it is where they do not.
+pub(crate) fn with_reward_head(
+    config: &LearnConfig,
+    ddm: Ddm,
+    data: &Dataset,
+    target: Option<&[f32]>,
+    trial: usize,
+) -> Result<Ddm> {
+    let mut rng = stream_rng(config.seed, Stream::Reward, trial, 0);
+    let z_ref = target.map(|t| ddm.encode(t));
+    let head = fit_reward_head(&ddm, data, z_ref.as_deref(), &config.reward, &mut rng)?;
+    match head {
+        Some(head) => ddm.with_reward(Some(head)),
+        None => Ok(ddm),
+    }
 }

@@ -34,7 +34,7 @@ pub use streams::Stream;
 
 use std::time::Instant;
 
-use crate::env::Env;
+use crate::env::{checked_target_frame, Env, Measure};
 use crate::runs::{RunFolder, RunState, Summary};
 use crate::settings::LearnConfig;
 use crate::{Error, Result};
@@ -60,9 +60,11 @@ pub fn learn(
 ) -> Result<Summary> {
     config.validate()?;
     check_system(config, env)?;
+    let target = checked_target_frame(env)?;
+    check_something_to_steer_by(config, target.is_some(), env)?;
+    let target = target.as_deref();
     let started = Instant::now();
     let mut state = RunState::load_or_start(run, config)?;
-    let target = target_frame(env)?;
 
     // Trial 0: follow a random control strategy and record data.
     let mut data = match state.load_dataset(run)? {
@@ -92,7 +94,7 @@ pub fn learn(
         } else {
             None
         };
-        let (retrained, report, fit_times) = fit_model(config, &data, &target, number, observer)?;
+        let (retrained, report, fit_times) = fit_model(config, &data, target, number, observer)?;
         let controlled = Instant::now();
         let trial = Trial {
             config,
@@ -105,7 +107,7 @@ pub fn learn(
             Evidence {
                 trial: &trial,
                 data: &data,
-                target: &target,
+                target,
                 env: &mut *env,
                 observer: &mut *observer,
             },
@@ -118,7 +120,7 @@ pub fn learn(
             score,
             mut controller,
             z_ref,
-        } = trial.test(&ddm, &target, config.test_episodes, env, observer)?;
+        } = trial.test(&ddm, target, config.test_episodes, env, observer)?;
 
         // ε-greedy NMPC trial, appended to the data.
         let explored_first = chosen.explored.is_some();
@@ -127,7 +129,7 @@ pub fn learn(
             Some(fresh) => fresh,
             None if config.refit_steps > 0 => {
                 let (fresh, seconds) =
-                    trial.explore_refitting(&ddm, &data, &target, env, observer)?;
+                    trial.explore_refitting(&ddm, &data, target, env, observer)?;
                 refit_seconds = seconds;
                 fresh
             }
@@ -150,7 +152,7 @@ pub fn learn(
             &data,
             consulted,
             &ddm,
-            &z_ref,
+            z_ref.as_deref(),
             &report,
             config.train.alpha as f64,
             TrialTimes {
@@ -187,7 +189,7 @@ pub fn learn(
                     state: &state,
                     number: state.completed_trials,
                 };
-                first(last.test(ddm, &target, 1, env, observer)?.episodes)?
+                first(last.test(ddm, target, 1, env, observer)?.episodes)?
             }
         };
         write_run_figures(run, config, &state.records, ddm, &data, &test, env)?;
@@ -210,16 +212,22 @@ fn check_system(config: &LearnConfig, env: &dyn Env) -> Result<()> {
     }
 }
 
-/// The target frame, checked against the spec's image size.
-fn target_frame(env: &dyn Env) -> Result<Vec<f32>> {
-    let target = env.target_frame();
-    let frame_len = env.spec().frame_len();
-    if target.len() != frame_len || target.iter().any(|v| !v.is_finite()) {
+/// Refuses a system that gives nothing to steer by: neither a goal frame nor a reward it is
+/// scored by (a system scored by its return reports one), or not what `nmpc.cost` asks for.
+fn check_something_to_steer_by(config: &LearnConfig, has_goal: bool, env: &dyn Env) -> Result<()> {
+    let has_reward = matches!(config.system.measure, Measure::Return { .. });
+    if !has_goal && !has_reward {
         return Err(Error::invalid(format!(
-            "system '{}' gave a target frame of {} values, expected {frame_len} finite ones",
+            "system '{}' gives neither a goal frame (Env::target_frame) nor a reward it is \
+             scored by (its measure is {}): p2t steers by one or both",
             env.spec().name,
-            target.len()
+            config.system.measure.name()
         )));
     }
-    Ok(target)
+    config
+        .nmpc
+        .cost
+        .resolve(has_goal, has_reward)
+        .map(|_| ())
+        .map_err(|e| Error::invalid(format!("system '{}': {e}", env.spec().name)))
 }

@@ -44,7 +44,7 @@ impl ModelChoiceRule {
 pub(crate) struct Evidence<'a> {
     pub(crate) trial: &'a Trial<'a>,
     pub(crate) data: &'a Dataset,
-    pub(crate) target: &'a [f32],
+    pub(crate) target: Option<&'a [f32]>,
     pub(crate) env: &'a mut dyn Env,
     pub(crate) observer: &'a mut dyn Observer,
 }
@@ -133,7 +133,8 @@ impl ChooseModel for ByEpisodes {
             ..
         } = evidence;
         let config = trial.config;
-        let mut explorer = greedy_controller(&config.nmpc, &retrained, retrained.encode(target))?;
+        let z_ref = target.map(|t| retrained.encode(t));
+        let mut explorer = greedy_controller(&config.nmpc, &retrained, z_ref)?;
         explorer.set_epsilon(config.nmpc.epsilon)?;
         let fresh = trial.explore(&retrained, &mut explorer, env, observer)?;
         let seen = FrameView::of(retrained.pca());
@@ -147,7 +148,7 @@ impl ChooseModel for ByEpisodes {
             retrained,
             previous.map(|p| (p, used_before)),
             &fresh,
-            &seen.frame(target),
+            target.map(|t| seen.frame(t)).as_deref(),
             config.score_steps,
             &seen,
         );
@@ -233,6 +234,26 @@ pub(crate) fn distance_to_target(
     mean(&distances)
 }
 
+/// How far `episodes` fell short of the task: the distance of their ends to `target` where
+/// the system gives a goal frame ([`distance_to_target`]), minus their mean return where it
+/// gives none, so that the environment's own signal judges them.
+fn episodes_error(
+    episodes: &[Episode],
+    target: Option<&[f32]>,
+    last: usize,
+    seen: &FrameView,
+) -> f64 {
+    match target {
+        Some(target) => distance_to_target(episodes, target, last, seen),
+        None => -mean(
+            &episodes
+                .iter()
+                .map(Episode::total_reward)
+                .collect::<Vec<_>>(),
+        ),
+    }
+}
+
 fn mean_squared(a: &[f32], b: &[f32]) -> f64 {
     let sum: f64 = a
         .iter()
@@ -283,11 +304,11 @@ fn choose_by_episodes(
     retrained: Ddm,
     previous: Option<(Ddm, Option<f64>)>,
     fresh: &[Episode],
-    target: &[f32],
+    target: Option<&[f32]>,
     last: usize,
     seen: &FrameView,
 ) -> (Ddm, Option<ModelChoice>) {
-    let retrained_error = distance_to_target(fresh, target, last, seen);
+    let retrained_error = episodes_error(fresh, target, last, seen);
     match previous {
         Some((previous, Some(previous_error))) => {
             pick(retrained, previous, retrained_error, previous_error)

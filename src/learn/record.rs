@@ -28,7 +28,7 @@ pub(crate) fn trial_record(
     data: &Dataset,
     consulted: &[Episode],
     ddm: &Ddm,
-    z_ref: &[f32],
+    z_ref: Option<&[f32]>,
     report: &TrainReport,
     alpha: f64,
     times: TrialTimes,
@@ -39,7 +39,7 @@ pub(crate) fn trial_record(
 ) -> TrialRecord {
     let (iterations, evaluations) = test.solver_effort_median();
     let z = ddm.encode_batch(data.frames());
-    let agreement = cost_agreement(data, &z, z_ref, measure);
+    let agreement = z_ref.map_or(f64::NAN, |z_ref| cost_agreement(data, &z, z_ref, measure));
     TrialRecord {
         trial,
         frames: data.len() + consulted.iter().map(Episode::len).sum::<usize>(),
@@ -63,10 +63,13 @@ pub(crate) fn trial_record(
         success: measure.is_success(score.score),
         test_max_angle_deg: score.max_angle_deg.clone(),
         data_max_angle_deg: max_angles_deg(data.angles(), data.n_links()),
-        target_feature_gap: target_feature_gap(&z, z_ref),
+        target_feature_gap: z_ref
+            .map(|z_ref| target_feature_gap(&z, z_ref))
+            .filter(|gap| gap.is_finite()),
         control_cost_mean: test.mean_cost(),
         cost_agreement: agreement.is_finite().then_some(agreement),
         model_choice,
+        reward_fit: ddm.reward().map(|head| *head.fit()),
     }
 }
 

@@ -11,6 +11,7 @@ use crate::env::Env;
 use crate::{Error, Result};
 
 use super::episode::{controlled_episode, greedy_controller, ControlledEpisode};
+use super::fit::with_reward_head;
 use super::observer::{tell, Event, Observer};
 use super::score::{score_episodes, EpisodeScore};
 use super::streams::{stream_rng, Stream};
@@ -72,7 +73,8 @@ pub(crate) struct Tested {
     pub(crate) episodes: Vec<ControlledEpisode>,
     pub(crate) score: EpisodeScore,
     pub(crate) controller: NmpcController,
-    pub(crate) z_ref: Vec<f32>,
+    /// The goal frame's feature (`None` for a system without one).
+    pub(crate) z_ref: Option<Vec<f32>>,
 }
 
 impl Trial<'_> {
@@ -81,12 +83,12 @@ impl Trial<'_> {
     pub fn test(
         &self,
         ddm: &Ddm,
-        target: &[f32],
+        target: Option<&[f32]>,
         count: usize,
         env: &mut dyn Env,
         observer: &mut dyn Observer,
     ) -> Result<Tested> {
-        let z_ref = ddm.encode(target);
+        let z_ref = target.map(|t| ddm.encode(t));
         let mut controller = greedy_controller(&self.config.nmpc, ddm, z_ref.clone())?;
         let steps = self.config.test_steps;
         let episodes = (0..count as u64)
@@ -190,7 +192,7 @@ impl Trial<'_> {
         &self,
         ddm: &Ddm,
         data: &Dataset,
-        target: &[f32],
+        target: Option<&[f32]>,
         env: &mut dyn Env,
         observer: &mut dyn Observer,
     ) -> Result<(Vec<Episode>, f64)> {
@@ -208,6 +210,8 @@ impl Trial<'_> {
             if !fresh.is_empty() {
                 let started = Instant::now();
                 let report = self.refit(&mut model, &mut seen, &fresh, observer)?;
+                // The refit moved the features the reward head reads.
+                model = with_reward_head(config, model, &seen, target, self.number)?;
                 refit_seconds += started.elapsed().as_secs_f64();
                 let loss = report.validation.unwrap_or(report.train);
                 let message = format!(
@@ -223,7 +227,7 @@ impl Trial<'_> {
             }
             // ε-greedy: the configuration's ε, which a controller made from it has.
             let mut controller =
-                NmpcController::from_ddm(&model, model.encode(target), &config.nmpc)?;
+                NmpcController::from_ddm(&model, target.map(|t| model.encode(t)), &config.nmpc)?;
             let e = fresh.len();
             let run_e = self.episode(&model, &mut controller, env, e, steps, |step| {
                 episode_progress(observer, "ε-greedy", step, steps)

@@ -20,6 +20,8 @@ pub enum Stream {
     Start = 5,
     /// Where the system starts each greedy test episode.
     TestStart = 6,
+    /// The reward head's initialisation, validation split and minibatch order.
+    Reward = 7,
 }
 
 /// The generator for `stream` of `trial` (and its `index`-th episode), from the run's seed.

@@ -3,7 +3,7 @@
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 
-use crate::ddm::LossTerms;
+use crate::ddm::{LossTerms, RewardFit};
 use crate::env::Measure;
 use crate::nn::MatmulKernels;
 
@@ -94,7 +94,8 @@ pub struct TrialRecord {
     pub data_max_angle_deg: Vec<f64>,
     /// Distance from `z_ref` to the nearest training feature, in units of the features' RMS
     /// spread about their mean: ≫ 1 means the target is an extrapolation.
-    pub target_feature_gap: f64,
+    /// None for a system without a goal frame.
+    pub target_feature_gap: Option<f64>,
     /// Mean final NMPC cost in the test episode (eq. 7).
     pub control_cost_mean: f64,
     /// Whether the controller's cost agrees with the task on the frames trained on: Spearman's
@@ -107,6 +108,11 @@ pub struct TrialRecord {
     /// rule, and which the trial used (none where there was nothing to compare).
     #[serde(default)]
     pub model_choice: Option<ModelChoice>,
+    /// How well the tested model's reward head predicted the periods held out of its fit
+    /// (none where the system reports no reward that varies; absent from runs written
+    /// before it existed).
+    #[serde(default)]
+    pub reward_fit: Option<RewardFit>,
 }
 
 /// Header of `trials.csv` for a system scored by `measure` with `links` link angles.
@@ -148,6 +154,8 @@ fn trials_csv_header(measure: &Measure, links: usize) -> String {
             "previous_model_error",
             "kept_previous_model",
             "cost_agreement",
+            "reward_rmse",
+            "reward_r2",
         ]
         .map(String::from),
     );
@@ -190,11 +198,10 @@ pub(crate) fn trials_csv(records: &[TrialRecord], measure: &Measure, links: usiz
         for a in r.test_max_angle_deg.iter().chain(&r.data_max_angle_deg) {
             let _ = write!(row, ",{a:.2}");
         }
-        let _ = write!(
-            row,
-            ",{:.4},{:.6}",
-            r.target_feature_gap, r.control_cost_mean
-        );
+        let gap = r
+            .target_feature_gap
+            .map_or(String::new(), |g| format!("{g:.4}"));
+        let _ = write!(row, ",{gap},{:.6}", r.control_cost_mean);
         match &r.model_choice {
             Some(c) => {
                 let previous = c.previous_error.map_or(String::new(), model_error);
@@ -211,6 +218,12 @@ pub(crate) fn trials_csv(records: &[TrialRecord], measure: &Measure, links: usiz
             let _ = write!(row, ",{rho:.4}");
         } else {
             row.push(',');
+        }
+        match &r.reward_fit {
+            Some(fit) => {
+                let _ = write!(row, ",{},{:.4}", model_error(fit.rmse), fit.r2);
+            }
+            None => row.push_str(",,"),
         }
         out.push_str(&row);
         out.push('\n');

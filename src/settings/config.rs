@@ -3,7 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::control::NmpcConfig;
-use crate::ddm::{DdmConfig, TrainConfig};
+use crate::ddm::{DdmConfig, RewardConfig, TrainConfig};
 use crate::env::SystemSpec;
 use crate::{Error, Result};
 
@@ -104,6 +104,10 @@ pub struct LearnConfig {
     pub train: TrainConfig,
     /// The latent NMPC controller (its `epsilon` is used while collecting data).
     pub nmpc: NmpcConfig,
+    /// The reward head, fitted after the model where the system reports a reward that varies
+    /// (design §5.3); the plan uses it as `nmpc.cost` says.
+    #[serde(default)]
+    pub reward: RewardConfig,
 }
 
 impl LearnConfig {
@@ -143,6 +147,7 @@ impl LearnConfig {
         section("ddm", self.ddm.validate())?;
         section("train", self.train.validate())?;
         section("nmpc", self.nmpc.validate())?;
+        section("reward", self.reward.validate())?;
         Ok(())
     }
 

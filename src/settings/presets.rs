@@ -6,7 +6,7 @@
 
 use super::config::{LearnConfig, Learner, ModelChoiceRule};
 use crate::control::{NmpcConfig, REAL_TIME_MAX_ITER};
-use crate::ddm::{DdmConfig, TrainConfig};
+use crate::ddm::{DdmConfig, RewardConfig, TrainConfig};
 use crate::env::{Preset, SystemSpec};
 use crate::{Error, Result};
 
@@ -144,6 +144,7 @@ impl LearnConfig {
             },
             train: preset_training(preset),
             nmpc: preset_nmpc(preset),
+            reward: RewardConfig::default(),
         }
     }
 
@@ -186,6 +187,7 @@ impl LearnConfig {
                 sample_hold: 2,
                 ..preset_nmpc(base)
             },
+            reward: RewardConfig::default(),
         }
     }
 

@@ -408,3 +408,125 @@ fn the_rate_penalty_adds_the_steps_of_the_predictions_and_keeps_the_gradient_exa
     let err = c.problem.with_rate_weight(-1.0).err().unwrap().to_string();
     assert!(err.starts_with("rate_weight"), "{err}");
 }
+
+/// A reward head of random weights for `links` torques and `n_z` features, its goal scale
+/// `goal_scale`.
+fn random_reward_head(
+    n_z: usize,
+    links: usize,
+    goal_scale: f64,
+    rng: &mut ChaCha8Rng,
+) -> p2t::ddm::RewardHead {
+    let width = p2t::ddm::RewardHead::input(n_z, links).width();
+    let net = orthogonal_predictor(&[width, 16, 16, 1], rng);
+    let fit = p2t::ddm::RewardFit {
+        rmse: 0.1,
+        r2: 0.9,
+        train_periods: 90,
+        validation_periods: 10,
+    };
+    p2t::ddm::RewardHead::from_parts(net, n_z, links, -3.0, 2.0, goal_scale, fit).unwrap()
+}
+
+/// A case's problem with a reward head added (weight `w`, the goal kept where `with_goal`).
+fn with_reward(
+    c: Case,
+    links: usize,
+    seed: u64,
+    w: f64,
+    with_goal: bool,
+) -> (Case, p2t::ddm::RewardHead) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed);
+    let head = random_reward_head(c.z_ref.len(), links, 0.7, &mut rng);
+    let Case {
+        mlp,
+        previous_torque,
+        problem,
+        z_prev,
+        z_now,
+        u_prev,
+        z_ref,
+        u,
+        lambda,
+    } = c;
+    let problem = problem.with_reward(&head, w, with_goal).unwrap();
+    let case = Case {
+        mlp,
+        previous_torque,
+        problem,
+        z_prev,
+        z_now,
+        u_prev,
+        z_ref,
+        u,
+        lambda,
+    };
+    (case, head)
+}
+
+#[test]
+fn the_reward_term_is_minus_the_weighted_standardised_rewards_of_the_rollout() {
+    for with_goal in [true, false] {
+        for links in [1, 2] {
+            let plain = case(links, 6, 3, true);
+            let u = plain.u.clone();
+            let goal_and_torques = naive_cost(&plain, links);
+            let torques = plain.lambda * u.iter().map(|v| v * v).sum::<f64>();
+            let (mut c, head) = with_reward(plain, links, 3, 1.5, with_goal);
+            let fast = c.problem.cost(&u).unwrap();
+            // The predictions of the evaluation just made, with z_0 in front.
+            let mut features = vec![c.z_now.clone()];
+            let n_z = c.z_ref.len();
+            features.extend(c.problem.predictions().chunks(n_z).map(<[f64]>::to_vec));
+            let rewards: f64 = (0..6)
+                .map(|k| {
+                    let z_k: Vec<f32> = features[k].iter().map(|&v| v as f32).collect();
+                    let z_next: Vec<f32> = features[k + 1].iter().map(|&v| v as f32).collect();
+                    let u_k: Vec<f32> = u[k * links..(k + 1) * links]
+                        .iter()
+                        .map(|&v| (v / U_MAX) as f32)
+                        .collect();
+                    (head.predict(&z_k, &z_next, &u_k) - head.mean()) / head.scale()
+                })
+                .sum();
+            let goal = if with_goal {
+                goal_and_torques - torques
+            } else {
+                0.0
+            };
+            let naive = goal + torques - 1.5 * head.goal_scale() * rewards;
+            assert!(
+                (fast - naive).abs() <= 1e-4 * naive.abs().max(1.0),
+                "goal {with_goal}, links {links}: {fast} vs {naive}"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_gradient_with_a_reward_term_matches_finite_differences() {
+    for with_goal in [true, false] {
+        for links in [1, 2] {
+            for (horizon, seed) in [(1, 7), (4, 8), (9, 9)] {
+                let (mut c, _) = with_reward(
+                    case(links, horizon, seed, true),
+                    links,
+                    seed,
+                    0.8,
+                    with_goal,
+                );
+                let u = c.u.clone();
+                let mut gradient = vec![0.0; u.len()];
+                let cost = c.problem.cost_and_gradient(&u, &mut gradient).unwrap();
+                assert_eq!(cost, c.problem.cost(&u).unwrap());
+                for (i, &g) in gradient.iter().enumerate() {
+                    assert!(
+                        gradient_coordinate_ok(&mut c.problem, &u, i, g),
+                        "goal {with_goal}, links {links}, horizon {horizon}: coordinate {i}: \
+                         gradient {g}"
+                    );
+                }
+            }
+        }
+    }
+}

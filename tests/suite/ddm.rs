@@ -822,3 +822,60 @@ fn configs_validate_by_field_name_and_set_by_key() {
     )
     .is_err());
 }
+
+// ---------------------------------------------------------------------------------------------
+// The reward head.
+
+/// `data` with each period's reward set to `reward(angle)` of the frame it ends at (0 at an
+/// episode's first frame, which no period led to).
+fn rewarded(data: &Dataset, reward: impl Fn(f64) -> f64) -> Dataset {
+    let mut out = Dataset::new(data.system().clone(), data.state_dim(), data.n_links(), 0).unwrap();
+    for rows in data.episodes() {
+        let mut episode = data.episode(rows);
+        for (t, r) in episode.rewards.iter_mut().enumerate().skip(1) {
+            *r = reward(episode.angles[t]);
+        }
+        out.push_episode(episode).unwrap();
+    }
+    out
+}
+
+/// On features that have learned the pendulum's angle, a head fitted to a reward of the angle
+/// predicts the held-out periods' rewards (R² measured 0.999), the same seed fits the same
+/// head, a checkpoint keeps it, and rewards that never vary give no head at all.
+#[test]
+fn the_reward_head_learns_a_reward_of_the_angle_from_the_features() {
+    use p2t::ddm::{fit_reward_head, RewardConfig};
+    let data = random_dataset(Preset::Pendulum, 10, 99, 1);
+    let config = DdmConfig {
+        previous_torque: true,
+        ..DdmConfig::default()
+    };
+    let mut ddm = model_for(&data, &config, 1);
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    train_fresh(&mut ddm, &data, &quick(3000), &mut rng, |_| Ok(())).unwrap();
+    let data = rewarded(&data, |angle| angle.cos());
+    let fit = |seed: u64| {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        fit_reward_head(&ddm, &data, None, &RewardConfig::default(), &mut rng)
+            .unwrap()
+            .expect("rewards that vary give a head")
+    };
+    let head = fit(3);
+    let quality = *head.fit();
+    eprintln!("reward head: {quality:?}");
+    assert!(quality.r2 >= 0.9, "held-out R² {}", quality.r2);
+    assert_eq!(quality.train_periods + quality.validation_periods, 990);
+    assert_eq!(fit(3), head);
+    assert_ne!(fit(4), head);
+
+    let with_head = ddm.clone().with_reward(Some(head)).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    with_head.save(dir.path()).unwrap();
+    assert_eq!(Ddm::load(dir.path()).unwrap(), with_head);
+
+    let flat = rewarded(&data, |_| 0.5);
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let none = fit_reward_head(&ddm, &flat, None, &RewardConfig::default(), &mut rng).unwrap();
+    assert!(none.is_none());
+}

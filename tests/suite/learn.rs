@@ -622,7 +622,7 @@ impl p2t::env::Env for Uncopyable {
     fn render(&self) -> Vec<f32> {
         self.0.render()
     }
-    fn target_frame(&self) -> Vec<f32> {
+    fn target_frame(&self) -> Option<Vec<f32>> {
         self.0.target_frame()
     }
     fn state(&self) -> Option<&[f64]> {
@@ -697,6 +697,10 @@ struct OwnPendulum {
     spec: p2t::env::SystemSpec,
     ends_after: Option<usize>,
     taken: usize,
+    /// Whether it gives its goal frame; without one it may report a reward instead.
+    goal: bool,
+    /// Reports `−cos θ` (1 upright, −1 hanging) as each period's reward.
+    rewarded: bool,
 }
 
 impl OwnPendulum {
@@ -714,7 +718,21 @@ impl OwnPendulum {
             spec,
             ends_after,
             taken: 0,
+            goal: true,
+            rewarded: false,
         }
+    }
+
+    /// The same, with no goal frame, scored by its return where it reports the reward
+    /// `−cos θ` (`rewarded`), by its angle error where it reports none.
+    fn without_goal(name: &str, rewarded: bool) -> Self {
+        let mut own = Self::new(name, 0.0, None);
+        own.goal = false;
+        own.rewarded = rewarded;
+        if rewarded {
+            own.spec.measure = p2t::env::Measure::Return { success_at: None };
+        }
+        own
     }
 }
 
@@ -732,16 +750,23 @@ impl p2t::env::Env for OwnPendulum {
             "stepped after the episode ended"
         );
         self.taken += 1;
+        let step = self.inner.step(inputs)?;
+        let angle = self.inner.link_angles().map_or(0.0, |a| a[0]);
         Ok(p2t::env::Step {
             terminated: self.ends_after == Some(self.taken),
-            ..self.inner.step(inputs)?
+            reward: if self.rewarded {
+                -angle.cos()
+            } else {
+                step.reward
+            },
+            ..step
         })
     }
     fn render(&self) -> Vec<f32> {
         self.inner.render()
     }
-    fn target_frame(&self) -> Vec<f32> {
-        self.inner.target_frame()
+    fn target_frame(&self) -> Option<Vec<f32>> {
+        self.goal.then(|| self.inner.target_frame()).flatten()
     }
     fn link_angles(&self) -> Option<Vec<f64>> {
         self.inner.link_angles()
@@ -878,4 +903,67 @@ fn a_refit_is_refused_where_the_model_choice_judges_the_data_episodes() {
     .to_string();
     assert!(err.contains("refit_steps (40)"), "{err}");
     assert!(err.contains("better-episodes"), "{err}");
+}
+
+/// A system with no goal frame that reports a reward is learned from the reward alone
+/// (`nmpc.cost = "auto"`): each trial's model has a reward head, whose held-out error the
+/// trial records, and the goal's diagnostics are left empty. One that gives neither is refused
+/// before anything runs, as is a cost that asks for the goal it does not give.
+#[test]
+fn a_system_without_a_goal_frame_is_learned_from_its_reward_or_refused() {
+    use p2t::learn::{learn, Quiet};
+    use p2t::runs::RunFolder;
+    let config_of = |env: &OwnPendulum, cost: &str| {
+        let overrides = tiny_overrides(&["trials=2", "train.max_steps=40", cost]);
+        assemble(&Request {
+            overrides: &overrides,
+            ..Request::new(SystemSource::Own(env.spec.clone()))
+        })
+        .unwrap()
+    };
+    let mut rewarded = OwnPendulum::without_goal("no-goal-rewarded", true);
+    let config = config_of(&rewarded, "nmpc.cost=auto");
+    let dir = tempfile::tempdir().unwrap();
+    let folder = RunFolder::create(dir.path()).unwrap();
+    let summary = learn(&config, &folder, &mut rewarded, &mut Quiet).unwrap();
+    assert_eq!(summary.trials.len(), 2);
+    let csv = read(&dir.path().join("trials.csv"));
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    for row in csv.lines().skip(1) {
+        let cell = |name: &str| {
+            let i = header.iter().position(|h| *h == name).unwrap();
+            row.split(',').nth(i).unwrap().to_string()
+        };
+        assert_eq!(cell("target_feature_gap"), "", "no goal, no gap: {row}");
+        assert_eq!(cell("cost_agreement"), "", "no goal, no agreement: {row}");
+        let r2: f64 = cell("reward_r2").parse().unwrap();
+        assert!(r2 > 0.0 && r2 <= 1.0, "the reward head's held-out R² {r2}");
+    }
+    let model = p2t::ddm::Ddm::load(&dir.path().join("checkpoints/trial-2")).unwrap();
+    assert!(model.reward().is_some(), "the model keeps its reward head");
+
+    let mut goal_asked = OwnPendulum::without_goal("no-goal-rewarded", true);
+    let config = config_of(&goal_asked, "nmpc.cost=goal");
+    let dir = tempfile::tempdir().unwrap();
+    let folder = RunFolder::create(dir.path()).unwrap();
+    let err = learn(&config, &folder, &mut goal_asked, &mut Quiet)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("needs a goal frame"), "{err}");
+
+    let mut neither = OwnPendulum::without_goal("no-goal-no-reward", false);
+    let config = config_of(&neither, "nmpc.cost=auto");
+    let dir = tempfile::tempdir().unwrap();
+    let folder = RunFolder::create(dir.path()).unwrap();
+    let err = learn(&config, &folder, &mut neither, &mut Quiet)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("neither a goal frame") && err.contains("nor a reward") && !err.contains('\n'),
+        "{err}"
+    );
+    assert!(
+        std::fs::read_dir(dir.path()).unwrap().next().is_none(),
+        "nothing written before the refusal"
+    );
 }

@@ -67,7 +67,7 @@ fn the_down_pose_is_below_the_pivot_and_the_target_above() {
         lower > 10.0 * upper,
         "down: lower half {lower}, upper half {upper}"
     );
-    let target = env.target_frame();
+    let target = env.target_frame().expect("a preset has a goal frame");
     let lower: f32 = target[20 * 40..].iter().sum();
     let upper: f32 = target[..20 * 40].iter().sum();
     assert!(
