@@ -127,6 +127,19 @@ def test_the_report_has_every_agent(quick_run: Path, tmp_path: Path):
     assert (page.parent / "peers_pendulum_v1.png").stat().st_size > 10_000
 
 
+def test_a_p2t_setting_is_run_with_and_recorded_and_a_result_without_it_is_not_reused(
+        quick_run: Path):
+    bench = peers.with_p2t_settings(peers.BENCHES["Pendulum-v1"], ["nmpc.cost=goal+reward"])
+    assert bench.p2t_overrides[-1] == "nmpc.cost=goal+reward"
+    assert peers.settings(bench, "p2t")["p2t_overrides"] == ["nmpc.cost=goal+reward"]
+    assert peers.settings(bench, "sac-state")["p2t_overrides"] == []
+    refused = peers_cli("run", "--quick", "--env", "Pendulum-v1", "--agents", "p2t", "--seeds",
+                        "1", "--out", str(quick_run), "--p2t-set", "nmpc.cost=goal+reward")
+    assert refused.returncode != 0 and "other settings" in refused.stderr
+    bad = peers_cli("run", "--p2t-set", "nmpc.cost")
+    assert bad.returncode != 0 and "KEY=VALUE" in bad.stderr
+
+
 def test_bad_arguments_are_refused_with_the_fix():
     bad = peers_cli("run", "--agents", "ppo")
     assert bad.returncode == 2 and "choose from p2t, sac-state, sac-pixels" in bad.stderr

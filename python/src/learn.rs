@@ -64,6 +64,7 @@ pub fn learn(
     })
     .map_err(to_py)?;
     gym.set_view(&fresh.system)?;
+    p2t::learn::check_what_steers(&fresh, &gym).map_err(to_py)?;
     if dry_run {
         let text = p2t::config::to_toml(&fresh).map_err(to_py)?;
         return Ok(text.into_pyobject(py)?.into_any().unbind());

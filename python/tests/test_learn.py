@@ -363,7 +363,7 @@ def test_an_environment_without_a_goal_frame_is_learned_from_its_reward(tmp_path
     reward, and the plan steers by that alone; a model keeps its reward head."""
     env = gymnasium.make("MountainCarContinuous-v0", render_mode="rgb_array")
     run = p2t.learn(env, out=tmp_path / "run", trials=1, quiet=True,
-                    overrides=[*TINY, "nmpc.cost=reward"])
+                    overrides=TINY)
     rows = list(csv.DictReader(open(run.out / "trials.csv")))
     assert rows[0]["target_feature_gap"] == ""
     assert 0.0 < float(rows[0]["reward_r2"]) <= 1.0

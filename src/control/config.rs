@@ -63,8 +63,10 @@ pub struct NmpcConfig {
 /// - `goal`: `Σ‖ẑ_k − z_ref‖²`, the distance to the goal frame's features (the paper's eq. 7);
 /// - `reward`: minus the reward head's predicted reward ([`crate::ddm::RewardHead`]);
 /// - `goal+reward`: both, weighted by `reward_weight`;
-/// - `auto`: whatever the system gives: both where it has a goal frame and the model a reward
-///   head (the system reports a reward that varies), either where it has one of them.
+/// - `auto`: the goal frame where the system gives one, else the reward (a system with no
+///   image of its goal). With both given it keeps the goal alone: `goal+reward` improved
+///   Pendulum-v1's final return on the tuning seeds but not its steps to −200, and is not
+///   measured on dm_control (docs/results.md, "The reward beside the goal").
 ///
 /// Each adds the torque penalty `λ Σ‖u_k‖²` and the rate penalty as configured.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -93,7 +95,7 @@ impl CostTerms {
             CostTerms::Goal => (true, false),
             CostTerms::Reward => (false, true),
             CostTerms::GoalAndReward => (true, true),
-            CostTerms::Auto => (has_goal, has_reward),
+            CostTerms::Auto => (has_goal, !has_goal && has_reward),
         };
         if !goal && !reward {
             return Err(Error::invalid(

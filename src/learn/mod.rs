@@ -60,8 +60,8 @@ pub fn learn(
 ) -> Result<Summary> {
     config.validate()?;
     check_system(config, env)?;
+    check_what_steers(config, env)?;
     let target = checked_target_frame(env)?;
-    check_something_to_steer_by(config, target.is_some(), env)?;
     let target = target.as_deref();
     let started = Instant::now();
     let mut state = RunState::load_or_start(run, config)?;
@@ -212,9 +212,11 @@ fn check_system(config: &LearnConfig, env: &dyn Env) -> Result<()> {
     }
 }
 
-/// Refuses a system that gives nothing to steer by: neither a goal frame nor a reward it is
-/// scored by (a system scored by its return reports one), or not what `nmpc.cost` asks for.
-fn check_something_to_steer_by(config: &LearnConfig, has_goal: bool, env: &dyn Env) -> Result<()> {
+/// Refuses a system that gives nothing to steer by, neither a goal frame nor a reward it is
+/// scored by (a system scored by its return reports one), or not what `nmpc.cost` asks for:
+/// what [`learn`] checks first, for a front end to check before it writes anything.
+pub fn check_what_steers(config: &LearnConfig, env: &dyn Env) -> Result<()> {
+    let has_goal = checked_target_frame(env)?.is_some();
     let has_reward = matches!(config.system.measure, Measure::Return { .. });
     if !has_goal && !has_reward {
         return Err(Error::invalid(format!(

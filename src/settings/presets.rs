@@ -5,7 +5,7 @@
 //! the last entry.
 
 use super::config::{LearnConfig, Learner, ModelChoiceRule};
-use crate::control::{NmpcConfig, REAL_TIME_MAX_ITER};
+use crate::control::{CostTerms, NmpcConfig, REAL_TIME_MAX_ITER};
 use crate::ddm::{DdmConfig, RewardConfig, TrainConfig};
 use crate::env::{Preset, SystemSpec};
 use crate::{Error, Result};
@@ -91,9 +91,13 @@ fn preset_training(preset: Preset) -> TrainConfig {
         // The predictor's own rollout over 5 periods: trained one step ahead, the models let
         // a pole at rest near the top fall 5–10 times too fast; held to 5 periods, they
         // predict the fall within a few degrees (docs/results.md, "The cart-pole swing-up").
+        // Every episode also seen in a mirror: the camera is square-on to a left–right
+        // symmetric system, and on seeds 1–5 the mirror brought the first successes earlier
+        // and kept 6 of the 11 trials after them, where none stayed without it.
         Preset::CartpoleSwingup => TrainConfig {
             max_steps: 10_000,
             rollout_steps: 5,
+            mirror: true,
             ..paper
         },
         Preset::DoublePendulum => TrainConfig {
@@ -153,9 +157,10 @@ impl LearnConfig {
     /// trial; random torques held for 5 periods and the target frame in the PCA; the paper's
     /// step size for 10 000 steps after probes of 1 000; a plan of 8 decisions, each solve
     /// started from the best of 256 sampled plans of torques held for 2 decisions, from the
-    /// previous plan and from zero; each trial keeps the previous model where its data
-    /// episodes ended nearer the target frame (design §8.5; docs/results.md, "The general
-    /// learner").
+    /// previous plan and from zero, on the goal frame's cost, or the predicted reward's for a
+    /// system without a goal frame (`nmpc.cost = "auto"`); each trial keeps the previous model where
+    /// its data episodes ended nearer the target frame (design §8.5; docs/results.md, "The
+    /// general learner").
     pub fn for_system(system: SystemSpec) -> Self {
         let base = Preset::Pendulum;
         LearnConfig {
@@ -185,6 +190,9 @@ impl LearnConfig {
                 multi_start: true,
                 samples: 256,
                 sample_hold: 2,
+                // The goal frame where the system gives one, else its reward (docs/results.md,
+                // "The reward beside the goal").
+                cost: CostTerms::Auto,
                 ..preset_nmpc(base)
             },
             reward: RewardConfig::default(),

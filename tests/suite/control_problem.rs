@@ -438,30 +438,8 @@ fn with_reward(
 ) -> (Case, p2t::ddm::RewardHead) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed);
     let head = random_reward_head(c.z_ref.len(), links, 0.7, &mut rng);
-    let Case {
-        mlp,
-        previous_torque,
-        problem,
-        z_prev,
-        z_now,
-        u_prev,
-        z_ref,
-        u,
-        lambda,
-    } = c;
-    let problem = problem.with_reward(&head, w, with_goal).unwrap();
-    let case = Case {
-        mlp,
-        previous_torque,
-        problem,
-        z_prev,
-        z_now,
-        u_prev,
-        z_ref,
-        u,
-        lambda,
-    };
-    (case, head)
+    let problem = c.problem.clone().with_reward(&head, w, with_goal).unwrap();
+    (Case { problem, ..c }, head)
 }
 
 #[test]

@@ -942,28 +942,27 @@ fn a_system_without_a_goal_frame_is_learned_from_its_reward_or_refused() {
     let model = p2t::ddm::Ddm::load(&dir.path().join("checkpoints/trial-2")).unwrap();
     assert!(model.reward().is_some(), "the model keeps its reward head");
 
-    let mut goal_asked = OwnPendulum::without_goal("no-goal-rewarded", true);
-    let config = config_of(&goal_asked, "nmpc.cost=goal");
-    let dir = tempfile::tempdir().unwrap();
-    let folder = RunFolder::create(dir.path()).unwrap();
-    let err = learn(&config, &folder, &mut goal_asked, &mut Quiet)
-        .unwrap_err()
-        .to_string();
-    assert!(err.contains("needs a goal frame"), "{err}");
-
-    let mut neither = OwnPendulum::without_goal("no-goal-no-reward", false);
-    let config = config_of(&neither, "nmpc.cost=auto");
-    let dir = tempfile::tempdir().unwrap();
-    let folder = RunFolder::create(dir.path()).unwrap();
-    let err = learn(&config, &folder, &mut neither, &mut Quiet)
-        .unwrap_err()
-        .to_string();
+    // The refusal, and whether anything was written before it.
+    let refusal = |mut env: OwnPendulum, cost: &str| {
+        let config = config_of(&env, cost);
+        let dir = tempfile::tempdir().unwrap();
+        let folder = RunFolder::create(dir.path()).unwrap();
+        let err = learn(&config, &folder, &mut env, &mut Quiet).unwrap_err();
+        let written = std::fs::read_dir(dir.path()).unwrap().next().is_some();
+        (err.to_string(), written)
+    };
+    let (err, written) = refusal(
+        OwnPendulum::without_goal("no-goal-rewarded", true),
+        "nmpc.cost=goal",
+    );
+    assert!(err.contains("needs a goal frame") && !written, "{err}");
+    let (err, written) = refusal(
+        OwnPendulum::without_goal("no-goal-no-reward", false),
+        "nmpc.cost=auto",
+    );
     assert!(
         err.contains("neither a goal frame") && err.contains("nor a reward") && !err.contains('\n'),
         "{err}"
     );
-    assert!(
-        std::fs::read_dir(dir.path()).unwrap().next().is_none(),
-        "nothing written before the refusal"
-    );
+    assert!(!written, "nothing written before the refusal");
 }
