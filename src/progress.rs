@@ -189,12 +189,18 @@ impl Observer for RunProgress {
                 let reward = record.reward_fit.map_or(String::new(), |fit| {
                     format!("; reward predicted to R² {:.2}", fit.r2)
                 });
+                let evaluation = record.evaluation.map_or(String::new(), |e| {
+                    format!(
+                        "; {} of {} evaluation episodes succeed",
+                        e.successes, e.episodes
+                    )
+                });
                 let score = match measure {
                     Measure::AngleError => format!("test error {:.1}°", record.score),
                     _ => format!("test {} {:.3}", measure.name(), record.score),
                 };
                 self.line(&format!(
-                    "trial {}: {score} ({} frames; PCA {:.1} s, training {:.1} s over {} steps, control {:.1} s at {:.2} ms per decision{agreement}{reward}) {mark}",
+                    "trial {}: {score} ({} frames; PCA {:.1} s, training {:.1} s over {} steps, control {:.1} s at {:.2} ms per decision{agreement}{reward}{evaluation}) {mark}",
                     record.trial,
                     record.frames,
                     record.pca_seconds,

@@ -3,6 +3,7 @@
 
 mod collect;
 mod control;
+mod evaluate;
 mod fall;
 mod info;
 mod latent;
@@ -52,6 +53,9 @@ pub enum Command {
     Info(info::Args),
     /// Run the NMPC controller from rest and record the episode as CSV and GIF.
     Control(control::Args),
+    /// A run's last model on a second, independent set of starts: how much of its last
+    /// score is its one test episode's luck (nothing learns from these episodes).
+    Evaluate(evaluate::Args),
     /// Record random-torque episodes from rest as a dataset folder.
     Collect(collect::Args),
     /// Fit the PCA and train the deep dynamical model on a dataset.
@@ -75,6 +79,7 @@ pub fn run() -> Result<()> {
         Command::Render(args) => render::run(args),
         Command::Info(args) => info::run(args),
         Command::Control(args) => control::run(args),
+        Command::Evaluate(args) => evaluate::run(args),
         Command::Collect(args) => collect::run(args),
         Command::Train(args) => train::run(args),
         Command::Predict(args) => predict::run(args),

@@ -38,6 +38,15 @@ pub use latent::{latent_sweep, winding_number, LatentSweep};
 pub use loss::{Ahead, JointLoss, LossOptions, LossTerms, TripleBatch};
 pub use model::{Ddm, DdmNets};
 pub use reward::{fit_reward_head, RewardConfig, RewardFit, RewardHead};
+
+/// `‖a − b‖²` of two feature vectors, summed in f64: the goal cost's term (the paper's eq. 7)
+/// wherever it is read off encoded frames rather than planned on.
+pub fn feature_distance_sq(a: &[f32], b: &[f32]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(&x, &y)| (f64::from(x) - f64::from(y)).powi(2))
+        .sum()
+}
 pub use train::{
     train, train_fresh, training_data, ColdStartProgress, EpochReport, TrainReport, TrainingStop,
 };

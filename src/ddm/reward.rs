@@ -344,12 +344,7 @@ fn mean_goal_cost(z: &[f32], z_ref: &[f32]) -> f64 {
     let rows = z.len() / n_z;
     let total: f64 = z
         .chunks_exact(n_z)
-        .map(|row| {
-            row.iter()
-                .zip(z_ref)
-                .map(|(&a, &b)| f64::from(a - b).powi(2))
-                .sum::<f64>()
-        })
+        .map(|row| super::feature_distance_sq(row, z_ref))
         .sum();
     total / rows.max(1) as f64
 }

@@ -310,6 +310,13 @@ impl Measure {
         }
     }
 
+    /// Whether the system reports a reward with each step that its score is made of: a
+    /// return's rewards, or a final cost's negated (an arm's angle error is read from its
+    /// state, and its steps report none).
+    pub fn reports_reward(&self) -> bool {
+        !matches!(self, Measure::AngleError)
+    }
+
     /// Whether smaller scores are better (errors and costs) or larger (returns).
     pub(crate) fn lower_is_better(&self) -> bool {
         !matches!(self, Measure::Return { .. })

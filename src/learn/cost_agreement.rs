@@ -9,6 +9,7 @@
 //! exactly as the task does.
 
 use crate::data::Dataset;
+use crate::ddm::feature_distance_sq;
 use crate::env::{wrapped_error_deg, Measure};
 
 /// Spearman's rank correlation of the feature distance to the goal, `‖enc(x) − z_ref‖²`, with
@@ -18,13 +19,7 @@ use crate::env::{wrapped_error_deg, Measure};
 /// NaN where the data hold no such cost or fewer than two frames.
 pub fn cost_agreement(data: &Dataset, z: &[f32], z_ref: &[f32], measure: &Measure) -> f64 {
     let n_z = z_ref.len().max(1);
-    let distance = |row: usize| -> f64 {
-        z[row * n_z..(row + 1) * n_z]
-            .iter()
-            .zip(z_ref)
-            .map(|(&a, &b)| (f64::from(a) - f64::from(b)).powi(2))
-            .sum()
-    };
+    let distance = |row: usize| feature_distance_sq(&z[row * n_z..(row + 1) * n_z], z_ref);
     let (mut feature, mut task) = (Vec::new(), Vec::new());
     match measure {
         Measure::AngleError => {

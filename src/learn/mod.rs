@@ -13,6 +13,7 @@
 
 mod cost_agreement;
 mod episode;
+mod evaluate;
 mod figures;
 mod fit;
 mod model_choice;
@@ -26,6 +27,7 @@ pub use cost_agreement::cost_agreement;
 pub use episode::{
     controlled_episode, greedy_controller, median, ControlledEpisode, PixelController,
 };
+pub use evaluate::{evaluate_model, tally, Evaluated};
 pub(crate) use figures::write_run_figures;
 pub use figures::write_seeds_report;
 pub use observer::{Event, Observer, Quiet};
@@ -34,7 +36,7 @@ pub use streams::Stream;
 
 use std::time::Instant;
 
-use crate::env::{checked_target_frame, Env, Measure};
+use crate::env::{checked_target_frame, Env};
 use crate::runs::{RunFolder, RunState, Summary};
 use crate::settings::LearnConfig;
 use crate::{Error, Result};
@@ -121,6 +123,23 @@ pub fn learn(
             mut controller,
             z_ref,
         } = trial.test(&ddm, target, config.test_episodes, env, observer)?;
+        // A second set of starts for the same model, which nothing learns from.
+        let evaluation = match config.evaluation_episodes {
+            0 => None,
+            n => {
+                let evaluated = evaluate_model(config, &ddm, env, number, n, |i| {
+                    tell(
+                        observer,
+                        Event::Episode {
+                            label: "evaluation",
+                            step: i,
+                            steps: n,
+                        },
+                    )
+                })?;
+                Some(tally(&evaluated))
+            }
+        };
 
         // ε-greedy NMPC trial, appended to the data.
         let explored_first = chosen.explored.is_some();
@@ -147,7 +166,7 @@ pub fn learn(
             &[]
         };
         let test = first(tests)?;
-        let record = trial_record(
+        let mut record = trial_record(
             number,
             &data,
             consulted,
@@ -165,6 +184,7 @@ pub fn learn(
             &config.system.measure,
             chosen.choice,
         );
+        record.evaluation = evaluation;
         data.extend(fresh)?;
         let test_csv = test_csv(&config.system, &test);
         state.commit_trial(run, &data, &ddm, &test_csv, record.clone(), started)?;
@@ -213,11 +233,12 @@ fn check_system(config: &LearnConfig, env: &dyn Env) -> Result<()> {
 }
 
 /// Refuses a system that gives nothing to steer by, neither a goal frame nor a reward it is
-/// scored by (a system scored by its return reports one), or not what `nmpc.cost` asks for:
+/// scored by (a return's rewards, or a final cost's negated: [`crate::env::Measure::reports_reward`]), or
+/// not what `nmpc.cost` asks for:
 /// what [`learn`] checks first, for a front end to check before it writes anything.
 pub fn check_what_steers(config: &LearnConfig, env: &dyn Env) -> Result<()> {
     let has_goal = checked_target_frame(env)?.is_some();
-    let has_reward = matches!(config.system.measure, Measure::Return { .. });
+    let has_reward = config.system.measure.reports_reward();
     if !has_goal && !has_reward {
         return Err(Error::invalid(format!(
             "system '{}' gives neither a goal frame (Env::target_frame) nor a reward it is \

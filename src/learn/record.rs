@@ -70,6 +70,7 @@ pub(crate) fn trial_record(
         cost_agreement: agreement.is_finite().then_some(agreement),
         model_choice,
         reward_fit: ddm.reward().map(|head| *head.fit()),
+        evaluation: None,
     }
 }
 
@@ -112,7 +113,7 @@ pub(crate) fn target_feature_gap(z: &[f32], z_ref: &[f32]) -> f64 {
         .sqrt();
     let nearest = z
         .chunks_exact(n_z)
-        .map(|r| dist2(r, &|i| z_ref[i] as f64))
+        .map(|r| crate::ddm::feature_distance_sq(r, z_ref))
         .fold(f64::INFINITY, f64::min)
         .sqrt();
     nearest / spread.max(f64::MIN_POSITIVE)

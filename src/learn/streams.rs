@@ -22,6 +22,11 @@ pub enum Stream {
     TestStart = 6,
     /// The reward head's initialisation, validation split and minibatch order.
     Reward = 7,
+    /// Evaluation episodes after the run (the controller's first start): a second set of
+    /// starts, independent of the test episodes', that nothing learns from.
+    Evaluate = 8,
+    /// Where the system starts each evaluation episode.
+    EvaluateStart = 9,
 }
 
 /// The generator for `stream` of `trial` (and its `index`-th episode), from the run's seed.

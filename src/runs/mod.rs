@@ -21,7 +21,9 @@ pub use folder::{
     default_run_dir, default_seeds_dir, read_summary, ModelSource, OpenedRun, RunFolder,
     CONFIG_FILE, SUMMARY_FILE, TRIALS_FILE,
 };
-pub use records::{summary_table, ModelChoice, Summary, TrialRecord, TrialSummary};
+pub use records::{
+    summary_table, EvaluationTally, ModelChoice, Summary, TrialRecord, TrialSummary,
+};
 pub(crate) use seeds::{check_distinct_seeds, parse_seeds_named};
 pub use seeds::{parse_seeds, seed_table};
 pub(crate) use state::RunState;

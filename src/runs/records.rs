@@ -113,6 +113,21 @@ pub struct TrialRecord {
     /// before it existed).
     #[serde(default)]
     pub reward_fit: Option<RewardFit>,
+    /// The tested model's evaluation episodes (`evaluation_episodes`), where the run asks
+    /// for them.
+    #[serde(default)]
+    pub evaluation: Option<EvaluationTally>,
+}
+
+/// A trial's evaluation episodes at a glance: a second, independent set of starts for the
+/// model its test episodes scored.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EvaluationTally {
+    pub episodes: usize,
+    /// How many of them are a success under the system's measure.
+    pub successes: usize,
+    /// The median of their scores.
+    pub score_median: f64,
 }
 
 /// Header of `trials.csv` for a system scored by `measure` with `links` link angles.
@@ -156,6 +171,9 @@ fn trials_csv_header(measure: &Measure, links: usize) -> String {
             "cost_agreement",
             "reward_rmse",
             "reward_r2",
+            "eval_episodes",
+            "eval_successes",
+            "eval_score_median",
         ]
         .map(String::from),
     );
@@ -225,6 +243,12 @@ pub(crate) fn trials_csv(records: &[TrialRecord], measure: &Measure, links: usiz
             }
             None => row.push_str(",,"),
         }
+        match &r.evaluation {
+            Some(e) => {
+                let _ = write!(row, ",{},{},{:.3}", e.episodes, e.successes, e.score_median);
+            }
+            None => row.push_str(",,,"),
+        }
         out.push_str(&row);
         out.push('\n');
     }
@@ -246,6 +270,9 @@ pub struct TrialSummary {
     pub success: bool,
     pub train_seconds: f64,
     pub control_ms_median: f64,
+    /// The trial's evaluation episodes, where the run asked for them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub evaluation: Option<EvaluationTally>,
 }
 
 /// `summary.json`: the run at a glance.
@@ -307,6 +334,7 @@ impl Summary {
                     success: r.success,
                     train_seconds: r.train_seconds,
                     control_ms_median: r.control_ms_median,
+                    evaluation: r.evaluation,
                 })
                 .collect(),
             first_success_trial: first.map(|r| r.trial),

@@ -73,6 +73,13 @@ pub struct LearnConfig {
     /// which always start at rest; more for systems with random starts).
     #[serde(default = "one")]
     pub test_episodes: usize,
+    /// Greedy episodes per trial from a second set of starts, independent of the test
+    /// episodes' (their own streams), each scored alone and none learned from
+    /// ([`crate::learn::evaluate_model`]): how much of a trial's success or miss is its test
+    /// episode's luck, as `trials.csv`'s `eval_*` columns (0: none; not experience, so
+    /// `env_steps` leaves them out).
+    #[serde(default)]
+    pub evaluation_episodes: usize,
     /// Test-episode steps at the end whose mean error is the trial's score (§7: 10).
     pub score_steps: usize,
     /// Periods each random torque of the random trial is held for (1: a fresh draw every

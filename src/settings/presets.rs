@@ -126,6 +126,13 @@ impl LearnConfig {
             episode_steps: 100,
             test_steps: 100,
             test_episodes: 1,
+            // The cart-pole's bar is about staying solved, which one test episode a trial
+            // judges noisily: ten more from their own starts beside it (about 2 s a trial).
+            evaluation_episodes: if preset == Preset::CartpoleSwingup {
+                10
+            } else {
+                0
+            },
             score_steps: 10,
             // Under gravity, held random torques lift the rod near the target, and the target
             // frame in the PCA keeps its projection exact (design §8.3).
@@ -170,6 +177,7 @@ impl LearnConfig {
             episode_steps: 100,
             test_steps: 100,
             test_episodes: 1,
+            evaluation_episodes: 0,
             score_steps: 10,
             explore_hold: 5,
             pca_include_target: true,

@@ -25,6 +25,9 @@ pub struct StudyRow {
     pub final_score: Option<f64>,
     /// Successful trials after the first success, and how many trials came after it.
     pub stayed: (usize, usize),
+    /// The same judged on the evaluation episodes of those trials (a second set of starts):
+    /// how many succeed, of how many; (0, 0) where the runs have none.
+    pub stayed_evaluated: (usize, usize),
     pub wall_seconds: Option<f64>,
 }
 
@@ -40,8 +43,16 @@ impl StudyRow {
             env_steps_to_success: summary.and_then(|s| s.env_steps_to_success),
             final_score: summary.and_then(|s| s.final_score),
             stayed,
+            stayed_evaluated: summary.map_or((0, 0), stays_solved_evaluated),
             wall_seconds: summary.map(|s| s.wall_seconds),
         }
+    }
+
+    /// The fraction of the evaluation episodes of the trials after the first success that
+    /// succeed (none where the runs have no evaluation episodes).
+    pub(crate) fn stays_solved_evaluated(&self) -> Option<f64> {
+        let (kept, episodes) = self.stayed_evaluated;
+        (episodes > 0).then(|| kept as f64 / episodes as f64)
     }
 
     /// The fraction of trials after the first success that succeed too.
@@ -58,6 +69,20 @@ fn stays_solved(summary: &Summary) -> (usize, usize) {
     };
     let after: Vec<_> = summary.trials.iter().filter(|t| t.trial > first).collect();
     (after.iter().filter(|t| t.success).count(), after.len())
+}
+
+/// Of the evaluation episodes of the trials after a run's first success: how many succeed,
+/// and how many there are.
+fn stays_solved_evaluated(summary: &Summary) -> (usize, usize) {
+    let Some(first) = summary.first_success_trial else {
+        return (0, 0);
+    };
+    summary
+        .trials
+        .iter()
+        .filter(|t| t.trial > first)
+        .filter_map(|t| t.evaluation)
+        .fold((0, 0), |(k, n), e| (k + e.successes, n + e.episodes))
 }
 
 /// What the report found: every row, and the runs that have not finished.
@@ -160,7 +185,7 @@ fn title(study: &Study) -> String {
 
 /// The header of `study.csv`.
 pub(crate) const STUDY_CSV_HEADER: &str = "setting,seed,trials_done,first_success_trial,\
-frames_to_success,env_steps_to_success,final_score,stays_solved,wall_seconds";
+frames_to_success,env_steps_to_success,final_score,stays_solved,stays_solved_evaluated,wall_seconds";
 
 /// `study.csv`: one row per setting × seed; empty cells where a run has no such number.
 pub(crate) fn study_csv(rows: &[StudyRow]) -> String {
@@ -169,7 +194,7 @@ pub(crate) fn study_csv(rows: &[StudyRow]) -> String {
     for r in rows {
         let _ = writeln!(
             csv,
-            "{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{}",
             csv_field(&r.setting),
             r.seed,
             r.trials_done,
@@ -178,6 +203,7 @@ pub(crate) fn study_csv(rows: &[StudyRow]) -> String {
             opt(r.env_steps_to_success.map(|v| v.to_string())),
             opt(r.final_score.map(|v| format!("{v}"))),
             opt(r.stays_solved().map(|v| format!("{v}"))),
+            opt(r.stays_solved_evaluated().map(|v| format!("{v}"))),
             opt(r.wall_seconds.map(|v| format!("{v:.1}"))),
         );
     }
@@ -331,7 +357,10 @@ fn summary_markdown(
         let (kept, after) = started
             .iter()
             .fold((0, 0), |(k, a), r| (k + r.stayed.0, a + r.stayed.1));
-        let stays = if after == 0 {
+        let (kept_evaluated, evaluated) = started.iter().fold((0, 0), |(k, a), r| {
+            (k + r.stayed_evaluated.0, a + r.stayed_evaluated.1)
+        });
+        let mut stays = if after == 0 {
             "–".to_string()
         } else {
             format!(
@@ -339,6 +368,13 @@ fn summary_markdown(
                 100.0 * kept as f64 / after as f64
             )
         };
+        if evaluated > 0 {
+            let _ = write!(
+                stays,
+                "; of their evaluation episodes {kept_evaluated} of {evaluated} ({:.0} %)",
+                100.0 * kept_evaluated as f64 / evaluated as f64
+            );
+        }
         let own = &setting.overrides[study.file.set.len()..];
         // A grid's settings are named by their overrides already.
         let name = if own.is_empty() || own.join(",").replace('"', "") == setting.name {

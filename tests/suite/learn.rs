@@ -966,3 +966,108 @@ fn a_system_without_a_goal_frame_is_learned_from_its_reward_or_refused() {
     );
     assert!(!written, "nothing written before the refusal");
 }
+
+/// A preset scored by a final cost reports it, negated, as its reward (the cart-pole's tip
+/// distance), so the reward may steer it; an arm's steps report none, so asking for the reward
+/// there is refused before anything runs.
+#[test]
+fn a_final_cost_is_a_reward_to_steer_by_and_an_angle_error_is_not() {
+    let check = |preset: p2t::env::Preset| {
+        let overrides = vec!["nmpc.cost=goal+reward".to_string()];
+        let config = assemble(&Request {
+            overrides: &overrides,
+            ..Request::new(SystemSource::Preset(preset))
+        })
+        .unwrap();
+        let env = p2t::env::make(&config.system).unwrap();
+        p2t::learn::check_what_steers(&config, env.as_ref())
+    };
+    check(p2t::env::Preset::CartpoleSwingup).expect("the cart-pole reports its reward");
+    let err = check(p2t::env::Preset::Pendulum).unwrap_err().to_string();
+    assert!(err.contains("needs the reward"), "{err}");
+}
+
+/// Evaluation episodes are a second set of starts that nothing learns from: a run that asks
+/// for them trains, tests and saves exactly what one without them does (its experience
+/// counts none of them), tallies them per trial, and `p2t evaluate` on the finished run
+/// replays its last trial's set to the same tally.
+#[test]
+fn evaluation_episodes_change_nothing_learned_and_p2t_evaluate_replays_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let plain = dir.path().join("plain");
+    let evaluated = dir.path().join("evaluated");
+    assert_success(&learn(&plain, &[]));
+    assert_success(&learn(&evaluated, &["--set", "evaluation_episodes=3"]));
+    let columns = |run: &Path| -> Vec<Vec<String>> {
+        let text = read(&run.join("trials.csv"));
+        let rows = result_columns(&text);
+        let width = rows[0].len();
+        rows.into_iter().map(|r| r[..width - 3].to_vec()).collect()
+    };
+    assert_eq!(
+        columns(&plain),
+        columns(&evaluated),
+        "the same run either way"
+    );
+    assert_same_files(
+        &plain,
+        &evaluated,
+        &[
+            "checkpoints/trial-3/weights.safetensors",
+            "checkpoints/trial-3/model.json",
+            "dataset/frames.npy",
+            "dataset/controls.npy",
+        ],
+    );
+
+    let text = read(&evaluated.join("trials.csv"));
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let at = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let last: Vec<&str> = text.lines().last().unwrap().split(',').collect();
+    assert_eq!(last[at("eval_episodes")], "3");
+    let successes: usize = last[at("eval_successes")].parse().unwrap();
+    assert!(successes <= 3);
+    let median: f64 = last[at("eval_score_median")].parse().unwrap();
+    let plain_text = read(&plain.join("trials.csv"));
+    let plain_last: Vec<&str> = plain_text.lines().last().unwrap().split(',').collect();
+    assert_eq!(
+        plain_last[at("eval_episodes")],
+        "",
+        "none asked for, none run"
+    );
+
+    let csv = dir.path().join("evaluation.csv");
+    let replay = p2t()
+        .args(["evaluate", "--episodes", "3", "--run"])
+        .arg(&evaluated)
+        .arg("--out")
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert_success(&replay);
+    let stdout = String::from_utf8_lossy(&replay.stdout);
+    assert!(
+        stdout.contains(&format!("{successes} of 3 evaluation episodes succeed")),
+        "{stdout}"
+    );
+    let scores: Vec<f64> = read(&csv)
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(2).unwrap().parse().unwrap())
+        .collect();
+    let mut sorted = scores.clone();
+    sorted.sort_by(f64::total_cmp);
+    assert!(
+        (sorted[1] - median).abs() < 1e-3,
+        "the run's median {median}, the replay's {scores:?}"
+    );
+
+    let not_a_run = one_line_error(
+        p2t()
+            .args(["evaluate", "--run"])
+            .arg(evaluated.join("checkpoints/trial-3"))
+            .output()
+            .unwrap(),
+    );
+    assert!(not_a_run.contains("not a checkpoint"), "{not_a_run}");
+}
