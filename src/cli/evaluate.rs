@@ -18,6 +18,11 @@ pub struct Args {
     /// from): what the run's `evaluation_episodes` would have recorded for its last trial.
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..=10_000))]
     pub episodes: u32,
+    /// Override one NMPC setting for the evaluation, e.g. `--set nmpc.multi_start=true` (the
+    /// keys of a run's config.toml, `nmpc.*`; repeatable): the same model and starts under
+    /// another plan, which separates the planner from the model.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
     /// Write one row per episode (`trial,episode,score,success`) here; default
     /// RUN/evaluation-trial-K.csv.
     #[arg(long)]
@@ -26,7 +31,7 @@ pub struct Args {
 
 pub fn run(args: Args) -> Result<()> {
     let source = ModelSource::find(&args.run).context("--run")?;
-    let Some(config) = source.run_config else {
+    let Some(mut config) = source.run_config else {
         bail!(
             "--run {}: a run folder of `p2t learn` (it holds config.toml), not a checkpoint: \
              the evaluation draws its starts from the run's seed",
@@ -38,6 +43,7 @@ pub fn run(args: Args) -> Result<()> {
     let Some(last) = summary.trials.last() else {
         bail!("{}: no controlled trial completed yet", args.run.display());
     };
+    config.nmpc = config.nmpc.with_overrides(&args.set)?;
     let (_, ddm) = super::load_model(&args.run, "--run")?;
     let mut env = p2t::env::make(&config.system).with_context(|| {
         format!(
@@ -70,9 +76,14 @@ pub fn run(args: Args) -> Result<()> {
     let measure = &config.system.measure;
     let t = tally(&evaluated);
     let verdict = if last.success { "a success" } else { "a miss" };
+    let planned = if args.set.is_empty() {
+        String::new()
+    } else {
+        format!(" under {}", args.set.join(", "))
+    };
     println!(
         "{}, seed {}, trial {}: its test episode scored {} {:.3} ({verdict}); {} of {} \
-         evaluation episodes succeed, median {} {:.3} (rows in {})",
+         evaluation episodes{planned} succeed, median {} {:.3} (rows in {})",
         config.system,
         config.seed,
         last.trial,

@@ -1070,4 +1070,12 @@ fn evaluation_episodes_change_nothing_learned_and_p2t_evaluate_replays_them() {
             .unwrap(),
     );
     assert!(not_a_run.contains("not a checkpoint"), "{not_a_run}");
+    let unknown_key = one_line_error(
+        p2t()
+            .args(["evaluate", "--set", "nmpc.horizn=3", "--run"])
+            .arg(&evaluated)
+            .output()
+            .unwrap(),
+    );
+    assert!(unknown_key.contains("horizn"), "{unknown_key}");
 }
