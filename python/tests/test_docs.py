@@ -4,6 +4,7 @@ changed on one page and not on the other fails here."""
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 
@@ -123,6 +124,28 @@ def test_a_table_typed_over_is_written_back_from_its_runs():
         assert "unknown table kind 'no-such-kind'" in str(err)
     else:
         raise AssertionError("an unknown kind was written")
+
+
+def test_stays_judges_the_trials_after_a_first_success_on_both_sets_of_starts(tmp_path: Path):
+    tables = _results_tables()
+    tables.ROOT = tmp_path
+
+    def trial(k: int, success: bool, evaluated: int | None = None) -> dict:
+        record = {"trial": k, "score": 0.0, "success": success, "frames": 505 * k}
+        if evaluated is not None:
+            record["evaluation"] = {"episodes": 10, "successes": evaluated, "score_median": 0.0}
+        return record
+
+    runs = {1: [trial(1, False, 0), trial(2, True, 9), trial(3, False, 7), trial(4, True, 10)],
+            2: [trial(1, False), trial(2, False)]}
+    for seed, trials in runs.items():
+        folder = tmp_path / "runs" / f"seed-{seed}"
+        folder.mkdir(parents=True)
+        (folder / "summary.json").write_text(json.dumps({"seed": seed, "trials": trials}))
+    table = tables.stays(["runs"])
+    assert "| 1 | trial 2 | 1 of 2 | 17 of 20 |" in table, table
+    assert "| 2 | – | – | – |" in table, table
+    assert "| all | | 1 of 2 (50 %) | 17 of 20 (85 %) |" in table, table
 
 
 def _docs_commands():
