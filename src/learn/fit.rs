@@ -3,11 +3,13 @@
 
 use std::time::Instant;
 
+use super::blur_choice::choose_blur;
 use super::observer::{tell, Event, Observer};
 use super::record::TrialTimes;
 use super::streams::{stream_rng, Stream};
 use crate::data::Dataset;
 use crate::ddm::{fit_reward_head, train_fresh, training_data, Ddm, TrainReport};
+use crate::env::SystemSpec;
 use crate::pca::Pca;
 use crate::settings::LearnConfig;
 use crate::Result;
@@ -31,17 +33,33 @@ pub(crate) fn fit_model(
         Some(target) if config.pca_include_target => target,
         _ => &[],
     };
+    // The view the reward prefers, where the run asks for a choice; else the camera's own.
+    let system = match choose_blur(config, data, target) {
+        Some(choice) => {
+            tell(
+                observer,
+                Event::Note {
+                    message: &choice.describe(),
+                },
+            )?;
+            SystemSpec {
+                frame_blur: choice.blur,
+                ..config.system.clone()
+            }
+        }
+        None => config.system.clone(),
+    };
     let pca = Pca::fit_blurred(
         data.frames(),
         extra,
         d,
         config.ddm.pca_dim,
-        config.system.frame_blur,
+        system.frame_blur,
     )?;
     let pca_seconds = started.elapsed().as_secs_f64();
     let trained = Instant::now();
     let mut rng = stream_rng(config.seed, Stream::Init, trial, 0);
-    let mut ddm = Ddm::new(&config.ddm, pca, &config.system, &mut rng)?;
+    let mut ddm = Ddm::new(&config.ddm, pca, &system, &mut rng)?;
     let mut rng = stream_rng(config.seed, Stream::Train, trial, 0);
     let alpha = config.train.alpha as f64;
     let report = train_fresh(&mut ddm, data, &config.train, &mut rng, |progress| {

@@ -11,6 +11,7 @@
 //! run killed at any moment resumes after its last completed trial and ends with the same
 //! numbers as an uninterrupted one (every random stream derives from the seed and the trial).
 
+mod blur_choice;
 mod cost_agreement;
 mod episode;
 mod evaluate;

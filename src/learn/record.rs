@@ -71,6 +71,7 @@ pub(crate) fn trial_record(
         model_choice,
         reward_fit: ddm.reward().map(|head| *head.fit()),
         evaluation: None,
+        frame_blur: ddm.pca().blur(),
     }
 }
 

@@ -117,6 +117,10 @@ pub struct TrialRecord {
     /// for them.
     #[serde(default)]
     pub evaluation: Option<EvaluationTally>,
+    /// Pixels by which the tested model's PCA blurs the frames: the system's `frame_blur`, or
+    /// the blur a trial chose among `blur_candidates` (absent from runs written before it).
+    #[serde(default)]
+    pub frame_blur: f32,
 }
 
 /// A trial's evaluation episodes at a glance: a second, independent set of starts for the
@@ -174,6 +178,7 @@ fn trials_csv_header(measure: &Measure, links: usize) -> String {
             "eval_episodes",
             "eval_successes",
             "eval_score_median",
+            "frame_blur",
         ]
         .map(String::from),
     );
@@ -249,6 +254,7 @@ pub(crate) fn trials_csv(records: &[TrialRecord], measure: &Measure, links: usiz
             }
             None => row.push_str(",,,"),
         }
+        let _ = write!(row, ",{}", r.frame_blur);
         out.push_str(&row);
         out.push('\n');
     }

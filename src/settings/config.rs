@@ -89,6 +89,12 @@ pub struct LearnConfig {
     pub explore_hold: usize,
     /// Add the target frame to the frames PCA is fitted on, so that its projection is exact.
     pub pca_include_target: bool,
+    /// Blurs (pixels, 0 for none) among which each trial chooses what its PCA sees, by how
+    /// well each view's distance to the goal frame agrees with the reward over the data so far
+    /// (design §4; `trials.csv`'s `frame_blur`). Empty: the system's `frame_blur`, as for a
+    /// system with no goal frame or no reward.
+    #[serde(default)]
+    pub blur_candidates: Vec<f32>,
     /// Which model each trial uses (design §7): `retrained` (the paper), `better-prediction`
     /// (the previous trial's model where it predicts the newest episodes better) or
     /// `better-episodes` (the previous model where its data episodes ended nearer the target
@@ -133,6 +139,15 @@ impl LearnConfig {
             if v == 0 {
                 return Err(Error::invalid(format!("{name} must be at least 1, got 0")));
             }
+        }
+        if let Some(bad) = self
+            .blur_candidates
+            .iter()
+            .find(|b| !(b.is_finite() && **b >= 0.0))
+        {
+            return Err(Error::invalid(format!(
+                "blur_candidates are blurs of 0 or more pixels, got {bad}"
+            )));
         }
         if self.score_steps > self.test_steps {
             return Err(Error::invalid(format!(

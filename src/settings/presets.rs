@@ -138,6 +138,7 @@ impl LearnConfig {
             // frame in the PCA keeps its projection exact (design §8.3).
             explore_hold: if under_gravity { 5 } else { 1 },
             pca_include_target: under_gravity,
+            blur_candidates: Vec::new(),
             // `studies/swingup_model_choice.toml`.
             model_choice: if preset == Preset::PendulumSwingup {
                 ModelChoiceRule::BetterPrediction
@@ -181,6 +182,7 @@ impl LearnConfig {
             score_steps: 10,
             explore_hold: 5,
             pca_include_target: true,
+            blur_candidates: Vec::new(),
             model_choice: ModelChoiceRule::BetterEpisodes,
             refit_steps: 0,
             system,

@@ -803,6 +803,47 @@ fn a_systems_own_camera_blur_is_what_its_model_sees() {
     assert_eq!(saved, config);
 }
 
+/// With `blur_candidates`, each trial's PCA sees the blur the reward prefers: the chosen blur
+/// is the model's, and is recorded per trial; a negative candidate is refused.
+#[test]
+fn a_blur_chosen_by_the_reward_is_the_models_and_is_recorded_per_trial() {
+    use p2t::learn::{learn, Quiet};
+    use p2t::runs::RunFolder;
+    let mut rig = OwnPendulum::without_goal("rewarded-rig", true);
+    rig.goal = true;
+    let overrides = tiny_overrides(&["trials=2", "blur_candidates=[0.0, 1.5]"]);
+    let config = assemble(&Request {
+        overrides: &overrides,
+        ..Request::new(SystemSource::Own(rig.spec.clone()))
+    })
+    .unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let folder = RunFolder::create(dir.path()).unwrap();
+    learn(&config, &folder, &mut rig, &mut Quiet).unwrap();
+    let text = read(&dir.path().join("trials.csv"));
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let at = header.iter().position(|h| *h == "frame_blur").unwrap();
+    for (trial, row) in text.lines().skip(1).enumerate() {
+        let blur: f32 = row.split(',').nth(at).unwrap().parse().unwrap();
+        assert!(blur == 0.0 || blur == 1.5, "{row}");
+        let model =
+            p2t::ddm::Ddm::load(&dir.path().join(format!("checkpoints/trial-{}", trial + 1)));
+        if let Ok(model) = model {
+            assert_eq!(model.pca().blur(), blur, "the model sees the blur recorded");
+            assert_eq!(model.system().frame_blur, blur);
+        }
+    }
+
+    let bad = tiny_overrides(&["blur_candidates=[-1.0]"]);
+    let err = assemble(&Request {
+        overrides: &bad,
+        ..Request::new(SystemSource::Own(rig.spec.clone()))
+    })
+    .and_then(|c| c.validate().map(|_| c))
+    .unwrap_err();
+    assert!(err.to_string().contains("blur_candidates"), "{err}");
+}
+
 #[test]
 fn an_episode_the_system_ends_stops_there_and_the_trial_spends_its_budget_in_more() {
     use p2t::learn::{learn, Quiet};
