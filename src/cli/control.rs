@@ -220,15 +220,26 @@ fn true_dynamics_learned_cost(args: &Args) -> Result<(String, NmpcConfig, Outcom
 fn learned(args: &Args, model: &Path) -> Result<(String, NmpcConfig, Outcome)> {
     let (source, ddm) = super::load_model(model, "--model")?;
     // Without a run's own settings, the preset's learner settings (the library's for a
-    // system made outside p2t).
+    // system made outside p2t), on the goal frame alone for a model with no reward head
+    // (`p2t train`'s): the cart-pole's learner plans on its reward too.
+    let for_this_model = |nmpc: NmpcConfig| match ddm.reward() {
+        Some(_) => nmpc,
+        None => NmpcConfig {
+            cost: p2t::control::CostTerms::Goal,
+            ..nmpc
+        },
+    };
     let preset_nmpc = |spec: &p2t::env::SystemSpec| match spec.preset_parts() {
-        Ok((preset, _)) => p2t::settings::preset_nmpc(preset),
+        Ok((preset, _)) => for_this_model(p2t::settings::preset_nmpc(preset)),
         Err(_) => NmpcConfig::default(),
     };
     let (mut env, base_nmpc) = match (&args.env, &source.run_config) {
         (Some(name), _) => {
             let (preset, config) = super::env_config(name)?;
-            (make_env(&config)?, p2t::settings::preset_nmpc(preset))
+            (
+                make_env(&config)?,
+                for_this_model(p2t::settings::preset_nmpc(preset)),
+            )
         }
         (None, Some(run)) => (p2t::env::make(&run.system)?, run.nmpc.clone()),
         (None, None) => (p2t::env::make(ddm.system())?, preset_nmpc(ddm.system())),

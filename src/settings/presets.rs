@@ -45,9 +45,13 @@ pub fn preset_nmpc(preset: Preset) -> NmpcConfig {
         // A plan as long as the model's training rollout (5 periods, 0.5 s): planned on for
         // 12, the learned models' errors compound and no seed of 1-10 holds the pole; at 5
         // the first successes come (docs/results.md, "The cart-pole swing-up"). The true
-        // dynamics need 12 ([`oracle_nmpc`]).
+        // dynamics need 12 ([`oracle_nmpc`]). The learned reward (minus the tip's distance)
+        // beside the goal frame: at 5 periods the goal frame's distance alone can hold the
+        // pole hanging, a plan that never leaves the bottom; with the reward the same
+        // tuning-seed models end within 0.1 m from 39 of 50 starts against 16 of 50.
         Preset::CartpoleSwingup => NmpcConfig {
             horizon: 5,
+            cost: CostTerms::GoalAndReward,
             ..NmpcConfig::default()
         },
         Preset::DoublePendulum => NmpcConfig {
@@ -64,8 +68,10 @@ pub fn preset_nmpc(preset: Preset) -> NmpcConfig {
 /// learner plans 5 periods on its model, which is trained to be right over 5.
 pub fn oracle_nmpc(preset: Preset) -> NmpcConfig {
     match preset {
+        // The true dynamics' cost is the oracle's own; no learned reward is there to read.
         Preset::CartpoleSwingup => NmpcConfig {
             horizon: 12,
+            cost: CostTerms::Goal,
             ..preset_nmpc(preset)
         },
         _ => preset_nmpc(preset),

@@ -1039,11 +1039,23 @@ fn evaluation_episodes_change_nothing_learned_and_p2t_evaluate_replays_them() {
     let evaluated = dir.path().join("evaluated");
     assert_success(&learn(&plain, &[]));
     assert_success(&learn(&evaluated, &["--set", "evaluation_episodes=3"]));
+    // Every column but the timings and the evaluation's own.
     let columns = |run: &Path| -> Vec<Vec<String>> {
         let text = read(&run.join("trials.csv"));
-        let rows = result_columns(&text);
-        let width = rows[0].len();
-        rows.into_iter().map(|r| r[..width - 3].to_vec()).collect()
+        let names: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+        let kept = |h: &str| {
+            !h.starts_with("eval_") && !h.ends_with("_seconds") && h != "control_ms_median"
+        };
+        text.lines()
+            .skip(1)
+            .map(|row| {
+                row.split(',')
+                    .zip(&names)
+                    .filter(|(_, h)| kept(h))
+                    .map(|(v, _)| v.to_string())
+                    .collect()
+            })
+            .collect()
     };
     assert_eq!(
         columns(&plain),
