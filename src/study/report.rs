@@ -9,7 +9,7 @@ use super::spec::{Base, PlannedRun, Setting, Study};
 use crate::env::Measure;
 use crate::report::{write_study_figure, SettingBands};
 use crate::runs::read_summary;
-use crate::runs::{write_atomic, Aggregate, Summary};
+use crate::runs::{write_atomic, Aggregate, Summary, TrialSummary};
 use crate::Result;
 
 /// One run of the study as `study.csv` holds it.
@@ -51,36 +51,39 @@ impl StudyRow {
     /// The fraction of the evaluation episodes of the trials after the first success that
     /// succeed (none where the runs have no evaluation episodes).
     pub(crate) fn stays_solved_evaluated(&self) -> Option<f64> {
-        let (kept, episodes) = self.stayed_evaluated;
-        (episodes > 0).then(|| kept as f64 / episodes as f64)
+        fraction(self.stayed_evaluated)
     }
 
     /// The fraction of trials after the first success that succeed too.
     pub(crate) fn stays_solved(&self) -> Option<f64> {
-        let (kept, after) = self.stayed;
-        (after > 0).then(|| kept as f64 / after as f64)
+        fraction(self.stayed)
     }
+}
+
+/// `kept / of` of a `(kept, of)` count, none of nothing.
+fn fraction((kept, of): (usize, usize)) -> Option<f64> {
+    (of > 0).then(|| kept as f64 / of as f64)
+}
+
+/// The trials after a run's first success (none without one): what "stays solved" is
+/// judged on, by their test episodes and by their evaluation episodes.
+fn after_first_success(summary: &Summary) -> impl Iterator<Item = &TrialSummary> {
+    let first = summary.first_success_trial;
+    summary
+        .trials
+        .iter()
+        .filter(move |t| first.is_some_and(|f| t.trial > f))
 }
 
 /// Of the trials after a run's first success: how many succeed, and how many there are.
 fn stays_solved(summary: &Summary) -> (usize, usize) {
-    let Some(first) = summary.first_success_trial else {
-        return (0, 0);
-    };
-    let after: Vec<_> = summary.trials.iter().filter(|t| t.trial > first).collect();
-    (after.iter().filter(|t| t.success).count(), after.len())
+    after_first_success(summary).fold((0, 0), |(k, n), t| (k + usize::from(t.success), n + 1))
 }
 
 /// Of the evaluation episodes of the trials after a run's first success: how many succeed,
 /// and how many there are.
 fn stays_solved_evaluated(summary: &Summary) -> (usize, usize) {
-    let Some(first) = summary.first_success_trial else {
-        return (0, 0);
-    };
-    summary
-        .trials
-        .iter()
-        .filter(|t| t.trial > first)
+    after_first_success(summary)
         .filter_map(|t| t.evaluation)
         .fold((0, 0), |(k, n), e| (k + e.successes, n + e.episodes))
 }
