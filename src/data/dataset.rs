@@ -370,6 +370,12 @@ impl Dataset {
         &self.episode_starts
     }
 
+    /// The rows a step's reward led to: every row but the episode starts, whose reward no
+    /// step earned (the cost agreement and the blur choice rank these).
+    pub fn rewarded_rows(&self) -> impl Iterator<Item = usize> + '_ {
+        (0..self.len()).filter(|row| self.episode_starts.binary_search(row).is_err())
+    }
+
     /// The rows of each episode.
     pub fn episodes(&self) -> impl Iterator<Item = Range<usize>> + '_ {
         let ends = self

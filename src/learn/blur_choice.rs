@@ -94,10 +94,7 @@ pub(crate) fn choose_blur(
 /// The frames a period's reward led to (episode starts, which no step led to, left out), at
 /// most [`FRAMES_RANKED`] of them evenly spread.
 fn ranked_rows(data: &Dataset) -> Vec<usize> {
-    let starts = data.episode_starts();
-    let rows: Vec<usize> = (0..data.len())
-        .filter(|row| starts.binary_search(row).is_err())
-        .collect();
+    let rows: Vec<usize> = data.rewarded_rows().collect();
     let stride = rows.len().div_ceil(FRAMES_RANKED).max(1);
     rows.into_iter().step_by(stride).collect()
 }

@@ -37,12 +37,10 @@ pub fn cost_agreement(data: &Dataset, z: &[f32], z_ref: &[f32], measure: &Measur
             }
         }
         Measure::FinalCost { .. } | Measure::Return { .. } => {
-            let starts = data.episode_starts();
-            for (row, &reward) in data.rewards().iter().enumerate() {
-                if starts.binary_search(&row).is_err() {
-                    feature.push(distance(row));
-                    task.push(-reward);
-                }
+            let rewards = data.rewards();
+            for row in data.rewarded_rows() {
+                feature.push(distance(row));
+                task.push(-rewards[row]);
             }
         }
     }
