@@ -117,7 +117,7 @@ pub fn run(args: Args) -> Result<()> {
         ),
         ModelChoiceRule::BetterEpisodes => println!(
             "model choice  the previous trial's model where its episodes ended nearer the \
-             target (better-episodes)"
+             target, or scored better by the rewards the plan steers by (better-episodes)"
         ),
     }
     Ok(())

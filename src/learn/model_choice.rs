@@ -13,19 +13,21 @@
 //!   for the episodes of the model in use before. The worse of the two is not used for the
 //!   trial's test. The frames are compared as the PCA sees them: blurred by the system's
 //!   `frame_blur` where the camera needs it (a pole 1–2 pixels wide, whose raw distance to the goal frame
-//!   does not grow with the angle to it), raw otherwise.
+//!   does not grow with the angle to it), raw otherwise. Where the plan steers by the reward,
+//!   the episodes are judged by the system's measure on the rewards they reported instead.
 
 use std::ops::Range;
 
 use super::episode::greedy_controller;
 use super::observer::Observer;
 use super::schedule::Trial;
+use super::score::shortfall;
 use crate::data::{Dataset, Episode};
 use crate::ddm::Ddm;
-use crate::env::Env;
+use crate::env::{Env, Measure};
 use crate::pca::{GaussianBlur, Pca};
 use crate::runs::ModelChoice;
-use crate::settings::ModelChoiceRule;
+use crate::settings::{LearnConfig, ModelChoiceRule};
 use crate::Result;
 
 impl ModelChoiceRule {
@@ -138,6 +140,7 @@ impl ChooseModel for ByEpisodes {
         explorer.set_epsilon(config.nmpc.epsilon)?;
         let fresh = trial.explore(&retrained, &mut explorer, env, observer)?;
         let seen = FrameView::of(retrained.pca());
+        let judge = EpisodeJudge::for_plan(config, target, &retrained, &seen)?;
         let used_before = trial
             .state
             .records
@@ -148,9 +151,8 @@ impl ChooseModel for ByEpisodes {
             retrained,
             previous.map(|p| (p, used_before)),
             &fresh,
-            target.map(|t| seen.frame(t)).as_deref(),
+            &judge,
             config.score_steps,
-            &seen,
         );
         Ok(Chosen {
             ddm,
@@ -234,24 +236,67 @@ pub(crate) fn distance_to_target(
     mean(&distances)
 }
 
-/// How far `episodes` fell short of the task: the distance of their ends to `target` where
-/// the system gives a goal frame ([`distance_to_target`]), minus their mean return where it
-/// gives none, so that the environment's own signal judges them.
-fn episodes_error(
-    episodes: &[Episode],
-    target: Option<&[f32]>,
-    last: usize,
-    seen: &FrameView,
-) -> f64 {
-    match target {
-        Some(target) => distance_to_target(episodes, target, last, seen),
-        None => -mean(
-            &episodes
-                .iter()
-                .map(Episode::total_reward)
-                .collect::<Vec<_>>(),
-        ),
+/// What judges a model's episodes in `better-episodes`: the cost the plan steers by.
+pub(crate) enum EpisodeJudge<'a> {
+    /// Where the plan steers by the goal frame alone: how near the target, as `seen`, the
+    /// episodes' last frames came ([`distance_to_target`]).
+    Goal {
+        target: Vec<f32>,
+        seen: &'a FrameView,
+    },
+    /// Where the plan steers by the reward (alone or beside the goal frame), or the system
+    /// gives no goal frame: the system's measure on the rewards the episodes reported
+    /// ([`shortfall`]). A goal frame's distance would judge by a cost the plan does not
+    /// minimise alone: on dm_control's cart-pole it kept the previous model in 7 and 9 of 10
+    /// trials under `goal+reward` (docs/results.md, "Judged by the plan's cost").
+    Measure(&'a Measure),
+}
+
+impl<'a> EpisodeJudge<'a> {
+    /// The judge for `config`'s plan toward `target` with `ddm` (whose reward head the plan
+    /// may use), its frames seen as `seen`.
+    pub(crate) fn for_plan(
+        config: &'a LearnConfig,
+        target: Option<&[f32]>,
+        ddm: &Ddm,
+        seen: &'a FrameView,
+    ) -> Result<Self> {
+        let (_, steers_by_reward) = config
+            .nmpc
+            .cost
+            .resolve(target.is_some(), ddm.reward().is_some())?;
+        let measure = &config.system.measure;
+        Ok(match target {
+            Some(target) if !judges_by_rewards(true, steers_by_reward, measure) => {
+                EpisodeJudge::Goal {
+                    target: seen.frame(target),
+                    seen,
+                }
+            }
+            _ => EpisodeJudge::Measure(measure),
+        })
     }
+
+    /// How far `episodes` fell short of the task, averaged over them (lower is better);
+    /// `last` is the tail of frames or steps the goal distance and a final cost read.
+    pub(crate) fn error(&self, episodes: &[Episode], last: usize) -> f64 {
+        match self {
+            EpisodeJudge::Goal { target, seen } => distance_to_target(episodes, target, last, seen),
+            EpisodeJudge::Measure(measure) => mean(
+                &episodes
+                    .iter()
+                    .filter_map(|e| shortfall(e, measure, last))
+                    .collect::<Vec<_>>(),
+            ),
+        }
+    }
+}
+
+/// Whether episodes are judged by the measure on their rewards rather than by the goal
+/// frame's distance: where there is no goal frame, or where the plan steers by the reward and
+/// the measure is read from the rewards.
+fn judges_by_rewards(has_goal: bool, steers_by_reward: bool, measure: &Measure) -> bool {
+    !has_goal || (steers_by_reward && measure.reports_reward())
 }
 
 fn mean_squared(a: &[f32], b: &[f32]) -> f64 {
@@ -298,17 +343,16 @@ fn choose_by_prediction(
 }
 
 /// `better-episodes`: `retrained`, unless the model in use before it (`previous`, whose
-/// episodes' distance to the target the last trial recorded as `previous_error`) ended its
-/// episodes strictly nearer the target than `retrained` ended `fresh`.
+/// episodes' error the last trial recorded as `previous_error`) fell strictly less short of
+/// the task by `judge` than `retrained` did in `fresh`.
 fn choose_by_episodes(
     retrained: Ddm,
     previous: Option<(Ddm, Option<f64>)>,
     fresh: &[Episode],
-    target: Option<&[f32]>,
+    judge: &EpisodeJudge<'_>,
     last: usize,
-    seen: &FrameView,
 ) -> (Ddm, Option<ModelChoice>) {
-    let retrained_error = episodes_error(fresh, target, last, seen);
+    let retrained_error = judge.error(fresh, last);
     match previous {
         Some((previous, Some(previous_error))) => {
             pick(retrained, previous, retrained_error, previous_error)
@@ -358,6 +402,57 @@ mod tests {
             frames: frame,
             ..Episode::default()
         }
+    }
+
+    fn ended_with_costs(costs: &[f64]) -> Episode {
+        // Row 0's reward is the start's; a final cost's steps report it negated.
+        let rewards = std::iter::once(0.0)
+            .chain(costs.iter().map(|c| -c))
+            .collect();
+        Episode {
+            rewards,
+            ..Episode::default()
+        }
+    }
+
+    #[test]
+    fn the_rewards_judge_where_the_plan_steers_by_them_and_the_goal_frame_otherwise() {
+        let final_cost = Measure::FinalCost {
+            name: "distance_m".into(),
+            success_below: 0.1,
+        };
+        assert!(!judges_by_rewards(true, false, &final_cost));
+        assert!(judges_by_rewards(true, true, &final_cost));
+        assert!(judges_by_rewards(false, false, &final_cost));
+        assert!(
+            !judges_by_rewards(true, true, &Measure::AngleError),
+            "an angle error is read from the state, which the agent does not see"
+        );
+    }
+
+    #[test]
+    fn a_final_cost_judges_episodes_by_their_last_steps_and_a_return_by_all() {
+        let final_cost = Measure::FinalCost {
+            name: "distance_m".into(),
+            success_below: 0.1,
+        };
+        // Near the top at the end, after a long swing: lower than an episode that ends far.
+        let held = ended_with_costs(&[1.0, 1.0, 1.0, 0.1, 0.1]);
+        let lost = ended_with_costs(&[0.1, 0.1, 0.1, 1.0, 1.0]);
+        let judge = EpisodeJudge::Measure(&final_cost);
+        let held_error = judge.error(std::slice::from_ref(&held), 2);
+        assert!((held_error - 0.1).abs() < 1e-12, "{held_error}");
+        assert!(held_error < judge.error(std::slice::from_ref(&lost), 2));
+        let both = judge.error(&[held.clone(), lost.clone()], 2);
+        assert!(
+            (both - 0.55).abs() < 1e-12,
+            "the mean over episodes: {both}"
+        );
+        let by_return = EpisodeJudge::Measure(&Measure::Return { success_at: None });
+        assert!(
+            (by_return.error(std::slice::from_ref(&held), 2) - 3.2).abs() < 1e-12,
+            "minus the whole return"
+        );
     }
 
     #[test]

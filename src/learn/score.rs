@@ -89,6 +89,19 @@ fn score_one(
     }
 }
 
+/// How far `episode` fell short of the task by the system's measure, read from the rewards it
+/// reported alone (lower is better): a final cost as it is, a return negated; `None` for the
+/// angle error, which is read from the state and not from anything the agent observes.
+pub(crate) fn shortfall(episode: &Episode, measure: &Measure, score_steps: usize) -> Option<f64> {
+    match measure {
+        Measure::AngleError => None,
+        Measure::FinalCost { .. } => score_one(episode, measure, 0, score_steps)
+            .ok()
+            .map(|v| v[0]),
+        Measure::Return { .. } => Some(-episode.total_reward()),
+    }
+}
+
 /// Per link, the largest wrapped distance from "down" over rows of absolute angles, degrees.
 pub(crate) fn max_angles_deg(angles: &[f64], n_links: usize) -> Vec<f64> {
     if n_links == 0 {

@@ -12,7 +12,9 @@ use crate::nn::MatmulKernels;
 pub struct ModelChoice {
     /// The retrained model's error: the mean squared pixel error of its open-loop
     /// predictions (`better-prediction`), or its episodes' mean squared pixel distance to the
-    /// target frame over their last frames (`better-episodes`).
+    /// target frame over their last frames (`better-episodes`; where the plan steers by the
+    /// reward, the system's measure on their rewards, lower better: a final cost, or minus a
+    /// return).
     pub retrained_error: f64,
     /// The same for the previous model, where there is one.
     pub previous_error: Option<f64>,

@@ -98,7 +98,8 @@ pub struct LearnConfig {
     /// Which model each trial uses (design §7): `retrained` (the paper), `better-prediction`
     /// (the previous trial's model where it predicts the newest episodes better) or
     /// `better-episodes` (the previous model where its data episodes ended nearer the target
-    /// frame than the retrained model's): guards against a retrained model that is worse.
+    /// frame than the retrained model's, or scored better by the rewards where the plan
+    /// steers by them): guards against a retrained model that is worse.
     #[serde(default)]
     pub model_choice: ModelChoiceRule,
     /// Adam steps the model is trained on after each ε-greedy episode of a trial but its

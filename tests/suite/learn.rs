@@ -575,6 +575,45 @@ fn a_model_choice_compares_both_models_and_keeps_the_lower_error() {
 }
 
 #[test]
+fn where_the_plan_steers_by_the_reward_better_episodes_judges_by_the_final_cost() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    assert_success(&learn(
+        &out,
+        &[
+            "--env",
+            "cartpole-swingup",
+            "--set",
+            "model_choice=better-episodes",
+            "--set",
+            "nmpc.cost=goal+reward",
+            "--set",
+            "evaluation_episodes=0",
+        ],
+    ));
+    let data = p2t::data::Dataset::load(&out.join("dataset")).unwrap();
+    let episodes: Vec<_> = data.episodes().collect();
+    // The tip's mean distance over each episode's last 10 steps (its rewards, negated; row 0
+    // is the start's), averaged over a trial's 2 data episodes.
+    let final_cost = |rows: &std::ops::Range<usize>| {
+        let steps = &data.rewards()[rows.start + 1..rows.end];
+        -steps[steps.len() - 10..].iter().sum::<f64>() / 10.0
+    };
+    let rows = choice_columns(&out);
+    assert_eq!(rows.len(), 3);
+    for (trial, row) in rows.iter().enumerate() {
+        let own = &episodes[2 * (trial + 1)..2 * (trial + 2)];
+        let expected = own.iter().map(final_cost).sum::<f64>() / 2.0;
+        let recorded: f64 = row[0].parse().unwrap();
+        assert!(
+            (recorded - expected).abs() < 1e-5,
+            "trial {}: recorded {recorded}, the episodes' final cost {expected}",
+            trial + 1
+        );
+    }
+}
+
+#[test]
 fn a_killed_run_under_a_model_choice_resumes_to_the_same_numbers() {
     let dir = tempfile::tempdir().unwrap();
     let set = ["--set", "model_choice=better-episodes"];
