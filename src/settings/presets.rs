@@ -145,11 +145,13 @@ impl LearnConfig {
             explore_hold: if under_gravity { 5 } else { 1 },
             pca_include_target: under_gravity,
             blur_candidates: Vec::new(),
-            // `studies/swingup_model_choice.toml`.
-            model_choice: if preset == Preset::PendulumSwingup {
-                ModelChoiceRule::BetterPrediction
-            } else {
-                ModelChoiceRule::Retrained
+            // `studies/swingup_model_choice.toml`; for the cart-pole, whose retrained models
+            // lost the pole right after a first success,
+            // `studies/cartpole_choice_return.toml` (judged by the reward it plans on).
+            model_choice: match preset {
+                Preset::PendulumSwingup => ModelChoiceRule::BetterPrediction,
+                Preset::CartpoleSwingup => ModelChoiceRule::BetterEpisodes,
+                _ => ModelChoiceRule::Retrained,
             },
             refit_steps: 0,
             system: SystemSpec::preset(preset, &preset.env_config())
