@@ -106,6 +106,26 @@ def test_the_pages_tables_are_what_the_committed_runs_give():
             f"a table of {page} differs from what results/ gives: run python scripts/results-tables")
 
 
+def test_the_pages_figures_are_what_the_committed_runs_draw():
+    tables = _results_tables()
+    for page in tables.PAGES:
+        text = (ROOT / page).read_text()
+        assert tables.stale_figures(text, page, check=True) == [], (
+            f"a figure of {page} differs from what results/ draws: run python scripts/results-tables")
+
+
+def test_a_figure_drawn_over_is_drawn_back_from_its_runs(tmp_path: Path):
+    tables = _results_tables()
+    page = tmp_path / "page.md"
+    text = "<!-- figure curves results/pendulum -->\n![curves](curves.png)\n"
+    (tmp_path / "curves.png").write_bytes(b"not the figure")
+    assert tables.stale_figures(text, str(page), check=True) == [f"{page}: curves.png"]
+    assert (tmp_path / "curves.png").read_bytes() == b"not the figure", "--check writes nothing"
+    tables.stale_figures(text, str(page), check=False)
+    assert tables.stale_figures(text, str(page), check=True) == []
+    assert (tmp_path / "curves.png").read_bytes() == (ROOT / "docs" / "learning_curves.png").read_bytes()
+
+
 def test_a_table_typed_over_is_written_back_from_its_runs():
     tables = _results_tables()
     page = (ROOT / "docs" / "results.md").read_text()

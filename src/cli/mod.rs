@@ -3,6 +3,7 @@
 
 mod collect;
 mod control;
+mod curves;
 mod evaluate;
 mod fall;
 mod info;
@@ -67,6 +68,9 @@ pub enum Command {
     /// The model rung at the top: from a few degrees off upright, at rest and with no force,
     /// the true fall beside the model's prediction of it.
     Fall(fall::Args),
+    /// Draw the learning curves of finished runs from their summaries alone (`summary.json`,
+    /// as results/ keeps them): each seed's score per trial, the median and quartiles.
+    Curves(curves::Args),
 }
 
 /// Parses the command line and runs the chosen subcommand.
@@ -85,6 +89,7 @@ pub fn run() -> Result<()> {
         Command::Predict(args) => predict::run(args),
         Command::Latent(args) => latent::run(args),
         Command::Fall(args) => fall::run(args),
+        Command::Curves(args) => curves::run(args),
     }
 }
 

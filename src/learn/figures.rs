@@ -65,6 +65,26 @@ pub(crate) fn write_learning_curves(
     crate::report::write_learning_curves(path, &seeds, &band, &aggregate.measure, &title)
 }
 
+/// The learning curves of finished runs from their summaries alone (the small files a results
+/// folder keeps), as `learning_curves.png` draws them: a page's figure made from its data.
+/// Refuses no summaries, and summaries of different systems or measures, which one chart
+/// cannot share.
+pub fn write_curves_figure(path: &Path, summaries: &[Summary]) -> Result<()> {
+    let Some(first) = summaries.first() else {
+        return Err(crate::Error::invalid("no run's summary to draw"));
+    };
+    if let Some(other) = summaries
+        .iter()
+        .find(|s| s.system != first.system || s.measure != first.measure)
+    {
+        return Err(crate::Error::invalid(format!(
+            "one chart draws one system under one measure: {} (seed {}) and {} (seed {})",
+            first.system, first.seed, other.system, other.seed
+        )));
+    }
+    write_learning_curves(path, summaries, &Aggregate::from_summaries(summaries))
+}
+
 /// The multi-seed figure against environment steps (`returns.png` of a Gymnasium
 /// environment's seeds): one curve per seed, with dashed lines at the measure's success
 /// threshold and at each of `extra_lines`.

@@ -30,7 +30,7 @@ pub use episode::{
 };
 pub use evaluate::{evaluate_model, tally, Evaluated};
 pub(crate) use figures::write_run_figures;
-pub use figures::write_seeds_report;
+pub use figures::{write_curves_figure, write_seeds_report};
 pub use observer::{Event, Observer, Quiet};
 pub use score::{score_episodes, EpisodeScore};
 pub use streams::Stream;

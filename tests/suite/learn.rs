@@ -326,6 +326,42 @@ fn many_seeds_write_an_aggregate() {
         summary_results(&alone.join("summary.json")),
         summary_results(&out.join("seed-2/summary.json"))
     );
+    // The curves drawn from the summaries alone, as results/ keeps them, are the figure the
+    // run drew.
+    let only_summaries = dir.path().join("kept");
+    for seed in ["seed-1", "seed-2"] {
+        std::fs::create_dir_all(only_summaries.join(seed)).unwrap();
+        std::fs::copy(
+            out.join(seed).join("summary.json"),
+            only_summaries.join(seed).join("summary.json"),
+        )
+        .unwrap();
+    }
+    let drawn = dir.path().join("drawn.png");
+    assert_success(
+        &p2t()
+            .arg("curves")
+            .arg(&only_summaries)
+            .arg("--out")
+            .arg(&drawn)
+            .output()
+            .unwrap(),
+    );
+    assert_eq!(
+        std::fs::read(&drawn).unwrap(),
+        std::fs::read(out.join("learning_curves.png")).unwrap()
+    );
+    let empty = dir.path().join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let refused = p2t()
+        .arg("curves")
+        .arg(&empty)
+        .arg("--out")
+        .arg(&drawn)
+        .output()
+        .unwrap();
+    let err = one_line_error(refused);
+    assert!(err.contains("seed-N/summary.json"), "{err}");
 }
 
 #[test]
