@@ -119,6 +119,10 @@ pub fn run(args: Args) -> Result<()> {
             "model choice  the previous trial's model where its episodes ended nearer the \
              target, or scored better by the rewards the plan steers by (better-episodes)"
         ),
+        ModelChoiceRule::BetterGreedy => println!(
+            "model choice  the previous trial's model where its greedy data episode, from the \
+             start the retrained model's had, fell less short of the task (better-greedy)"
+        ),
     }
     Ok(())
 }

@@ -143,7 +143,6 @@ pub fn learn(
         };
 
         // ε-greedy NMPC trial, appended to the data.
-        let explored_first = chosen.explored.is_some();
         let mut refit_seconds = 0.0;
         let fresh = match chosen.explored {
             Some(fresh) => fresh,
@@ -160,12 +159,7 @@ pub fn learn(
         };
 
         // Episodes whose outcome chose the tested model are experience its score rests on.
-        let compared = chosen.choice.is_some_and(|c| c.previous_error.is_some());
-        let consulted: &[crate::data::Episode] = if explored_first && compared {
-            &fresh
-        } else {
-            &[]
-        };
+        let consulted = &fresh[..chosen.consulted.min(fresh.len())];
         let test = first(tests)?;
         let mut record = trial_record(
             number,

@@ -4,7 +4,7 @@
 //!
 //! A retrained model can be worse than the one it replaces (another fold of the feature
 //! circle, a predictor that drifts near the target), and a controller that held the target
-//! then loses it. Two rules compare the models:
+//! then loses it. Three rules compare the models:
 //! - `better-prediction`: both predict the newest episodes open loop over the controller's
 //!   horizon, decoded to pixels (each model through its own PCA). The retrained model has
 //!   trained on those episodes and the previous one has not, so this leans to the new model.
@@ -15,6 +15,12 @@
 //!   `frame_blur` where the camera needs it (a pole 1–2 pixels wide, whose raw distance to the goal frame
 //!   does not grow with the angle to it), raw otherwise. Where the plan steers by the reward,
 //!   the episodes are judged by the system's measure on the rewards they reported instead.
+//! - `better-greedy`: each model drives one of the trial's data episodes greedily (ε = 0),
+//!   both from the same start, judged as `better-episodes` judges; the better one drives the
+//!   rest, ε-greedy, and the test. The previous model is measured afresh every trial, on the
+//!   start the retrained one faced, where `better-episodes` compares with what it did when it
+//!   was new (kept for three trials, its evidence was three trials old), and ε's random torques,
+//!   which could drop a pole either model held, judge neither.
 
 use std::ops::Range;
 
@@ -37,6 +43,7 @@ impl ModelChoiceRule {
             ModelChoiceRule::Retrained => &UseRetrained,
             ModelChoiceRule::BetterPrediction => &ByPrediction,
             ModelChoiceRule::BetterEpisodes => &ByEpisodes,
+            ModelChoiceRule::BetterGreedy => &ByGreedy,
         }
     }
 }
@@ -51,11 +58,14 @@ pub(crate) struct Evidence<'a> {
     pub(crate) observer: &'a mut dyn Observer,
 }
 
-/// The model a trial uses, with the trial's ε-greedy episodes where the rule ran them already
-/// as its evidence, and what the comparison saw.
+/// The model a trial uses, with the trial's data episodes where the rule ran them already
+/// (the first `consulted` of them its evidence), and what the comparison saw.
 pub(crate) struct Chosen {
     pub(crate) ddm: Ddm,
     pub(crate) explored: Option<Vec<Episode>>,
+    /// How many of `explored`, from the first, the comparison read: experience the trial's
+    /// score rests on (0 where nothing was compared).
+    pub(crate) consulted: usize,
     pub(crate) choice: Option<ModelChoice>,
 }
 
@@ -86,6 +96,7 @@ impl ChooseModel for UseRetrained {
         Ok(Chosen {
             ddm: retrained,
             explored: None,
+            consulted: 0,
             choice: None,
         })
     }
@@ -112,6 +123,7 @@ impl ChooseModel for ByPrediction {
         Ok(Chosen {
             ddm,
             explored: None,
+            consulted: 0,
             choice,
         })
     }
@@ -154,9 +166,69 @@ impl ChooseModel for ByEpisodes {
             &judge,
             config.score_steps,
         );
+        let compared = choice.is_some_and(|c| c.previous_error.is_some());
+        Ok(Chosen {
+            ddm,
+            consulted: if compared { fresh.len() } else { 0 },
+            explored: Some(fresh),
+            choice,
+        })
+    }
+}
+
+/// `better-greedy`: one greedy data episode each from the trial's first start, then the
+/// better model's ε-greedy rest.
+struct ByGreedy;
+
+impl ChooseModel for ByGreedy {
+    fn choose(
+        &self,
+        retrained: Ddm,
+        previous: Option<Ddm>,
+        evidence: Evidence<'_>,
+    ) -> Result<Chosen> {
+        let Some(previous) = previous else {
+            return UseRetrained.choose(retrained, None, evidence);
+        };
+        let Evidence {
+            trial,
+            target,
+            env,
+            observer,
+            ..
+        } = evidence;
+        let config = trial.config;
+        let judged = vec![
+            trial.greedy_data_episode(
+                &retrained,
+                target,
+                (0, 0),
+                env,
+                observer,
+                "greedy, retrained",
+            )?,
+            trial.greedy_data_episode(
+                &previous,
+                target,
+                (1, 0),
+                env,
+                observer,
+                "greedy, previous",
+            )?,
+        ];
+        let seen = FrameView::of(retrained.pca());
+        let judge = EpisodeJudge::for_plan(config, target, &retrained, &seen)?;
+        let [retrained_error, previous_error] = [&judged[0], &judged[1]]
+            .map(|e| judge.error(std::slice::from_ref(e), config.score_steps));
+        let (ddm, choice) = pick(retrained, previous, retrained_error, previous_error);
+        let mut explorer = greedy_controller(&config.nmpc, &ddm, target.map(|t| ddm.encode(t)))?;
+        explorer.set_epsilon(config.nmpc.epsilon)?;
+        let consulted = judged.len();
+        let fresh = trial.explore_after(judged, &ddm, &mut explorer, env, observer)?;
         Ok(Chosen {
             ddm,
             explored: Some(fresh),
+            consulted,
             choice,
         })
     }

@@ -2,6 +2,7 @@
 //! what an uninterrupted one would: the random trial's, the greedy tests, and the ε-greedy
 //! data episodes (side by side on the cores where the system can be copied).
 
+use std::ops::Range;
 use std::time::Instant;
 
 use crate::control::NmpcController;
@@ -136,7 +137,23 @@ impl Trial<'_> {
         env: &mut dyn Env,
         observer: &mut dyn Observer,
     ) -> Result<Vec<Episode>> {
-        let width = rayon::current_num_threads().min(self.config.episodes_per_trial);
+        self.explore_after(Vec::new(), ddm, controller, env, observer)
+    }
+
+    /// The rest of the trial's data episodes after those in `done` (the first of them, run
+    /// already): ε-greedy under `controller` as in [`Trial::explore`], numbered on from
+    /// `done`, so that each draws from the streams its number gives.
+    pub(crate) fn explore_after(
+        &self,
+        done: Vec<Episode>,
+        ddm: &Ddm,
+        controller: &mut NmpcController,
+        env: &mut dyn Env,
+        observer: &mut dyn Observer,
+    ) -> Result<Vec<Episode>> {
+        let numbers =
+            done.len().min(self.config.episodes_per_trial)..self.config.episodes_per_trial;
+        let width = rayon::current_num_threads().min(numbers.len());
         let replicas = (width > 1)
             .then(|| {
                 (0..width)
@@ -144,10 +161,13 @@ impl Trial<'_> {
                     .collect::<Option<Vec<_>>>()
             })
             .flatten();
-        let mut fresh = match replicas {
-            Some(mut replicas) => self.side_by_side(ddm, controller, &mut replicas, observer)?,
-            None => self.in_turn(ddm, controller, env, observer)?,
-        };
+        let mut fresh = done;
+        fresh.extend(match replicas {
+            Some(mut replicas) => {
+                self.side_by_side(ddm, controller, numbers, &mut replicas, observer)?
+            }
+            None => self.in_turn(ddm, controller, numbers, env, observer)?,
+        });
         // Episodes the system ended early leave decisions of the trial's budget: more
         // episodes, each from its own streams, until it is spent.
         while let Some(left) = decisions_left(self.config, &fresh) {
@@ -171,15 +191,50 @@ impl Trial<'_> {
         steps: usize,
         on_step: impl FnMut(usize) -> Result<()>,
     ) -> Result<ControlledEpisode> {
+        self.episode_from(ddm, controller, env, (e, e), steps, on_step)
+    }
+
+    /// Data episode `e` of at most `steps` decisions, started as data episode `start` is
+    /// (`numbers = (e, start)`): two episodes of one start compare two controllers on it.
+    fn episode_from(
+        &self,
+        ddm: &Ddm,
+        controller: &mut NmpcController,
+        env: &mut dyn Env,
+        (e, start): (usize, usize),
+        steps: usize,
+        on_step: impl FnMut(usize) -> Result<()>,
+    ) -> Result<ControlledEpisode> {
         controlled_episode(
             env,
             ddm,
             controller,
             steps,
             &mut self.rng(Stream::Explore, e as u64),
-            &mut self.rng(Stream::Start, e as u64),
+            &mut self.rng(Stream::Start, start as u64),
             on_step,
         )
+    }
+
+    /// Data episode `e`, greedy (ε = 0) under `ddm` toward `target`, from the start of data
+    /// episode `start`: a model's evidence in `better-greedy` (design §7), which is data like
+    /// the trial's other episodes.
+    pub(crate) fn greedy_data_episode(
+        &self,
+        ddm: &Ddm,
+        target: Option<&[f32]>,
+        (e, start): (usize, usize),
+        env: &mut dyn Env,
+        observer: &mut dyn Observer,
+        label: &str,
+    ) -> Result<Episode> {
+        let mut controller =
+            greedy_controller(&self.config.nmpc, ddm, target.map(|t| ddm.encode(t)))?;
+        let steps = self.config.episode_steps;
+        let run = self.episode_from(ddm, &mut controller, env, (e, start), steps, |step| {
+            episode_progress(observer, label, step, steps)
+        })?;
+        Ok(run.episode)
     }
 
     /// The trial's ε-greedy episodes one after another, each planned with a copy of `ddm`
@@ -271,16 +326,18 @@ impl Trial<'_> {
         })
     }
 
-    /// The episodes one after another on `env`, progress told at every step.
+    /// The episodes numbered `numbers` one after another on `env`, progress told at every
+    /// step.
     fn in_turn(
         &self,
         ddm: &Ddm,
         controller: &mut NmpcController,
+        numbers: Range<usize>,
         env: &mut dyn Env,
         observer: &mut dyn Observer,
     ) -> Result<Vec<Episode>> {
         let steps = self.config.episode_steps;
-        (0..self.config.episodes_per_trial)
+        numbers
             .map(|e| {
                 let run_e = self.episode(ddm, controller, env, e, steps, |step| {
                     episode_progress(observer, "ε-greedy", step, steps)
@@ -290,19 +347,20 @@ impl Trial<'_> {
             .collect()
     }
 
-    /// The episodes in rounds of one per replica, run on the cores at once; progress is told
-    /// after each round, in steps of all the trial's episodes.
+    /// The episodes numbered `numbers` in rounds of one per replica, run on the cores at once;
+    /// progress is told after each round, in steps of all those episodes.
     fn side_by_side(
         &self,
         ddm: &Ddm,
         controller: &NmpcController,
+        numbers: Range<usize>,
         replicas: &mut [Box<dyn Env>],
         observer: &mut dyn Observer,
     ) -> Result<Vec<Episode>> {
         use rayon::prelude::*;
-        let (n, steps) = (self.config.episodes_per_trial, self.config.episode_steps);
+        let (n, steps) = (numbers.len(), self.config.episode_steps);
         let mut fresh = Vec::with_capacity(n);
-        let indices: Vec<usize> = (0..n).collect();
+        let indices: Vec<usize> = numbers.collect();
         for round in indices.chunks(replicas.len()) {
             let done: Vec<Result<ControlledEpisode>> = round
                 .par_iter()

@@ -14,7 +14,7 @@ pub struct ModelChoice {
     /// predictions (`better-prediction`), or its episodes' mean squared pixel distance to the
     /// target frame over their last frames (`better-episodes`; where the plan steers by the
     /// reward, the system's measure on their rewards, lower better: a final cost, or minus a
-    /// return).
+    /// return); the same for its one greedy data episode (`better-greedy`).
     pub retrained_error: f64,
     /// The same for the previous model, where there is one.
     pub previous_error: Option<f64>,
@@ -50,7 +50,8 @@ pub struct TrialRecord {
     pub trial: usize,
     /// Frames behind the trial's score: those its model was trained on, and those of the
     /// trial's own episodes whose outcome chose the model it was tested with (under
-    /// `better-episodes`, which runs them before the test). Evaluation episodes, which nothing
+    /// `better-episodes`, which runs them before the test, and `better-greedy`'s two judged
+    /// episodes). Evaluation episodes, which nothing
     /// learns from, do not count.
     pub frames: usize,
     /// Steps of the system's own clock behind those frames (each frame but an episode's first,

@@ -43,6 +43,29 @@ pub enum ModelChoiceRule {
     BetterPrediction,
     /// The previous model where its data episodes ended nearer the target frame.
     BetterEpisodes,
+    /// The previous model where, from the same start, its greedy data episode fell less
+    /// short of the task than the retrained model's.
+    BetterGreedy,
+}
+
+impl ModelChoiceRule {
+    /// The rule as a configuration names it.
+    pub fn name(self) -> &'static str {
+        match self {
+            ModelChoiceRule::Retrained => "retrained",
+            ModelChoiceRule::BetterPrediction => "better-prediction",
+            ModelChoiceRule::BetterEpisodes => "better-episodes",
+            ModelChoiceRule::BetterGreedy => "better-greedy",
+        }
+    }
+
+    /// Whether the rule runs (some of) the trial's data episodes to judge the models by.
+    pub fn runs_data_episodes(self) -> bool {
+        matches!(
+            self,
+            ModelChoiceRule::BetterEpisodes | ModelChoiceRule::BetterGreedy
+        )
+    }
 }
 
 fn one() -> usize {
@@ -99,7 +122,8 @@ pub struct LearnConfig {
     /// (the previous trial's model where it predicts the newest episodes better) or
     /// `better-episodes` (the previous model where its data episodes ended nearer the target
     /// frame than the retrained model's, or scored better by the rewards where the plan
-    /// steers by them): guards against a retrained model that is worse.
+    /// steers by them) or `better-greedy` (the same judgement on one greedy data episode of
+    /// each model from one start): guards against a retrained model that is worse.
     #[serde(default)]
     pub model_choice: ModelChoiceRule,
     /// Adam steps the model is trained on after each ε-greedy episode of a trial but its
@@ -156,12 +180,13 @@ impl LearnConfig {
                 self.score_steps, self.test_steps
             )));
         }
-        if self.refit_steps > 0 && self.model_choice == ModelChoiceRule::BetterEpisodes {
+        if self.refit_steps > 0 && self.model_choice.runs_data_episodes() {
             return Err(Error::invalid(format!(
                 "refit_steps ({}) needs model_choice = \"retrained\" or \"better-prediction\": \
-                 \"better-episodes\" judges the retrained model by its data episodes, which \
-                 refits would change",
-                self.refit_steps
+                 \"{}\" judges the models by data episodes it runs itself, which refits would \
+                 change",
+                self.refit_steps,
+                self.model_choice.name()
             )));
         }
         let section =

@@ -650,34 +650,115 @@ fn where_the_plan_steers_by_the_reward_better_episodes_judges_by_the_final_cost(
 }
 
 #[test]
+fn better_greedy_judges_each_model_by_a_greedy_data_episode_from_one_start() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    assert_success(&learn(
+        &out,
+        &[
+            "--env",
+            "cartpole-swingup",
+            "--set",
+            "model_choice=better-greedy",
+            "--set",
+            "episodes_per_trial=3",
+            "--set",
+            "evaluation_episodes=0",
+        ],
+    ));
+    let data = p2t::data::Dataset::load(&out.join("dataset")).unwrap();
+    let episodes: Vec<_> = data.episodes().collect();
+    assert_eq!(
+        episodes.len(),
+        3 * 4,
+        "3 data episodes a trial, the judged ones among them"
+    );
+    // The tip's mean distance over an episode's last 10 steps (its rewards, negated; row 0 is
+    // the start's): the plan steers by the reward, so the judge reads the final cost.
+    let final_cost = |rows: &std::ops::Range<usize>| {
+        let steps = &data.rewards()[rows.start + 1..rows.end];
+        -steps[steps.len() - 10..].iter().sum::<f64>() / 10.0
+    };
+    let csv = read(&out.join("trials.csv"));
+    let steps_column = csv
+        .lines()
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|h| h == "env_steps")
+        .unwrap();
+    let env_steps: Vec<usize> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(steps_column).unwrap().parse().unwrap())
+        .collect();
+    let rows = choice_columns(&out);
+    assert_eq!(rows.len(), 3);
+    assert_eq!(
+        rows[0],
+        ["", "", ""].map(String::from),
+        "trial 1 has no previous model"
+    );
+    for (k, row) in rows.iter().enumerate().skip(1) {
+        let (retrained, previous) = (&episodes[3 * (k + 1)], &episodes[3 * (k + 1) + 1]);
+        assert_eq!(
+            data.frame(retrained.start),
+            data.frame(previous.start),
+            "trial {}: both models start where the other did",
+            k + 1
+        );
+        let [r, p]: [f64; 2] = [0, 1].map(|i| row[i].parse().unwrap());
+        assert!(
+            (r - final_cost(retrained)).abs() < 1e-5,
+            "trial {}: {row:?}",
+            k + 1
+        );
+        assert!(
+            (p - final_cost(previous)).abs() < 1e-5,
+            "trial {}: {row:?}",
+            k + 1
+        );
+        assert_eq!(row[2], (p < r).to_string(), "{row:?}");
+        // Its score rests on the data it trained on and the two judged episodes (15
+        // decisions each), not on the third, which ran after the choice.
+        let trained_on: usize = episodes[..3 * (k + 1)].iter().map(|e| e.len() - 1).sum();
+        assert_eq!(env_steps[k], trained_on + 2 * 15, "trial {}", k + 1);
+    }
+}
+
+#[test]
 fn a_killed_run_under_a_model_choice_resumes_to_the_same_numbers() {
     let dir = tempfile::tempdir().unwrap();
-    let set = ["--set", "model_choice=better-episodes"];
-    let whole = dir.path().join("whole");
-    assert_success(&learn(&whole, &set));
-    let part = dir.path().join("part");
-    assert_success(
-        &p2t()
-            .args(["learn", "--trials", "2", "--seed", "5"])
-            .args(TINY)
-            .args(set)
-            .arg("--out")
-            .arg(&part)
-            .output()
-            .unwrap(),
-    );
-    assert_success(
-        &p2t()
-            .args(["learn", "--resume"])
-            .arg(&part)
-            .args(["--trials", "3"])
-            .output()
-            .unwrap(),
-    );
-    assert_eq!(
-        result_columns(&read(&whole.join("trials.csv"))),
-        result_columns(&read(&part.join("trials.csv")))
-    );
+    for rule in ["better-episodes", "better-greedy"] {
+        let choice = format!("model_choice={rule}");
+        let set = ["--set", &choice];
+        let whole = dir.path().join(format!("{rule}-whole"));
+        assert_success(&learn(&whole, &set));
+        let part = dir.path().join(format!("{rule}-part"));
+        assert_success(
+            &p2t()
+                .args(["learn", "--trials", "2", "--seed", "5"])
+                .args(TINY)
+                .args(set)
+                .arg("--out")
+                .arg(&part)
+                .output()
+                .unwrap(),
+        );
+        assert_success(
+            &p2t()
+                .args(["learn", "--resume"])
+                .arg(&part)
+                .args(["--trials", "3"])
+                .output()
+                .unwrap(),
+        );
+        assert_eq!(
+            result_columns(&read(&whole.join("trials.csv"))),
+            result_columns(&read(&part.join("trials.csv"))),
+            "{rule}"
+        );
+    }
 }
 
 /// A preset behind a wrapper that cannot be copied (`Env::replica` left at its default), like
