@@ -28,6 +28,7 @@ use super::episode::greedy_controller;
 use super::observer::Observer;
 use super::schedule::Trial;
 use super::score::shortfall;
+use crate::control::NmpcController;
 use crate::data::{Dataset, Episode};
 use crate::ddm::Ddm;
 use crate::env::{Env, Measure};
@@ -147,9 +148,7 @@ impl ChooseModel for ByEpisodes {
             ..
         } = evidence;
         let config = trial.config;
-        let z_ref = target.map(|t| retrained.encode(t));
-        let mut explorer = greedy_controller(&config.nmpc, &retrained, z_ref)?;
-        explorer.set_epsilon(config.nmpc.epsilon)?;
+        let mut explorer = exploring_controller(config, &retrained, target)?;
         let fresh = trial.explore(&retrained, &mut explorer, env, observer)?;
         let seen = FrameView::of(retrained.pca());
         let judge = EpisodeJudge::for_plan(config, target, &retrained, &seen)?;
@@ -221,8 +220,7 @@ impl ChooseModel for ByGreedy {
         let [retrained_error, previous_error] = [&judged[0], &judged[1]]
             .map(|e| judge.error(std::slice::from_ref(e), config.score_steps));
         let (ddm, choice) = pick(retrained, previous, retrained_error, previous_error);
-        let mut explorer = greedy_controller(&config.nmpc, &ddm, target.map(|t| ddm.encode(t)))?;
-        explorer.set_epsilon(config.nmpc.epsilon)?;
+        let mut explorer = exploring_controller(config, &ddm, target)?;
         let consulted = judged.len();
         let fresh = trial.explore_after(judged, &ddm, &mut explorer, env, observer)?;
         Ok(Chosen {
@@ -232,6 +230,17 @@ impl ChooseModel for ByGreedy {
             choice,
         })
     }
+}
+
+/// The ε-greedy controller of `config` on `ddm` toward `target`: a trial's data episodes'.
+fn exploring_controller(
+    config: &LearnConfig,
+    ddm: &Ddm,
+    target: Option<&[f32]>,
+) -> Result<NmpcController> {
+    let mut controller = greedy_controller(&config.nmpc, ddm, target.map(|t| ddm.encode(t)))?;
+    controller.set_epsilon(config.nmpc.epsilon)?;
+    Ok(controller)
 }
 
 /// The mean squared pixel error of `ddm`'s open-loop predictions, 1 to `horizon` periods

@@ -6,7 +6,7 @@ use crate::run_support::{
     assert_same_files, assert_success, json, one_line_error, read, result_columns,
 };
 use p2t::settings::{assemble, Request, SystemSource};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
@@ -610,31 +610,38 @@ fn a_model_choice_compares_both_models_and_keeps_the_lower_error() {
         .all(|r| r.iter().all(String::is_empty)));
 }
 
+/// A cart-pole run of the tiny budget under `rule`, planning on the reward beside the goal
+/// (the preset's cost), with `extra` settings: its folder and its dataset.
+fn cartpole_run_under(dir: &Path, rule: &str, extra: &[&str]) -> (PathBuf, p2t::data::Dataset) {
+    let out = dir.join("run");
+    let choice = format!("model_choice={rule}");
+    let mut args = vec!["--env", "cartpole-swingup", "--set", &choice];
+    args.extend([
+        "--set",
+        "nmpc.cost=goal+reward",
+        "--set",
+        "evaluation_episodes=0",
+    ]);
+    args.extend(extra);
+    assert_success(&learn(&out, &args));
+    let data = p2t::data::Dataset::load(&out.join("dataset")).unwrap();
+    (out, data)
+}
+
+/// The tip's mean distance over an episode's last 10 steps: its rewards negated (row 0 is
+/// the start's), the final cost a judge reads where the plan steers by the reward.
+fn final_cost(data: &p2t::data::Dataset, rows: &std::ops::Range<usize>) -> f64 {
+    let steps = &data.rewards()[rows.start + 1..rows.end];
+    -steps[steps.len() - 10..].iter().sum::<f64>() / 10.0
+}
+
 #[test]
 fn where_the_plan_steers_by_the_reward_better_episodes_judges_by_the_final_cost() {
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("run");
-    assert_success(&learn(
-        &out,
-        &[
-            "--env",
-            "cartpole-swingup",
-            "--set",
-            "model_choice=better-episodes",
-            "--set",
-            "nmpc.cost=goal+reward",
-            "--set",
-            "evaluation_episodes=0",
-        ],
-    ));
-    let data = p2t::data::Dataset::load(&out.join("dataset")).unwrap();
+    let (out, data) = cartpole_run_under(dir.path(), "better-episodes", &[]);
     let episodes: Vec<_> = data.episodes().collect();
-    // The tip's mean distance over each episode's last 10 steps (its rewards, negated; row 0
-    // is the start's), averaged over a trial's 2 data episodes.
-    let final_cost = |rows: &std::ops::Range<usize>| {
-        let steps = &data.rewards()[rows.start + 1..rows.end];
-        -steps[steps.len() - 10..].iter().sum::<f64>() / 10.0
-    };
+    // The final cost, averaged over a trial's 2 data episodes.
+    let final_cost = |rows| final_cost(&data, rows);
     let rows = choice_columns(&out);
     assert_eq!(rows.len(), 3);
     for (trial, row) in rows.iter().enumerate() {
@@ -652,33 +659,19 @@ fn where_the_plan_steers_by_the_reward_better_episodes_judges_by_the_final_cost(
 #[test]
 fn better_greedy_judges_each_model_by_a_greedy_data_episode_from_one_start() {
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("run");
-    assert_success(&learn(
-        &out,
-        &[
-            "--env",
-            "cartpole-swingup",
-            "--set",
-            "model_choice=better-greedy",
-            "--set",
-            "episodes_per_trial=3",
-            "--set",
-            "evaluation_episodes=0",
-        ],
-    ));
-    let data = p2t::data::Dataset::load(&out.join("dataset")).unwrap();
+    let (out, data) = cartpole_run_under(
+        dir.path(),
+        "better-greedy",
+        &["--set", "episodes_per_trial=3"],
+    );
     let episodes: Vec<_> = data.episodes().collect();
     assert_eq!(
         episodes.len(),
         3 * 4,
         "3 data episodes a trial, the judged ones among them"
     );
-    // The tip's mean distance over an episode's last 10 steps (its rewards, negated; row 0 is
-    // the start's): the plan steers by the reward, so the judge reads the final cost.
-    let final_cost = |rows: &std::ops::Range<usize>| {
-        let steps = &data.rewards()[rows.start + 1..rows.end];
-        -steps[steps.len() - 10..].iter().sum::<f64>() / 10.0
-    };
+    // The plan steers by the reward, so the judge reads the final cost.
+    let final_cost = |rows| final_cost(&data, rows);
     let csv = read(&out.join("trials.csv"));
     let steps_column = csv
         .lines()
