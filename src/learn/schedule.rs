@@ -140,9 +140,9 @@ impl Trial<'_> {
         self.explore_after(Vec::new(), ddm, controller, env, observer)
     }
 
-    /// The rest of the trial's data episodes after those in `done` (the first of them, run
-    /// already): ε-greedy under `controller` as in [`Trial::explore`], numbered on from
-    /// `done`, so that each draws from the streams its number gives.
+    /// The rest of the trial's data episodes after `done`, its first ones, which ran already:
+    /// ε-greedy under `controller` as in [`Trial::explore`], numbered on from `done`, so that
+    /// each draws from the streams its number gives.
     pub(crate) fn explore_after(
         &self,
         done: Vec<Episode>,
