@@ -150,8 +150,7 @@ impl ChooseModel for ByEpisodes {
         let config = trial.config;
         let mut explorer = exploring_controller(config, &retrained, target)?;
         let fresh = trial.explore(&retrained, &mut explorer, env, observer)?;
-        let seen = FrameView::of(retrained.pca());
-        let judge = EpisodeJudge::for_plan(config, target, &retrained, &seen)?;
+        let judge = EpisodeJudge::for_plan(config, target, &retrained)?;
         let used_before = trial
             .state
             .records
@@ -215,10 +214,9 @@ impl ChooseModel for ByGreedy {
                 "greedy, previous",
             )?,
         ];
-        let seen = FrameView::of(retrained.pca());
-        let judge = EpisodeJudge::for_plan(config, target, &retrained, &seen)?;
-        let [retrained_error, previous_error] = [&judged[0], &judged[1]]
-            .map(|e| judge.error(std::slice::from_ref(e), config.score_steps));
+        let judge = EpisodeJudge::for_plan(config, target, &retrained)?;
+        let retrained_error = judge.error(&judged[..1], config.score_steps);
+        let previous_error = judge.error(&judged[1..], config.score_steps);
         let (ddm, choice) = pick(retrained, previous, retrained_error, previous_error);
         let mut explorer = exploring_controller(config, &ddm, target)?;
         let consulted = judged.len();
@@ -321,10 +319,7 @@ pub(crate) fn distance_to_target(
 pub(crate) enum EpisodeJudge<'a> {
     /// Where the plan steers by the goal frame alone: how near the target, as `seen`, the
     /// episodes' last frames came ([`distance_to_target`]).
-    Goal {
-        target: Vec<f32>,
-        seen: &'a FrameView,
-    },
+    Goal { target: Vec<f32>, seen: FrameView },
     /// Where the plan steers by the reward (alone or beside the goal frame), or the system
     /// gives no goal frame: the system's measure on the rewards the episodes reported
     /// ([`shortfall`]). A goal frame's distance would judge by a cost the plan does not
@@ -335,12 +330,11 @@ pub(crate) enum EpisodeJudge<'a> {
 
 impl<'a> EpisodeJudge<'a> {
     /// The judge for `config`'s plan toward `target` with `ddm` (whose reward head the plan
-    /// may use), its frames seen as `seen`.
+    /// may use), its frames seen as `ddm`'s PCA sees them.
     pub(crate) fn for_plan(
         config: &'a LearnConfig,
         target: Option<&[f32]>,
         ddm: &Ddm,
-        seen: &'a FrameView,
     ) -> Result<Self> {
         let (_, steers_by_reward) = config
             .nmpc
@@ -349,6 +343,7 @@ impl<'a> EpisodeJudge<'a> {
         let measure = &config.system.measure;
         Ok(match target {
             Some(target) if !judges_by_rewards(true, steers_by_reward, measure) => {
+                let seen = FrameView::of(ddm.pca());
                 EpisodeJudge::Goal {
                     target: seen.frame(target),
                     seen,
