@@ -238,20 +238,14 @@ fn closed_loop(c: &mut Criterion) {
     for (preset, max_steps) in [(Preset::Pendulum, 10_000), (Preset::DoublePendulum, 3_000)] {
         let (ddm, mut env) = trained_model(preset, 10, max_steps);
         let target = env.target_frame().expect("a preset has a goal frame");
-        let z_ref = ddm.encode(&target);
         for max_iter in [NmpcConfig::default().max_iter, 100] {
             let config = NmpcConfig {
                 epsilon: 0.0,
                 max_iter,
                 ..NmpcConfig::default()
             };
-            let mut controller = NmpcController::from_predictor(
-                ddm.predictor(),
-                ddm.u_max(),
-                z_ref.clone(),
-                &config,
-            )
-            .expect("controller");
+            let mut controller =
+                NmpcController::from_ddm(&ddm, Some(&target), &config).expect("controller");
             let mut rng = ChaCha8Rng::seed_from_u64(0);
             let episode = controlled_episode(
                 env.as_mut(),

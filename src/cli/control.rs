@@ -250,7 +250,7 @@ fn learned(args: &Args, model: &Path) -> Result<(String, NmpcConfig, Outcome)> {
     check_model_fits(&ddm, env.as_ref())?;
     let nmpc = nmpc_config(&base_nmpc, &args.set)?;
     let goal = p2t::env::required_target_frame(env.as_ref())?;
-    let mut controller = greedy_controller(&nmpc, &ddm, Some(ddm.encode(&goal)))?;
+    let mut controller = greedy_controller(&nmpc, &ddm, Some(&goal))?;
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
     let mut start = Stream::TestStart.rng(args.seed, 0, 0);
     let steps = args.steps as usize;

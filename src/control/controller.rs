@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 use rand::Rng;
 
 use super::{
-    minimize_bounded, LatentModel, MlpPredictor, NmpcConfig, NmpcProblem, SolveReport,
+    minimize_bounded, Ensemble, LatentModel, MlpPredictor, NmpcConfig, NmpcProblem, SolveReport,
     SolverSettings,
 };
 use crate::nn::Mlp;
@@ -54,7 +54,7 @@ pub struct Plan {
 /// Paper §4.1 (apply `u_0*`, re-plan at the next frame), §4.2 and Algorithm 1 (ε-greedy);
 /// design §6, §8.
 #[derive(Clone)]
-pub struct NmpcController<M: LatentModel = MlpPredictor> {
+pub struct NmpcController<M: LatentModel = Ensemble<MlpPredictor>> {
     problem: NmpcProblem<M>,
     settings: SolverSettings,
     multi_start: bool,
@@ -86,34 +86,6 @@ impl NmpcController<MlpPredictor> {
         Self::from_model(model, u_max, z_ref, config)
     }
 
-    /// The controller of a learned model: its predictor as the model's configuration says
-    /// it predicts ([`MlpPredictor::predicting_change`]), toward `z_ref` (the goal frame's
-    /// feature, `None` for a system without one).
-    ///
-    /// The cost's terms are `config.cost`'s for this goal and model
-    /// ([`CostTerms::resolve`](super::CostTerms::resolve)): the predicted reward where they
-    /// ask for it, the goal's distance where they ask for that.
-    pub fn from_ddm(
-        ddm: &crate::ddm::Ddm,
-        z_ref: Option<Vec<f32>>,
-        config: &NmpcConfig,
-    ) -> Result<Self> {
-        let (with_goal, with_reward) = config
-            .cost
-            .resolve(z_ref.is_some(), ddm.reward().is_some())?;
-        let model = MlpPredictor::new(ddm.predictor(), ddm.u_max())?
-            .predicting_change(ddm.config().predict_change);
-        let z_ref = z_ref.unwrap_or_else(|| vec![0.0; ddm.z_dim()]);
-        let mut controller = Self::from_model(model, ddm.u_max(), z_ref, config)?;
-        if let (true, Some(head)) = (with_reward, ddm.reward()) {
-            controller.problem =
-                controller
-                    .problem
-                    .with_reward(head, config.reward_weight, with_goal)?;
-        }
-        Ok(controller)
-    }
-
     fn from_model(
         model: MlpPredictor,
         u_max: &[f64],
@@ -122,6 +94,61 @@ impl NmpcController<MlpPredictor> {
     ) -> Result<Self> {
         let z_ref: Vec<f64> = z_ref.into_iter().map(f64::from).collect();
         NmpcController::new(model, u_max, &z_ref, config)
+    }
+}
+
+impl NmpcController<Ensemble<MlpPredictor>> {
+    /// The controller of a learned model toward `target`, the goal frame (`None` for a
+    /// system without one): the model's predictor as its configuration says it predicts
+    /// ([`MlpPredictor::predicting_change`]), beside its companions' where it has any, which
+    /// then plan on the mean of their costs ([`Ensemble`], design §6).
+    ///
+    /// The cost's terms are `config.cost`'s for this goal and model
+    /// ([`CostTerms::resolve`](super::CostTerms::resolve)): the predicted reward where they
+    /// ask for it, the goal's distance where they ask for that.
+    pub fn from_ddm(
+        ddm: &crate::ddm::Ddm,
+        target: Option<&[f32]>,
+        config: &NmpcConfig,
+    ) -> Result<Self> {
+        let (with_goal, with_reward) = config
+            .cost
+            .resolve(target.is_some(), ddm.reward().is_some())?;
+        let predictors = ddm
+            .members()
+            .map(|m| {
+                MlpPredictor::new(m.predictor(), m.u_max())
+                    .map(|p| p.predicting_change(m.config().predict_change))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let model = Ensemble::new(predictors)?;
+        let z_ref: Vec<f64> = match target {
+            Some(frame) => ddm.plan_features(frame),
+            None => vec![0.0; model.n_z()],
+        }
+        .into_iter()
+        .map(f64::from)
+        .collect();
+        let mut controller = NmpcController::new(model, ddm.u_max(), &z_ref, config)?;
+        if with_reward {
+            let heads = ddm
+                .members()
+                .map(|m| {
+                    m.reward()
+                        .map(|head| (head, m.z_dim()))
+                        .ok_or_else(|| Error::invalid("a companion lacks the reward head"))
+                })
+                .collect::<Result<Vec<_>>>()?;
+            controller.problem =
+                controller
+                    .problem
+                    .with_rewards(&heads, config.reward_weight, with_goal)?;
+        }
+        let members = ddm.companions().len() + 1;
+        if members > 1 {
+            controller.problem = controller.problem.averaged_over(members)?;
+        }
+        Ok(controller)
     }
 }
 
@@ -357,7 +384,7 @@ mod tests {
 
     /// A predictor that ignores its inputs (zero weights): every sequence predicts the same
     /// features, so a sequence's cost is its torque penalty plus a constant.
-    fn blind_controller(samples: usize, sample_hold: usize) -> NmpcController {
+    fn blind_controller(samples: usize, sample_hold: usize) -> NmpcController<MlpPredictor> {
         let mlp = Mlp::zeros(&[5, 8, 8, 2]);
         let config = NmpcConfig {
             horizon: 6,

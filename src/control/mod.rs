@@ -18,6 +18,7 @@
 
 mod config;
 mod controller;
+mod ensemble;
 mod learned_cost;
 mod mlp_model;
 mod model;
@@ -27,6 +28,7 @@ mod solver;
 
 pub use config::{CostTerms, NmpcConfig, REAL_TIME_MAX_ITER};
 pub use controller::{Action, NmpcController, Plan};
+pub use ensemble::{Ensemble, EnsembleTape};
 pub use learned_cost::{learned_cost_episode, LearnedCostTape, TrueDynamicsLearnedCost};
 pub use mlp_model::{MlpPredictor, MlpTape};
 pub use model::LatentModel;

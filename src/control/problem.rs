@@ -1,7 +1,7 @@
 //! The NMPC problem of eq. 7: cost of a torque sequence under a latent model, and its exact
 //! gradient by reverse mode through the rollout. It knows nothing of the optimiser.
 
-use super::{LatentModel, MlpPredictor, MlpTape, Objective};
+use super::{Ensemble, EnsembleTape, LatentModel, MlpPredictor, MlpTape, Objective};
 use crate::ddm::RewardHead;
 use crate::{Error, Result};
 
@@ -48,15 +48,24 @@ pub struct NmpcProblem<M: LatentModel> {
     reward: Option<RewardTerm>,
 }
 
-/// The predicted reward's part of the cost, `−w Σ_{k=0..K−1} r̂(ẑ_k, ẑ_{k+1}, u_k)`, with
-/// `r̂` the reward head's standardised output and `ẑ_0 = z_0` (design §6.2).
+/// The predicted reward's part of the cost, `−Σ_j w_j Σ_{k=0..K−1} r̂_j(ẑ_k, ẑ_{k+1}, u_k)`,
+/// with `r̂_j` member `j`'s reward head's standardised output on its own slice of the feature
+/// and `ẑ_0 = z_0` (design §6.2); one head per member of an ensemble (design §6).
 #[derive(Clone)]
 struct RewardTerm {
-    /// The head's network on the predictor's kernels: its `z_prev` slot takes `ẑ_k`, its
-    /// `z_now` slot `ẑ_{k+1}`.
-    head: MlpPredictor,
-    weight: f64,
-    tapes: Vec<MlpTape>,
+    /// The heads' networks on the predictor's kernels: each one's `z_prev` slot takes its
+    /// member's `ẑ_k`, its `z_now` slot `ẑ_{k+1}`.
+    heads: Ensemble<MlpPredictor>,
+    /// `w_j`, one per head.
+    weights: Vec<f64>,
+    /// `−w_j`: `∂J/∂r̂_j`, what the reverse sweep sends into each head.
+    adjoints: Vec<f64>,
+    /// The heads' outputs at one step, one value each.
+    rewards: Vec<f64>,
+    /// Each head's `Σ_k r̂_j` over the horizon so far, weighted once at the end as one
+    /// head's sum always was.
+    sums: Vec<f64>,
+    tapes: Vec<EnsembleTape<MlpTape>>,
 }
 
 impl<M: LatentModel> NmpcProblem<M> {
@@ -127,8 +136,21 @@ impl<M: LatentModel> NmpcProblem<M> {
     /// u_k)` (`s`, the head's goal scale; `r̂`, standardised), and the goal term kept where
     /// `with_goal` or dropped. The head must read this problem's features and torques.
     pub fn with_reward(
-        mut self,
+        self,
         head: &RewardHead,
+        reward_weight: f64,
+        with_goal: bool,
+    ) -> Result<Self> {
+        let n_z = self.n_z();
+        self.with_rewards(&[(head, n_z)], reward_weight, with_goal)
+    }
+
+    /// [`NmpcProblem::with_reward`] for an ensemble's members: `heads` holds each member's
+    /// reward head with the width of that member's feature, in the order the members' features
+    /// lie in this problem's, which they must fill.
+    pub fn with_rewards(
+        mut self,
+        heads: &[(&RewardHead, usize)],
         reward_weight: f64,
         with_goal: bool,
     ) -> Result<Self> {
@@ -137,15 +159,52 @@ impl<M: LatentModel> NmpcProblem<M> {
                 "reward_weight must be finite and ≥ 0, got {reward_weight}"
             )));
         }
-        let input = RewardHead::input(self.n_z(), self.n_u());
-        let head_model = MlpPredictor::with_layout(head.net(), &self.u_max, input)?;
-        let tapes = (0..self.horizon).map(|_| head_model.new_tape()).collect();
+        let widths: usize = heads.iter().map(|(_, n_z)| n_z).sum();
+        if widths != self.n_z() {
+            return Err(Error::invalid(format!(
+                "the reward heads read {widths} feature(s), the problem has {}",
+                self.n_z()
+            )));
+        }
+        let models = heads
+            .iter()
+            .map(|&(head, n_z)| {
+                let input = RewardHead::input(n_z, self.n_u());
+                MlpPredictor::with_layout(head.net(), &self.u_max, input)
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let heads_model = Ensemble::with_outputs(models, &vec![1; heads.len()])?;
+        let tapes = (0..self.horizon).map(|_| heads_model.new_tape()).collect();
         self.goal_weight = if with_goal { 1.0 } else { 0.0 };
+        let weights: Vec<f64> = heads
+            .iter()
+            .map(|(head, _)| reward_weight * head.goal_scale())
+            .collect();
         self.reward = Some(RewardTerm {
-            head: head_model,
-            weight: reward_weight * head.goal_scale(),
+            heads: heads_model,
+            adjoints: weights.iter().map(|w| -w).collect(),
+            weights,
+            rewards: vec![0.0; heads.len()],
+            sums: vec![0.0; heads.len()],
             tapes,
         });
+        Ok(self)
+    }
+
+    /// The same problem with every state term (the goal's distance, the reward, the feature
+    /// rate) divided by `members`: the mean of an ensemble's members' costs rather than their
+    /// sum, so that the torque penalty weighs against it as against one model's (design §6).
+    pub fn averaged_over(mut self, members: usize) -> Result<Self> {
+        if members == 0 {
+            return Err(Error::invalid("an average over no member"));
+        }
+        let share = 1.0 / members as f64;
+        self.goal_weight *= share;
+        self.rate_weight *= share;
+        if let Some(term) = &mut self.reward {
+            term.weights.iter_mut().for_each(|w| *w *= share);
+            term.adjoints = term.weights.iter().map(|w| -w).collect();
+        }
         Ok(self)
     }
 
@@ -291,7 +350,9 @@ impl<M: LatentModel> NmpcProblem<M> {
     fn rollout(&mut self, u: &[f64]) -> Result<f64> {
         let (n_z, n_u) = (self.n_z(), self.n_u());
         let mut state_cost = 0.0;
-        let mut reward_sum = 0.0;
+        if let Some(term) = &mut self.reward {
+            term.sums.fill(0.0);
+        }
         for k in 0..self.horizon {
             // Rows k, k+1 hold z_{k−1}, z_k; row k+2 receives z_{k+1}.
             let (history, ahead) = self.z.split_at_mut((k + 2) * n_z);
@@ -307,16 +368,24 @@ impl<M: LatentModel> NmpcProblem<M> {
                 .step(z_prev, z_now, u_prev, u_k, z_next, &mut self.tapes[k])?;
             state_cost += squared_distance(z_next, &self.z_ref);
             if let Some(term) = &mut self.reward {
-                let mut r = [0.0];
-                term.head
-                    .step(z_now, z_next, &[], u_k, &mut r, &mut term.tapes[k])?;
-                reward_sum += r[0];
+                term.heads.step(
+                    z_now,
+                    z_next,
+                    &[],
+                    u_k,
+                    &mut term.rewards,
+                    &mut term.tapes[k],
+                )?;
+                for (sum, r) in term.sums.iter_mut().zip(&term.rewards) {
+                    *sum += r;
+                }
             }
         }
         let control_cost: f64 = u.iter().map(|v| v * v).sum();
-        let reward_weight = self.reward.as_ref().map_or(0.0, |t| t.weight);
-        let cost =
-            self.goal_weight * state_cost - reward_weight * reward_sum + self.lambda * control_cost;
+        let reward = self.reward.as_ref().map_or(0.0, |t| {
+            t.weights.iter().zip(&t.sums).map(|(w, sum)| w * sum).sum()
+        });
+        let cost = self.goal_weight * state_cost - reward + self.lambda * control_cost;
         if self.rate_weight == 0.0 {
             return Ok(cost);
         }
@@ -360,14 +429,13 @@ impl<M: LatentModel> NmpcProblem<M> {
         if let Some(term) = &mut self.reward {
             // Step k's reward reads ẑ_k (row k + 1; row 1, z_0, is fixed: scratch), ẑ_{k+1}
             // (row k + 2) and u_k.
-            let g_reward = [-term.weight];
             for k in 0..self.horizon {
                 let (earlier, later) = self.adjoint.split_at_mut((k + 2) * n_z);
                 let g_prev = &mut earlier[(k + 1) * n_z..];
                 let g_now = &mut later[..n_z];
                 let g_u = &mut gradient[k * n_u..(k + 1) * n_u];
-                term.head
-                    .step_vjp(&term.tapes[k], &g_reward, g_prev, g_now, &mut [], g_u);
+                term.heads
+                    .step_vjp(&term.tapes[k], &term.adjoints, g_prev, g_now, &mut [], g_u);
             }
         }
         // Step k maps (z_{k−1}, z_k, u_{k−1}, u_k) to z_{k+1}; z_{k+1} feeds only steps k+1

@@ -46,6 +46,19 @@ struct ModelMeta {
     /// `reward.*`); absent from models saved before it existed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     reward: Option<RewardMeta>,
+    /// How many companion models lie beside it in `member-1/`, `member-2/`, … (design §6);
+    /// absent for none.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    companions: usize,
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
+}
+
+/// The folder of companion `j` (from 1) inside a model's folder.
+fn companion_dir(dir: &Path, j: usize) -> std::path::PathBuf {
+    dir.join(format!("member-{j}"))
 }
 
 /// What `model.json` records of a reward head beside its tensors.
@@ -94,9 +107,13 @@ fn net_tensors(prefix: &str, mlp: &Mlp, out: &mut Vec<Owned>) {
 }
 
 impl Ddm {
-    /// Writes the model into folder `dir` (created if missing).
+    /// Writes the model into folder `dir` (created if missing), its companions into
+    /// `member-1/`, `member-2/`, … inside it.
     pub fn save(&self, dir: &Path) -> Result<()> {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+        for (j, companion) in self.companions.iter().enumerate() {
+            companion.save(&companion_dir(dir, j + 1))?;
+        }
         let mut tensors = Vec::new();
         net_tensors("encoder", self.nets.encoder(), &mut tensors);
         net_tensors("decoder", self.nets.decoder(), &mut tensors);
@@ -158,6 +175,7 @@ impl Ddm {
                 goal_scale: head.goal_scale(),
                 fit: *head.fit(),
             }),
+            companions: self.companions.len(),
         };
         let meta_path = dir.join(META);
         let json = serde_json::to_string_pretty(&meta)
@@ -273,14 +291,20 @@ impl Ddm {
         let pca = Pca::from_parts(d, mean, components, variance)
             .with_blur(meta.system.frame_blur, blur_gain)
             .map_err(in_weights)?;
-        Ok(Ddm {
+        let companions = (1..=meta.companions)
+            .map(|j| Ddm::load(&companion_dir(dir, j)))
+            .collect::<Result<Vec<_>>>()?;
+        Ddm {
             config: meta.ddm,
             system: meta.system,
             pca,
             nets,
             trained_with: meta.train,
             reward,
-        })
+            companions: Vec::new(),
+        }
+        .with_companions(companions)
+        .map_err(|e| corrupt(&meta_path, e.to_string()))
     }
 }
 

@@ -174,6 +174,9 @@ pub struct Ddm {
     pub(crate) trained_with: Option<super::TrainConfig>,
     /// The reward head fitted on this model's features, where the system reports a reward.
     pub(crate) reward: Option<super::RewardHead>,
+    /// Models trained on the same data from other initialisations, which its controller
+    /// plans beside it (an ensemble, design §6); none for a model of its own.
+    pub(crate) companions: Vec<Ddm>,
 }
 
 impl Ddm {
@@ -217,6 +220,7 @@ impl Ddm {
             nets,
             trained_with: None,
             reward: None,
+            companions: Vec::new(),
         })
     }
 
@@ -301,6 +305,41 @@ impl Ddm {
         }
         self.reward = head;
         Ok(self)
+    }
+
+    /// The models trained beside this one that its controller plans with too (design §6).
+    pub fn companions(&self) -> &[Ddm] {
+        &self.companions
+    }
+
+    /// This model and its companions, in the order their features lie in a plan's.
+    pub fn members(&self) -> impl Iterator<Item = &Ddm> {
+        std::iter::once(self).chain(&self.companions)
+    }
+
+    /// The same model with `companions` to plan beside it: models of the same system, each
+    /// with no companions of its own, and a reward head where this one has one.
+    pub fn with_companions(mut self, companions: Vec<Ddm>) -> Result<Self> {
+        for (j, other) in companions.iter().enumerate() {
+            let what = |why: &str| Error::invalid(format!("companion {}: {why}", j + 1));
+            if other.system != self.system {
+                return Err(what("it models another system"));
+            }
+            if !other.companions.is_empty() {
+                return Err(what("it has companions of its own"));
+            }
+            if other.reward.is_some() != self.reward.is_some() {
+                return Err(what("one of the two has a reward head, the other none"));
+            }
+        }
+        self.companions = companions;
+        Ok(self)
+    }
+
+    /// The feature a plan reads for `frame`: every member's encoding of it, end to end (this
+    /// model's alone where it has no companions).
+    pub fn plan_features(&self, frame: &[f32]) -> Vec<f32> {
+        self.members().flat_map(|m| m.encode(frame)).collect()
     }
 
     /// `z = f_enc(PCA(x))` for one frame of `side²` pixels.

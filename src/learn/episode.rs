@@ -116,7 +116,7 @@ fn decide<R: Rng + ?Sized>(
     frame: &[f32],
     rng: &mut R,
 ) -> Result<Action> {
-    let z_now = ddm.encode(frame);
+    let z_now = ddm.plan_features(frame);
     let previous = z_prev.take().unwrap_or_else(|| z_now.clone());
     let action = controller.act(&previous, &z_now, rng)?;
     *z_prev = Some(z_now);
@@ -124,13 +124,13 @@ fn decide<R: Rng + ?Sized>(
 }
 
 /// The greedy (ε = 0) controller of a model with the settings `nmpc`: latent NMPC toward
-/// `z_ref`, the target frame's feature.
+/// `target`, the goal frame (`None` for a system without one).
 pub fn greedy_controller(
     nmpc: &NmpcConfig,
     ddm: &Ddm,
-    z_ref: Option<Vec<f32>>,
+    target: Option<&[f32]>,
 ) -> Result<NmpcController> {
-    let mut controller = NmpcController::from_ddm(ddm, z_ref, nmpc)?;
+    let mut controller = NmpcController::from_ddm(ddm, target, nmpc)?;
     controller.set_epsilon(0.0)?;
     Ok(controller)
 }
@@ -155,8 +155,7 @@ impl PixelController {
         if let Some(target) = target {
             check_frame(&ddm, target, "the target frame")?;
         }
-        let z_ref = target.map(|t| ddm.encode(t));
-        let controller = greedy_controller(nmpc, &ddm, z_ref)?;
+        let controller = greedy_controller(nmpc, &ddm, target)?;
         Ok(PixelController {
             ddm,
             controller,

@@ -51,8 +51,8 @@ pub fn evaluate_model(
     episodes: usize,
     mut on_episode: impl FnMut(usize) -> Result<()>,
 ) -> Result<Vec<Evaluated>> {
-    let z_ref = checked_target_frame(env)?.map(|goal| ddm.encode(&goal));
-    let mut controller = greedy_controller(&config.nmpc, ddm, z_ref)?;
+    let target = checked_target_frame(env)?;
+    let mut controller = greedy_controller(&config.nmpc, ddm, target.as_deref())?;
     let measure = &config.system.measure;
     (0..episodes)
         .map(|i| {

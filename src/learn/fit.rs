@@ -58,9 +58,50 @@ pub(crate) fn fit_model(
     )?;
     let pca_seconds = started.elapsed().as_secs_f64();
     let trained = Instant::now();
-    let mut rng = stream_rng(config.seed, Stream::Init, trial, 0);
-    let mut ddm = Ddm::new(&config.ddm, pca, &system, &mut rng)?;
-    let mut rng = stream_rng(config.seed, Stream::Train, trial, 0);
+    let (ddm, report) = train_member(config, &pca, &system, data, target, trial, 0, observer)?;
+    let mut companions = Vec::with_capacity(config.ensemble.saturating_sub(1));
+    for member in 1..config.ensemble {
+        tell(
+            observer,
+            Event::Note {
+                message: &format!(
+                    "trial {trial}: ensemble member {} of {}",
+                    member + 1,
+                    config.ensemble
+                ),
+            },
+        )?;
+        let (companion, _) =
+            train_member(config, &pca, &system, data, target, trial, member, observer)?;
+        companions.push(companion);
+    }
+    let ddm = ddm.with_companions(companions)?;
+    let times = TrialTimes {
+        pca: pca_seconds,
+        train: trained.elapsed().as_secs_f64(),
+        control: 0.0,
+    };
+    Ok((ddm, report, times))
+}
+
+/// Ensemble member `member` of the trial (0 the model itself, design §6) on the shared
+/// `pca`: its own initialisation, minibatch order and reward head, each from the stream of
+/// the trial and the member, so that member 0 is the model a run without an ensemble trains.
+#[allow(clippy::too_many_arguments)]
+fn train_member(
+    config: &LearnConfig,
+    pca: &Pca,
+    system: &SystemSpec,
+    data: &Dataset,
+    target: Option<&[f32]>,
+    trial: usize,
+    member: usize,
+    observer: &mut dyn Observer,
+) -> Result<(Ddm, TrainReport)> {
+    let index = member as u64;
+    let mut rng = stream_rng(config.seed, Stream::Init, trial, index);
+    let mut ddm = Ddm::new(&config.ddm, pca.clone(), system, &mut rng)?;
+    let mut rng = stream_rng(config.seed, Stream::Train, trial, index);
     let alpha = config.train.alpha as f64;
     let report = train_fresh(&mut ddm, data, &config.train, &mut rng, |progress| {
         tell(
@@ -76,25 +117,21 @@ pub(crate) fn fit_model(
             },
         )
     })?;
-    let ddm = with_reward_head(config, ddm, data, target, trial)?;
-    let times = TrialTimes {
-        pca: pca_seconds,
-        train: trained.elapsed().as_secs_f64(),
-        control: 0.0,
-    };
-    Ok((ddm, report, times))
+    let ddm = with_reward_head(config, ddm, data, target, (trial, member))?;
+    Ok((ddm, report))
 }
 
-/// `ddm` with a reward head fitted on its features to `data`'s rewards, from the trial's own
-/// stream, where the rewards vary ([`fit_reward_head`]); as it is where they do not.
+/// `ddm` with a reward head fitted on its features to `data`'s rewards, from the stream of
+/// the trial and the ensemble member (`(trial, member)`), where the rewards vary
+/// ([`fit_reward_head`]); as it is where they do not.
 pub(crate) fn with_reward_head(
     config: &LearnConfig,
     ddm: Ddm,
     data: &Dataset,
     target: Option<&[f32]>,
-    trial: usize,
+    (trial, member): (usize, usize),
 ) -> Result<Ddm> {
-    let mut rng = stream_rng(config.seed, Stream::Reward, trial, 0);
+    let mut rng = stream_rng(config.seed, Stream::Reward, trial, member as u64);
     let z_ref = target.map(|t| ddm.encode(t));
     let head = fit_reward_head(&ddm, data, z_ref.as_deref(), &config.reward, &mut rng)?;
     match head {

@@ -236,7 +236,7 @@ fn exploring_controller(
     ddm: &Ddm,
     target: Option<&[f32]>,
 ) -> Result<NmpcController> {
-    let mut controller = greedy_controller(&config.nmpc, ddm, target.map(|t| ddm.encode(t)))?;
+    let mut controller = greedy_controller(&config.nmpc, ddm, target)?;
     controller.set_epsilon(config.nmpc.epsilon)?;
     Ok(controller)
 }

@@ -90,7 +90,7 @@ impl Trial<'_> {
         observer: &mut dyn Observer,
     ) -> Result<Tested> {
         let z_ref = target.map(|t| ddm.encode(t));
-        let mut controller = greedy_controller(&self.config.nmpc, ddm, z_ref.clone())?;
+        let mut controller = greedy_controller(&self.config.nmpc, ddm, target)?;
         let steps = self.config.test_steps;
         let episodes = (0..count as u64)
             .map(|i| {
@@ -228,8 +228,7 @@ impl Trial<'_> {
         observer: &mut dyn Observer,
         label: &str,
     ) -> Result<Episode> {
-        let mut controller =
-            greedy_controller(&self.config.nmpc, ddm, target.map(|t| ddm.encode(t)))?;
+        let mut controller = greedy_controller(&self.config.nmpc, ddm, target)?;
         let steps = self.config.episode_steps;
         let run = self.episode_from(ddm, &mut controller, env, (e, start), steps, |step| {
             episode_progress(observer, label, step, steps)
@@ -266,7 +265,7 @@ impl Trial<'_> {
                 let started = Instant::now();
                 let report = self.refit(&mut model, &mut seen, &fresh, observer)?;
                 // The refit moved the features the reward head reads.
-                model = with_reward_head(config, model, &seen, target, self.number)?;
+                model = with_reward_head(config, model, &seen, target, (self.number, 0))?;
                 refit_seconds += started.elapsed().as_secs_f64();
                 let loss = report.validation.unwrap_or(report.train);
                 let message = format!(
@@ -281,8 +280,7 @@ impl Trial<'_> {
                 tell(observer, Event::Note { message: &message })?;
             }
             // ε-greedy: the configuration's ε, which a controller made from it has.
-            let mut controller =
-                NmpcController::from_ddm(&model, target.map(|t| model.encode(t)), &config.nmpc)?;
+            let mut controller = NmpcController::from_ddm(&model, target, &config.nmpc)?;
             let e = fresh.len();
             let run_e = self.episode(&model, &mut controller, env, e, steps, |step| {
                 episode_progress(observer, "ε-greedy", step, steps)

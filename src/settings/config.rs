@@ -133,6 +133,12 @@ pub struct LearnConfig {
     /// model are the trial's retrained one; the next trial retrains on all data as always.
     #[serde(default)]
     pub refit_steps: usize,
+    /// Models trained each trial on all data, each from its own initialisation and
+    /// minibatch order, and planned on together: every plan minimises the mean of their
+    /// costs, so that it has to look good to all of them (design §6; 1: one model, the
+    /// paper's). Each member costs a model's training.
+    #[serde(default = "one")]
+    pub ensemble: usize,
     /// The system and its camera: what recreates it, and its task measure. For a preset,
     /// `system.params` holds its physics (e.g. `--set system.params.friction=[0.1]`).
     pub system: SystemSpec,
@@ -159,6 +165,7 @@ impl LearnConfig {
             ("test_episodes", self.test_episodes),
             ("score_steps", self.score_steps),
             ("explore_hold", self.explore_hold),
+            ("ensemble", self.ensemble),
         ];
         for (name, v) in at_least_one {
             if v == 0 {
@@ -187,6 +194,12 @@ impl LearnConfig {
                  change",
                 self.refit_steps,
                 self.model_choice.name()
+            )));
+        }
+        if self.refit_steps > 0 && self.ensemble > 1 {
+            return Err(Error::invalid(format!(
+                "refit_steps ({}) needs ensemble = 1: a refit trains one model, not {} members",
+                self.refit_steps, self.ensemble
             )));
         }
         let section =

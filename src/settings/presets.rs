@@ -154,6 +154,7 @@ impl LearnConfig {
                 _ => ModelChoiceRule::Retrained,
             },
             refit_steps: 0,
+            ensemble: 1,
             system: SystemSpec::preset(preset, &preset.env_config())
                 .expect("every preset's physics are valid (tests/suite/env.rs)"),
             ddm: DdmConfig {
@@ -193,6 +194,7 @@ impl LearnConfig {
             blur_candidates: Vec::new(),
             model_choice: ModelChoiceRule::BetterEpisodes,
             refit_steps: 0,
+            ensemble: 1,
             system,
             ddm: DdmConfig {
                 previous_torque: true,

@@ -1281,3 +1281,91 @@ fn evaluation_episodes_change_nothing_learned_and_p2t_evaluate_replays_them() {
     );
     assert!(unknown_key.contains("horizn"), "{unknown_key}");
 }
+
+/// Trial 1's model of a tiny cart-pole run of one trial with `extra` settings.
+fn first_model(dir: &Path, name: &str, extra: &[&str]) -> p2t::ddm::Ddm {
+    let out = dir.join(name);
+    let mut args = vec![
+        "--env",
+        "cartpole-swingup",
+        "--trials",
+        "1",
+        "--set",
+        "evaluation_episodes=0",
+    ];
+    args.extend(extra);
+    assert_success(
+        &p2t()
+            .args(["learn", "--seed", "5"])
+            .args(TINY)
+            .args(&args)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap(),
+    );
+    p2t::ddm::Ddm::load(&out.join("checkpoints/trial-1")).unwrap()
+}
+
+#[test]
+fn an_ensemble_trains_members_apart_plans_on_them_together_and_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let single = first_model(dir.path(), "single", &[]);
+    let pair = first_model(dir.path(), "pair", &["--set", "ensemble=2"]);
+    // Member 0 is the model a run without an ensemble trains; the other is its own.
+    assert!(single.companions().is_empty());
+    assert_eq!(pair.companions().len(), 1);
+    assert_eq!(pair.nets(), single.nets());
+    let companion = &pair.companions()[0];
+    assert_ne!(companion.nets(), pair.nets());
+    assert_eq!(companion.pca(), pair.pca());
+    assert_eq!(companion.reward().is_some(), pair.reward().is_some());
+    // The plans differ: the same model beside another tests differently.
+    let tested = |name: &str| read(&dir.path().join(name).join("tests/trial-1.csv"));
+    assert_ne!(tested("single"), tested("pair"));
+
+    // Killed after trial 2 and resumed, it gives what it gives uninterrupted.
+    let set = ["--set", "ensemble=2"];
+    let whole = dir.path().join("whole");
+    assert_success(&learn(&whole, &set));
+    let part = dir.path().join("part");
+    assert_success(
+        &p2t()
+            .args(["learn", "--trials", "2", "--seed", "5"])
+            .args(TINY)
+            .args(set)
+            .arg("--out")
+            .arg(&part)
+            .output()
+            .unwrap(),
+    );
+    assert_success(
+        &p2t()
+            .args(["learn", "--resume"])
+            .arg(&part)
+            .args(["--trials", "3"])
+            .output()
+            .unwrap(),
+    );
+    assert_eq!(
+        result_columns(&read(&whole.join("trials.csv"))),
+        result_columns(&read(&part.join("trials.csv")))
+    );
+}
+
+#[test]
+fn an_ensemble_of_none_or_one_that_refits_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    for (set, words) in [
+        (vec!["--set", "ensemble=0"], "ensemble must be at least 1"),
+        (
+            vec!["--set", "ensemble=2", "--set", "refit_steps=10"],
+            "needs ensemble = 1",
+        ),
+    ] {
+        let out = learn(&dir.path().join("refused"), &set);
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(words), "{err}");
+    }
+}

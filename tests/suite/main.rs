@@ -6,6 +6,7 @@ mod cli_ddm;
 mod cli_env;
 mod control_cli;
 mod control_controller;
+mod control_ensemble;
 mod control_oracle;
 mod control_problem;
 mod control_solver;
