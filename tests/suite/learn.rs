@@ -724,34 +724,39 @@ fn a_killed_run_under_a_model_choice_resumes_to_the_same_numbers() {
     let dir = tempfile::tempdir().unwrap();
     for rule in ["better-episodes", "better-greedy"] {
         let choice = format!("model_choice={rule}");
-        let set = ["--set", &choice];
-        let whole = dir.path().join(format!("{rule}-whole"));
-        assert_success(&learn(&whole, &set));
-        let part = dir.path().join(format!("{rule}-part"));
-        assert_success(
-            &p2t()
-                .args(["learn", "--trials", "2", "--seed", "5"])
-                .args(TINY)
-                .args(set)
-                .arg("--out")
-                .arg(&part)
-                .output()
-                .unwrap(),
-        );
-        assert_success(
-            &p2t()
-                .args(["learn", "--resume"])
-                .arg(&part)
-                .args(["--trials", "3"])
-                .output()
-                .unwrap(),
-        );
-        assert_eq!(
-            result_columns(&read(&whole.join("trials.csv"))),
-            result_columns(&read(&part.join("trials.csv"))),
-            "{rule}"
-        );
+        assert_resumes_to_the_same_numbers(dir.path(), rule, &["--set", &choice]);
     }
+}
+
+/// A tiny run of 3 trials with `set`, beside the same stopped after trial 2 and resumed to 3:
+/// their results agree, row by row.
+fn assert_resumes_to_the_same_numbers(dir: &Path, name: &str, set: &[&str]) {
+    let whole = dir.join(format!("{name}-whole"));
+    assert_success(&learn(&whole, set));
+    let part = dir.join(format!("{name}-part"));
+    assert_success(
+        &p2t()
+            .args(["learn", "--trials", "2", "--seed", "5"])
+            .args(TINY)
+            .args(set)
+            .arg("--out")
+            .arg(&part)
+            .output()
+            .unwrap(),
+    );
+    assert_success(
+        &p2t()
+            .args(["learn", "--resume"])
+            .arg(&part)
+            .args(["--trials", "3"])
+            .output()
+            .unwrap(),
+    );
+    assert_eq!(
+        result_columns(&read(&whole.join("trials.csv"))),
+        result_columns(&read(&part.join("trials.csv"))),
+        "{name}"
+    );
 }
 
 /// A preset behind a wrapper that cannot be copied (`Env::replica` left at its default), like
@@ -1324,33 +1329,8 @@ fn an_ensemble_trains_members_apart_plans_on_them_together_and_resumes() {
     let tested = |name: &str| read(&dir.path().join(name).join("tests/trial-1.csv"));
     assert_ne!(tested("single"), tested("pair"));
 
-    // Killed after trial 2 and resumed, it gives what it gives uninterrupted.
-    let set = ["--set", "ensemble=2"];
-    let whole = dir.path().join("whole");
-    assert_success(&learn(&whole, &set));
-    let part = dir.path().join("part");
-    assert_success(
-        &p2t()
-            .args(["learn", "--trials", "2", "--seed", "5"])
-            .args(TINY)
-            .args(set)
-            .arg("--out")
-            .arg(&part)
-            .output()
-            .unwrap(),
-    );
-    assert_success(
-        &p2t()
-            .args(["learn", "--resume"])
-            .arg(&part)
-            .args(["--trials", "3"])
-            .output()
-            .unwrap(),
-    );
-    assert_eq!(
-        result_columns(&read(&whole.join("trials.csv"))),
-        result_columns(&read(&part.join("trials.csv")))
-    );
+    // Stopped after trial 2 and resumed, it gives what it gives uninterrupted.
+    assert_resumes_to_the_same_numbers(dir.path(), "ensemble", &["--set", "ensemble=2"]);
 }
 
 #[test]
