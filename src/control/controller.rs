@@ -144,10 +144,8 @@ impl NmpcController<Ensemble<MlpPredictor>> {
                     .problem
                     .with_rewards(&heads, config.reward_weight, with_goal)?;
         }
-        let members = ddm.companions().len() + 1;
-        if members > 1 {
-            controller.problem = controller.problem.averaged_over(members)?;
-        }
+        // Over one member the mean is that member's cost exactly (each term times 1.0).
+        controller.problem = controller.problem.averaged_over(ddm.members().count())?;
         Ok(controller)
     }
 }

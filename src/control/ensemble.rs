@@ -70,21 +70,6 @@ impl<M: LatentModel> Ensemble<M> {
             members,
         })
     }
-
-    /// The number of members.
-    pub fn len(&self) -> usize {
-        self.members.len()
-    }
-
-    /// Whether it has no member (never: [`Ensemble::new`] refuses that).
-    pub fn is_empty(&self) -> bool {
-        self.members.is_empty()
-    }
-
-    /// The width of the output, every member's together.
-    pub fn n_out(&self) -> usize {
-        self.outputs.last().copied().unwrap_or(0)
-    }
 }
 
 /// `[0, w_0, w_0 + w_1, …]`: where each slice starts, and the total last.
