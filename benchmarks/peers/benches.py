@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Any, Optional
+from typing import Any, Mapping, Optional
 
 EVAL_EPISODES = 10
 EVAL_SEED = 1000
@@ -22,7 +22,8 @@ class Bench:
     budget: int
     """Environment steps of experience per agent and seed."""
     eval_every: int
-    """Environment steps between evaluations (p2t's steps per trial)."""
+    """Environment steps between evaluations. p2t's newest model is evaluated at the first
+    trial whose steps (counted whole) reach each multiple of it, at the steps it rests on."""
     threshold: float
     """Mean return that counts as solved, for "steps to threshold"."""
     also_at: tuple[float, ...] = ()
@@ -38,11 +39,19 @@ class Bench:
     eval_episodes: int = EVAL_EPISODES
     seeds: tuple[int, ...] = (1, 2, 3, 4, 5)
     """The seeds ``run`` runs unless ``--seeds`` says otherwise."""
+    decision_steps: Optional[int] = None
+    """Environment steps per decision for an environment ``p2t.KNOWN`` does not describe, as a
+    new user passes ``frame_skip`` to ``p2t.learn``."""
+    goal_pose: Optional[Mapping[str, float]] = None
+    """The goal of a dm_control task ``p2t.KNOWN`` does not describe, as a new user poses it
+    (``p2t.dm_control_pose``): joint positions, at rest."""
 
     @property
     def frame_skip(self) -> int:
-        """Environment steps per decision of p2t and the pixel agent: p2t's own for the
-        environment (``p2t.KNOWN``), 0.2-s decisions."""
+        """Environment steps per decision of p2t and the pixel agent, 0.2-s decisions: p2t's
+        own for the environment (``p2t.KNOWN``), else ``decision_steps``."""
+        if self.decision_steps is not None:
+            return self.decision_steps
         import p2t
 
         return p2t.KNOWN[self.env_id].frame_skip
@@ -58,8 +67,10 @@ class Bench:
 
 
 # p2t learns each with its general learner, as it learns any Gymnasium environment (p2t.KNOWN
-# describes the environment: frame skip, goal, dm_control's blur). The zoo's SAC for Pendulum-v1: 20 000 steps,
-# learning rate 1e-3; it has none for dm_control, where SAC keeps SB3's defaults.
+# describes the first two: frame skip, goal, dm_control's blur; the cart-pole gets its goal pose
+# and 0.2-s decisions, as a new user passes them, and nothing else). The zoo's SAC for
+# Pendulum-v1: 20 000 steps, learning rate 1e-3; it has none for dm_control, where SAC keeps
+# SB3's defaults. dm_control's budget is the published tables' 100 000 steps (100 episodes).
 BENCHES = {
     "Pendulum-v1": Bench(
         env_id="Pendulum-v1",
@@ -72,10 +83,23 @@ BENCHES = {
     ),
     "dm_control/pendulum-swingup-v0": Bench(
         env_id="dm_control/pendulum-swingup-v0",
-        budget=20_000,
-        eval_every=5_000,
-        threshold=500.0,
+        budget=100_000,
+        eval_every=10_000,
+        threshold=700.0,
+        also_at=(500.0,),
         seeds=(1, 2, 3),
+    ),
+    # 0.01-s steps, so 20 per decision; the score is up to 1 a step for the pole up and the
+    # cart centred, smoothly (dm_control's cart-pole pays within a band, not only at the top).
+    "dm_control/cartpole-swingup-v0": Bench(
+        env_id="dm_control/cartpole-swingup-v0",
+        budget=100_000,
+        eval_every=10_000,
+        threshold=700.0,
+        also_at=(500.0,),
+        seeds=(1, 2, 3),
+        decision_steps=20,
+        goal_pose={"slider": 0.0, "hinge_1": 0.0},
     ),
 }
 

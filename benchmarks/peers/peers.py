@@ -5,7 +5,7 @@
     python benchmarks/peers/peers.py report [--out runs/peers] [--page docs/peers.md]
 
 ``run`` alone is the whole comparison (seeds 1-5 on Pendulum-v1, 1-3 on dm_control's
-pendulum swing-up); ``--quick`` a smoke version of about a minute.
+pendulum and cart-pole swing-ups); ``--quick`` a smoke version of about a minute.
 
 Three agents learn each environment (``AGENTS``): SAC from the state, SAC from the frames p2t
 sees, and p2t. Every agent of an environment gets the same budget of environment steps per
@@ -37,7 +37,7 @@ import numpy as np
 
 # The comparison's definitions, here too for those who import this module (its tests).
 from benches import AGENTS, BENCHES, EVAL_EPISODES, EVAL_SEED, FRAME_STACK, Bench, quick  # noqa: F401
-from provenance import p2t_commit, provenance, stale_reason
+from provenance import git, learner_at, p2t_commit, p2t_learner, provenance, stale_reason  # noqa: F401
 from report import write_report
 
 # ---------------------------------------------------------------------------------------
@@ -52,11 +52,15 @@ def make_env(env_id: str) -> gym.Env:
     return p2t.make(env_id)
 
 
-def goal_frame(env_id: str) -> np.ndarray:
-    """The frame of the goal p2t steers to (``p2t.KNOWN``): the pole upright at rest."""
+def goal_frame(bench: Bench) -> np.ndarray:
+    """The frame of the goal p2t steers to: its pose where the bench gives one, else
+    ``p2t.KNOWN``'s (the pole upright at rest)."""
     import p2t
 
-    return p2t.KNOWN[env_id].target(make_env(env_id))
+    env = make_env(bench.env_id)
+    if bench.goal_pose is not None:
+        return p2t.dm_control_pose(dict(bench.goal_pose))(env)
+    return p2t.KNOWN[bench.env_id].target(env)
 
 
 class Decisions(gym.Wrapper):
@@ -206,7 +210,7 @@ def run_p2t(bench: Bench, seed: int, folder: Path) -> list[Evaluation]:
     import p2t
 
     env = make_env(bench.env_id)
-    target = goal_frame(bench.env_id)
+    target = goal_frame(bench)
     # p2t's own evaluation (10 episodes a trial, from its own seeded starts) is replaced by the
     # shared one below; each of its episodes has its own stream, so learning is unchanged.
     overrides = ["test_episodes=1", *bench.p2t_overrides]
@@ -217,10 +221,12 @@ def run_p2t(bench: Bench, seed: int, folder: Path) -> list[Evaluation]:
     shutil.rmtree(folder / "run", ignore_errors=True)
     # p2t keeps its newest model only: the run is extended a trial at a time (as calling
     # p2t.learn again with more trials does, giving the numbers of an uninterrupted run), and
-    # each trial's model is evaluated before the next, at the steps its trials.csv counts
-    # whole (its own episodes that chose its model included); a model resting on more steps
-    # than the budget is not evaluated, and ends the run.
+    # the first trial's model to reach each multiple of eval_every is evaluated before the
+    # next trial, at the steps its trials.csv counts whole (its own episodes that chose its
+    # model included); a model resting on more steps than the budget is not evaluated, and
+    # ends the run.
     trials = 0
+    last_evaluated = 0
     while True:
         trials += 1
         p2t.learn(env, out=folder / "run", seed=seed, trials=trials,
@@ -228,19 +234,32 @@ def run_p2t(bench: Bench, seed: int, folder: Path) -> list[Evaluation]:
                   overrides=overrides, quiet=True)
         with open(folder / "run" / "trials.csv", newline="") as f:
             records = list(csv.DictReader(f))
-        if int(records[-1]["env_steps"]) > bench.budget:
+        steps = int(records[-1]["env_steps"])
+        if steps > bench.budget:
             break
+        if not evaluation_due(steps, last_evaluated, bench):
+            continue
+        last_evaluated = steps
         controller = p2t.Controller(p2t.Model.load(folder / "run"), target)
         returns = evaluate(eval_env, controller.reset,
                            lambda _: controller.act(eval_env.render()), bench.eval_episodes)
         agreement = records[-1].get("cost_agreement")
-        evaluations.append(Evaluation(int(records[-1]["env_steps"]), learning_seconds(records),
+        evaluations.append(Evaluation(steps, learning_seconds(records),
                                       float(np.mean(returns)), returns,
                                       float(agreement) if agreement else None))
         progress(bench, "p2t", seed, evaluations[-1])
         if evaluations[-1].env_steps == bench.budget:
             break
     return evaluations
+
+
+def evaluation_due(steps: int, last_evaluated: int, bench: Bench) -> bool:
+    """Whether p2t's model resting on ``steps`` is evaluated, the last evaluated resting on
+    ``last_evaluated`` (0: none yet): the first model to reach each multiple of
+    ``eval_every`` is, and the one at the budget; one past the budget is not."""
+    if steps > bench.budget:
+        return False
+    return steps == bench.budget or steps // bench.eval_every > last_evaluated // bench.eval_every
 
 
 def learning_seconds(records: list[dict[str, str]]) -> float:
@@ -334,7 +353,7 @@ def pending(out: Path, bench: Bench, agent: str, seed: int, accept_stale: bool =
             f"error: {path} holds a run of other settings ({saved}); use another --out, or "
             "remove it to run it again"
         )
-    reason = stale_reason(result, p2t_commit())
+    reason = stale_reason(result, p2t_commit(), p2t_learner())
     if reason and not accept_stale:
         raise SystemExit(
             f"error: {path} is stale: {reason}; remove it to run it again, or pass "
@@ -441,7 +460,7 @@ def main(argv: Optional[list[str]] = None) -> int:
                      type=lambda s: [a for a in s.split(",") if a],
                      help=f"comma-separated (default: {','.join(AGENTS)})")
     run.add_argument("--seeds", type=parse_seeds,
-                     help="e.g. 1..5 or 1,4 (default: 1..5 on Pendulum-v1, 1..3 on dm_control)")
+                     help="e.g. 1..5 or 1,4 (default: 1..5 on Pendulum-v1, 1..3 on dm_control's)")
     run.add_argument("--out", help="default runs/peers (runs/peers-quick with --quick)")
     run.add_argument("--jobs", type=int, default=2, help="runs side by side")
     run.add_argument("--threads", type=int, help="threads per run (default: cores / jobs)")

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any, Optional
 
 from benches import AGENTS, BENCHES, EVAL_EPISODES, EVAL_SEED, Bench, quick
-from provenance import p2t_commit, stale_reason
+from provenance import p2t_commit, p2t_learner, stale_reason
 
 LABELS = {
     "p2t": "p2t (from pixels)",
@@ -20,16 +20,81 @@ LABELS = {
 }
 
 
-PUBLISHED = [
-    "## Published figures, for context",
-    "",
-    "Not measured here: other machines, budgets and evaluations. On dm_control's pendulum "
-    "swing-up from pixels, DreamerV3's published scores first reach 800 at 64 000 frames on "
-    "the best of its 10 seeds and at 112 000 on the median seed; MR.Q (ICLR 2025, 10 seeds) "
-    "first reaches 700 at 75 000 environment steps on the median seed, and its median score "
-    "at 50 000 is 42.",
-    "",
-]
+PUBLISHED = Path(__file__).resolve().parent / "published.json"
+"""The published agents' learning curves, from their authors' released score files (the file
+names each one's repository, commit and path)."""
+
+
+def published(bench: Bench, path: Path = PUBLISHED) -> dict[str, dict[str, Any]]:
+    """The published curves of ``bench``'s environment, by agent (none where the file or the
+    environment is missing)."""
+    if not path.is_file():
+        return {}
+    return json.loads(path.read_text())["curves"].get(bench.env_id, {})
+
+
+def score_at(curve: dict[str, list[float]], steps: int) -> Optional[float]:
+    """A published seed's score at its last evaluation at or before ``steps`` (``None`` if it
+    has none by then)."""
+    at = [s for x, s in zip(curve["steps"], curve["scores"]) if x <= steps]
+    return at[-1] if at else None
+
+
+def first_at(curve: dict[str, list[float]], threshold: float,
+             up_to: Optional[int] = None) -> Optional[int]:
+    """A published seed's steps to its first score at or above ``threshold`` (within
+    ``up_to`` steps, where given)."""
+    for x, s in zip(curve["steps"], curve["scores"]):
+        if up_to is not None and x > up_to:
+            return None
+        if s >= threshold:
+            return int(x)
+    return None
+
+
+def published_lines(bench: Bench, curves: dict[str, dict[str, Any]]) -> list[str]:
+    """The published agents beside the measured ones: per agent its seeds' median score (and
+    range) at 50 000 steps and at the budget, and its median seed's steps to the threshold."""
+    if not curves:
+        return []
+    budgets = sorted({50_000, bench.budget})
+    rows = [
+        "Published, for context (their authors' released score files, their own evaluations "
+        "and machines; not measured here; the steps are the task's environment steps):",
+        "",
+        "| agent | seeds | "
+        + " | ".join(f"score at {fmt_steps(b)}, median (range)" for b in budgets)
+        + f" | steps to first ≥ {fmt(bench.threshold)} within {fmt_steps(bench.budget)}, "
+        "median seed | source |",
+        "|---|---|" + "---|" * len(budgets) + "---|---|",
+    ]
+    for agent, entry in curves.items():
+        seeds = list(entry["seeds"].values())
+        cells = []
+        for budget in budgets:
+            scores = [v for v in (score_at(c, budget) for c in seeds) if v is not None]
+            cells.append(f"{fmt(statistics.median(scores))} ({fmt(min(scores))} … "
+                         f"{fmt(max(scores))})" if scores else "–")
+        first = median_or_none([first_at(c, bench.threshold, bench.budget) for c in seeds])
+        source = entry["source"]
+        rows.append(f"| {agent} (published) | {len(seeds)} | {' | '.join(cells)} | "
+                    f"{fmt_steps(first)} | `{source['repository']}` "
+                    f"{source['commit'][:12]}, `{source['path']}` |")
+    rows.append("")
+    rows += [f"- {agent}: {entry['source']['unit']}" for agent, entry in curves.items()]
+    return [*rows, ""]
+
+
+def published_medians(curves: dict[str, dict[str, Any]], up_to: int):
+    """Each published agent's median over seeds, on a grid of steps up to ``up_to``."""
+    import numpy as np
+
+    for agent, entry in curves.items():
+        seeds = [c for c in entry["seeds"].values() if c["steps"]]
+        # Up to the last step every seed reaches, so that each point is a median of them all.
+        grid = np.linspace(0, min(up_to, *(c["steps"][-1] for c in seeds)), 101)
+        per_seed = [np.interp(grid, c["steps"], c["scores"]) for c in seeds]
+        yield agent, len(seeds), grid, np.median(np.array(per_seed), axis=0)
 
 
 def load(out: Path, bench: Bench) -> dict[str, list[dict[str, Any]]]:
@@ -154,6 +219,8 @@ def figure(bench: Bench, found: dict[str, list[dict[str, Any]]], path: Path) -> 
             (line,) = ax.plot(x, median, marker="o", ms=3, label=f"{LABELS[agent]} ({len(results)} seeds)")
             ax.fill_between(x, returns.min(axis=0), returns.max(axis=0), alpha=0.18,
                             color=line.get_color())
+    for agent, n, grid, median in published_medians(published(bench), bench.budget):
+        axes[0].plot(grid, median, ls="--", lw=1.2, label=f"{agent}, published ({n} seeds)")
     axes[1].set_xscale("log")
     for ax in axes:
         ax.axhline(bench.threshold, color="grey", ls="--", lw=1)
@@ -192,29 +259,39 @@ def write_report(out: Path, page: Path, quick_run: bool = False) -> int:
         if quick_run:
             bench = quick(bench)
         found = load(out, bench)
+        curves = published(bench)
         if not found:
+            if curves and not quick_run:
+                lines += [f"## {bench.env_id}", "",
+                          f"Not run here yet: `python benchmarks/peers/peers.py run --env "
+                          f"{bench.env_id}` ({fmt_steps(bench.budget)} steps, seeds "
+                          f"{', '.join(map(str, bench.seeds))}).", "",
+                          *published_lines(bench, curves)]
             continue
         any_found = True
         cpu = next(iter(found.values()))[0]["cpu"]
         image = page.parent / f"peers_{bench.slug.replace('-', '_').lower()}.png"
         figure(bench, found, image)
+        dashed = " (dashed: the published agents' median seeds)" if curves else ""
         lines += [f"## {bench.env_id}", "", *settings_lines(bench, found), "", *table(bench, found),
-                  f"![{bench.env_id}: return against steps and wall time]({image.name})", "",
-                  f"CPU: {cpu}.", ""]
+                  *published_lines(bench, curves),
+                  f"![{bench.env_id}: return against steps and wall time{dashed}]({image.name})",
+                  "", f"CPU: {cpu}.", ""]
     if not any_found:
         print(f"error: no finished runs in {out}")
         return 1
-    lines += PUBLISHED
     page.write_text("\n".join(lines))
     print(f"wrote {page}")
     return 0
 
 
-def provenance_line(results: list[dict[str, Any]], current: Optional[str]) -> str:
+def provenance_line(results: list[dict[str, Any]], current: Optional[str],
+                    learner: Optional[str]) -> str:
     """Which p2t made p2t's results, and whether they are stale for the checkout at
-    ``current``: a result another commit made no longer stands for p2t as it is."""
+    ``current`` with learner ``learner``: a result another learner made no longer stands for
+    p2t as it is."""
     said = [r["p2t"] for r in results if (r.get("p2t") or {}).get("commit")]
-    stale = [(r["seed"], stale_reason(r, current)) for r in results]
+    stale = [(r["seed"], stale_reason(r, current, learner)) for r in results]
     stale = [(seed, why) for seed, why in stale if why]
     if said:
         made = sorted({p["commit"][:12] for p in said})
@@ -240,7 +317,11 @@ def settings_lines(bench: Bench, found: dict[str, list[dict[str, Any]]]) -> list
             f"{fmt_steps(s['eval_every'])}; a decision every {s['frame_skip']} step(s)"
             + (f"; SAC {s['sac'] or 'SB3 defaults'}" if agent != "p2t" else "")
             + (f"; frames {s['side']}×{s['side']} gray" if agent != "sac-state" else "")
+            + (f" (p2t also with {', '.join(s['p2t_overrides'])})"
+               if agent == "p2t" and s["p2t_overrides"] else "")
+            + (f"; **not the harness's budget of {fmt_steps(bench.budget_of(agent))}**: run "
+               "before it was set" if s["budget"] != bench.budget_of(agent) else "")
         )
     if "p2t" in found:
-        lines.append(provenance_line(found["p2t"], p2t_commit()))
+        lines.append(provenance_line(found["p2t"], p2t_commit(), p2t_learner()))
     return lines

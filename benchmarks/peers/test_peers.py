@@ -82,22 +82,29 @@ def test_a_run_of_other_settings_is_refused(quick_run: Path, tmp_path: Path):
     assert "other settings" in refused.stderr
 
 
-def test_a_p2t_result_says_what_made_it_and_another_commits_is_refused_as_stale(
+def test_a_p2t_result_says_what_made_it_and_another_learners_is_refused_as_stale(
         quick_run: Path, tmp_path: Path):
     bench = peers.quick(peers.BENCHES["Pendulum-v1"])
     made = json.loads(peers.result_path(quick_run, bench, "p2t", 1).read_text())
     assert made["p2t"]["commit"] == peers.p2t_commit()
+    assert made["p2t"]["learner"] == peers.p2t_learner() is not None
     assert len(made["p2t"]["config_sha256"]) == 64
     out = tmp_path / "out"
     copy = peers.result_path(out, bench, "p2t", 1)
     copy.parent.mkdir(parents=True)
-    made["p2t"]["commit"] = "0" * 40
-    copy.write_text(json.dumps(made))
     args = ("run", "--quick", "--env", "Pendulum-v1", "--agents", "p2t", "--seeds", "1",
             "--out", str(out))
+    # Another commit with the same learner files (a commit of docs or results) stands.
+    made["p2t"]["commit"] = "0" * 40
+    copy.write_text(json.dumps(made))
+    kept = peers_cli(*args)
+    assert kept.returncode == 0 and "0 runs to do" in kept.stderr, kept.stderr
+    made["p2t"]["learner"] = "f" * 16
+    copy.write_text(json.dumps(made))
     refused = peers_cli(*args)
     assert refused.returncode != 0
-    assert "is stale: p2t at 000000000000 made it" in refused.stderr, refused.stderr
+    assert "is stale: p2t at 000000000000 made it with other learner files" in refused.stderr, \
+        refused.stderr
     kept = peers_cli(*args, "--accept-stale")
     assert kept.returncode == 0 and "0 runs to do" in kept.stderr, kept.stderr
     page = tmp_path / "page" / "peers.md"
@@ -114,6 +121,32 @@ def test_a_result_without_a_maker_is_stale():
     assert peers.stale_reason(changed, "abc+changes-123") is None
     assert "uncommitted" in peers.stale_reason(changed, "abc+changes-456")
     assert "uncommitted" in peers.stale_reason(changed, "abc")
+    # A result from before results named their learner: its commit's learner files are read
+    # from this checkout's history, and one it does not hold is stale.
+    assert "other learner files" in peers.stale_reason(
+        {"agent": "p2t", "p2t": {"commit": "0" * 40}}, "abc", peers.p2t_learner())
+
+
+def test_the_learner_is_its_files_and_not_the_commit(tmp_path: Path):
+    repo = tmp_path / "repo"
+    (repo / "src").mkdir(parents=True)
+    (repo / "docs").mkdir()
+
+    def commit(path: str, text: str) -> str:
+        (repo / path).write_text(text)
+        for args in (["add", "-A"], ["-c", "user.name=t", "-c", "user.email=t@t", "commit",
+                                     "-q", "-m", path]):
+            subprocess.run(["git", "-C", str(repo), *args], check=True)
+        return peers.git("rev-parse", "HEAD", repository=repo)
+
+    subprocess.run(["git", "init", "-q", str(repo)], check=True)
+    first = commit("src/lib.rs", "fn a() {}")
+    docs = commit("docs/x.md", "words")
+    code = commit("src/lib.rs", "fn b() {}")
+    learners = [peers.learner_at(c, repository=repo) for c in (first, docs, code)]
+    assert learners[0] is not None and learners[0] == learners[1] != learners[2]
+    assert peers.learner_at("0" * 40, repository=repo) is None
+    assert len(peers.learner_at("HEAD")) == 16
 
 
 def test_the_report_has_every_agent(quick_run: Path, tmp_path: Path):
@@ -145,6 +178,52 @@ def test_bad_arguments_are_refused_with_the_fix():
     assert bad.returncode == 2 and "choose from p2t, sac-state, sac-pixels" in bad.stderr
     empty = peers_cli("report", "--out", "/nonexistent/peers")
     assert empty.returncode == 1 and "no finished runs" in empty.stdout
+
+
+def test_p2t_is_evaluated_at_the_first_trial_to_reach_each_multiple_and_at_the_budget():
+    bench = peers.BENCHES["dm_control/pendulum-swingup-v0"]
+    assert (bench.budget, bench.eval_every) == (100_000, 10_000)
+    evaluated, last = [], 0
+    # Trial 1 rests on 5 000 steps, and every trial after it on 5 000 more (its own data
+    # episodes chose its model); one of 7 500 more is a longer trial.
+    for steps in (5_000, 15_000, 20_000, 25_000, 32_500, 37_500, 40_000, 100_000, 105_000):
+        if peers.evaluation_due(steps, last, bench):
+            evaluated.append(steps)
+            last = steps
+    assert evaluated == [15_000, 20_000, 32_500, 40_000, 100_000]
+    pendulum = peers.BENCHES["Pendulum-v1"]
+    every = [s for s in range(1_000, 21_000, 1_000) if peers.evaluation_due(s, s - 1_000, pendulum)]
+    assert every == list(range(1_000, 21_000, 1_000)), "p2t's every trial on Pendulum-v1"
+
+
+def test_the_cart_pole_is_posed_as_a_new_user_poses_it():
+    bench = peers.BENCHES["dm_control/cartpole-swingup-v0"]
+    assert bench.frame_skip == 20 and bench.budget == 100_000
+    assert "dm_control/cartpole-swingup-v0" not in __import__("p2t").KNOWN
+    assert bench.p2t_overrides == ()
+
+
+def test_the_published_curves_give_their_papers_figures():
+    import statistics
+
+    import report
+
+    for env_id in ("dm_control/pendulum-swingup-v0", "dm_control/cartpole-swingup-v0"):
+        curves = report.published(peers.BENCHES[env_id])
+        assert set(curves) == {"DreamerV3", "DrQ-v2", "MR.Q"}, env_id
+        for entry in curves.values():
+            assert len(entry["source"]["commit"]) == 40 and entry["source"]["path"]
+            for curve in entry["seeds"].values():
+                assert curve["steps"] == sorted(curve["steps"]) and curve["steps"][-1] <= 150_000
+    mrq = list(report.published(peers.BENCHES["dm_control/pendulum-swingup-v0"])["MR.Q"]
+               ["seeds"].values())
+    # MR.Q's median seed first reaches 700 at 75 000 steps, and the median at 50 000 is 42.
+    assert report.median_or_none([report.first_at(c, 700.0) for c in mrq]) == 75_000
+    assert round(statistics.median(report.score_at(c, 50_000) for c in mrq)) == 42
+    lines = "\n".join(report.published_lines(peers.BENCHES["dm_control/pendulum-swingup-v0"],
+                                              report.published(peers.BENCHES[
+                                                  "dm_control/pendulum-swingup-v0"])))
+    assert "| MR.Q (published) | 10 | 42 (" in lines and "| 75 000 |" in lines
 
 
 def test_decisions_hold_the_action_and_sum_the_rewards():

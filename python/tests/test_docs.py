@@ -168,6 +168,33 @@ def test_stays_judges_the_trials_after_a_first_success_on_both_sets_of_starts(tm
     assert "| all | | 1 of 2 (50 %) | 17 of 20 (85 %) |" in table, table
 
 
+def test_at_steps_scores_the_last_trial_within_the_steps_counted_whole(tmp_path: Path):
+    tables = _results_tables()
+    tables.ROOT = tmp_path
+
+    def trial(k: int, score: float, steps: int) -> dict:
+        return {"trial": k, "score": score, "success": score >= 700, "env_steps": steps}
+
+    runs = {1: [trial(1, 10, 5000), trial(2, 520, 15000), trial(3, 480, 20000),
+                trial(4, 710, 25000), trial(5, 900, 30000)],
+            2: [trial(1, 0, 5000), trial(2, 0, 15000)]}
+    for seed, trials in runs.items():
+        folder = tmp_path / "runs" / f"seed-{seed}"
+        folder.mkdir(parents=True)
+        (folder / "summary.json").write_text(json.dumps({"seed": seed, "trials": trials}))
+    table = tables.at_steps(["at=25000", "stay=500", "runs"])
+    # Seed 1's trial 5 rests on 30 000 steps, past 25 000: its score there is trial 4's.
+    assert "| 1 | 710 (trial 4) | trial 4 (25 000) | 2 of 3 |" in table, table
+    assert "| 2 | 0 (trial 2) | – | – |" in table, table
+    assert "| median, range | 355 (0 … 710) | | 2 of 3 (67 %) |" in table, table
+    try:
+        tables.at_steps(["at=25000", "runs"])
+    except tables.TableError as err:
+        assert "at=STEPS stay=SCORE" in str(err)
+    else:
+        raise AssertionError("a table without its bar was written")
+
+
 def _docs_commands():
     """The docs-commands command as a module."""
     return _script("docs-commands")
