@@ -309,6 +309,8 @@ def settings(bench: Bench, agent: str) -> dict[str, Any]:
         "side": bench.side,
         "p2t_overrides": list(bench.p2t_overrides) if agent == "p2t" else [],
         "sac": bench.sac if agent != "p2t" else {},
+        # Only where the bench poses its goal itself, so that the results of the others match.
+        **({"goal_pose": dict(bench.goal_pose)} if bench.goal_pose and agent == "p2t" else {}),
     }
 
 
