@@ -195,6 +195,18 @@ def test_at_steps_scores_the_last_trial_within_the_steps_counted_whole(tmp_path:
         raise AssertionError("a table without its bar was written")
 
 
+def test_returns_row_counts_the_trials_from_one_on_at_the_bar(tmp_path: Path):
+    tables = _results_tables()
+    tables.ROOT = tmp_path
+    trials = [{"trial": k, "score": v, "success": v >= -200, "env_steps": 1000 * (k + 1)}
+              for k, v in enumerate([-1109.4, -300.0, -190.0, -260.0, -150.0], start=1)]
+    folder = tmp_path / "runs" / "seed-3"
+    folder.mkdir(parents=True)
+    (folder / "summary.json").write_text(json.dumps({"seed": 3, "trials": trials}))
+    table = tables.returns_row(["bar=-250", "from=3", "runs"])
+    assert "| 3 | −1 109 −300 −190 −260 −150 | 4 000 steps | 2 of 3 | −200 |" in table, table
+
+
 def _docs_commands():
     """The docs-commands command as a module."""
     return _script("docs-commands")
