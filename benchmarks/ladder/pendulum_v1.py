@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
@@ -87,8 +88,18 @@ def decision_cost(spec: str, table: np.ndarray) -> Callable:
     raise SystemExit(f"unknown cost {spec!r}: {', '.join(COSTS)}")
 
 
+@dataclass(frozen=True)
+class Search:
+    """The cross-entropy method's effort: plans sampled a round, rounds, and the elite the
+    next round's distribution is fitted to (the ladder's 128 × 5, 16 by default)."""
+
+    samples: int = 128
+    iterations: int = 5
+    elite: int = 16
+
+
 def plan(cost: Callable, theta: float, omega: float, mean: np.ndarray,
-         rng: np.random.Generator) -> np.ndarray:
+         rng: np.random.Generator, search: Search = Search()) -> np.ndarray:
     """The plan of held torques ``cost`` ranks best on Pendulum-v1's equations, by the
     ladder's cross-entropy method from ``mean`` (the previous plan, shifted)."""
 
@@ -99,10 +110,12 @@ def plan(cost: Callable, theta: float, omega: float, mean: np.ndarray,
             total += cost(th, u[:, k], charged)
         return total
 
-    return cross_entropy(total_cost, mean, rng, u_max=2.0, std=1.6, std_floor=0.1)
+    return cross_entropy(total_cost, mean, rng, u_max=2.0, std=1.6, std_floor=0.1,
+                         samples=search.samples, iterations=search.iterations,
+                         elite=search.elite)
 
 
-def evaluate(env, cost: Callable, horizon: int) -> list[float]:
+def evaluate(env, cost: Callable, horizon: int, search: Search = Search()) -> list[float]:
     """Pendulum-v1's return over each evaluation episode, planned on its own equations."""
     returns = []
     for i in range(EPISODES):
@@ -111,7 +124,7 @@ def evaluate(env, cost: Callable, horizon: int) -> list[float]:
         mean, total, done = np.zeros(horizon), 0.0, False
         while not done:
             theta, omega = env.unwrapped.state
-            mean = plan(cost, float(theta), float(omega), mean, rng)
+            mean = plan(cost, float(theta), float(omega), mean, rng, search)
             for _ in range(SKIP):
                 _, r, terminated, truncated, _ = env.step(np.array([mean[0]], np.float32))
                 total += float(r)
@@ -128,9 +141,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("costs", nargs="*", default=list(COSTS), help=", ".join(COSTS))
     parser.add_argument("--horizon", type=int, default=8, metavar="K",
                         help="decisions the planner looks ahead (default 8, the general learner's)")
+    parser.add_argument("--samples", type=int, default=128,
+                        help="plans the cross-entropy method samples a round (default 128)")
+    parser.add_argument("--iterations", type=int, default=5, help="its rounds (default 5)")
+    parser.add_argument("--elite", type=int, default=16,
+                        help="the best plans each round's distribution is fitted to (default 16)")
     args = parser.parse_args(argv)
     if args.horizon < 1:
         parser.error(f"--horizon must be at least 1, got {args.horizon}")
+    if args.iterations < 1 or not 1 <= args.elite <= args.samples:
+        parser.error(f"need --iterations >= 1 and 1 <= --elite <= --samples, got "
+                     f"{args.iterations}, {args.elite}, {args.samples}")
+    search = Search(args.samples, args.iterations, args.elite)
     import gymnasium as gym
 
     env = gym.make(ENV_ID, render_mode="rgb_array")
@@ -138,10 +160,11 @@ def main(argv: list[str] | None = None) -> int:
     for spec in args.costs:
         decision_cost(spec, table)
     print(f"goal-frame cost: ρ with abs(θ) {rank_correlation(table, np.abs(DEGREES)):+.2f}")
-    print(f"| cost, K = {args.horizon} | mean return | median | range |")
+    print(f"| cost, K = {args.horizon}, {search.samples} plans × {search.iterations} rounds "
+          f"(elite {search.elite}) | mean return | median | range |")
     print("|---|---|---|---|")
     for spec in args.costs:
-        returns = evaluate(env, decision_cost(spec, table), args.horizon)
+        returns = evaluate(env, decision_cost(spec, table), args.horizon, search)
         print(f"| `{spec}` | {np.mean(returns):.0f} | {np.median(returns):.0f} | "
               f"{min(returns):.0f} … {max(returns):.0f} |", flush=True)
     return 0

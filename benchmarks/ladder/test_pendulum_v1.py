@@ -45,3 +45,10 @@ def test_an_unknown_cost_is_refused_with_the_ones_it_knows():
                           capture_output=True, text=True, timeout=300)
     assert done.returncode != 0 and "unknown cost 'nothing'" in done.stderr
     assert "pixels+reward" in done.stderr
+
+
+def test_a_search_of_no_elite_or_more_elite_than_samples_is_refused():
+    for args in (["--elite", "0"], ["--samples", "8", "--elite", "16"], ["--iterations", "0"]):
+        done = subprocess.run([sys.executable, str(HERE / "pendulum_v1.py"), "reward", *args],
+                              capture_output=True, text=True, timeout=300)
+        assert done.returncode == 2 and "1 <= --elite <= --samples" in done.stderr, args
