@@ -117,6 +117,15 @@ def steps_to(result: dict[str, Any], threshold: float) -> Optional[int]:
     return None
 
 
+def return_at(result: dict[str, Any], steps: int) -> Optional[float]:
+    """The mean return of the last evaluation at or before ``steps`` (``None`` if none, or if
+    the run stopped before ``steps``)."""
+    if result["settings"]["budget"] < steps:
+        return None
+    at = [e["mean_return"] for e in result["evaluations"] if e["env_steps"] <= steps]
+    return at[-1] if at else None
+
+
 def median_or_none(values: list[Optional[float]]) -> Optional[float]:
     """The median, counting a seed that never got there as beyond every other (``None`` if
     half or more never did)."""
@@ -141,12 +150,16 @@ def fmt(v: float, digits: int = 0) -> str:
 
 def table(bench: Bench, found: dict[str, list[dict[str, Any]]]) -> list[str]:
     bars = [bench.threshold, *bench.also_at]
+    # Where the budget is past 50 000 steps, the score there too: the published tables' other
+    # column.
+    midway = 50_000 if bench.budget > 50_000 else None
     rows = [
         "| agent | seeds | "
         + " | ".join(f"steps to first ≥ {fmt(bar)} per seed (median)" for bar in bars)
+        + (f" | return at {fmt_steps(midway)} per seed (median)" if midway else "")
         + " | final return, median (range) | wall time per seed, median (range) "
         "| peak memory, median | learning seconds per 1 000 steps |",
-        "|---|---|" + "---|" * len(bars) + "---|---|---|---|",
+        "|---|---|" + "---|" * len(bars) + ("---|" if midway else "") + "---|---|---|---|",
     ]
     medians: dict[str, tuple[Optional[float], float]] = {}
     for agent, results in found.items():
@@ -162,6 +175,11 @@ def table(bench: Bench, found: dict[str, list[dict[str, Any]]]) -> list[str]:
         for bar in bars:
             at = [steps_to(r, bar) for r in results]
             to_bars += f"| {', '.join(fmt_steps(s) for s in at)} ({fmt_steps(median_or_none(at))}) "
+        if midway:
+            at = [return_at(r, midway) for r in results]
+            known = [v for v in at if v is not None]
+            to_bars += (f"| {', '.join('–' if v is None else fmt(v) for v in at)} "
+                        f"({fmt(statistics.median(known)) if known else '–'}) ")
         rows.append(
             f"| {LABELS[agent]} | {seeds} {to_bars}"
             f"| {fmt(statistics.median(finals))} ({fmt(min(finals))} … {fmt(max(finals))}) "
@@ -184,8 +202,14 @@ def table(bench: Bench, found: dict[str, list[dict[str, Any]]]) -> list[str]:
         )
     if "p2t" in medians:
         own_steps, own_wall = medians["p2t"]
+        own_budget = found["p2t"][0]["settings"]["budget"]
         for agent, (steps, wall) in medians.items():
             if agent == "p2t":
+                continue
+            budget = found[agent][0]["settings"]["budget"]
+            if budget != own_budget and agent_budget_differs(bench, agent, budget):
+                rows.append(f"- p2t against {LABELS[agent]}: not compared, its runs are of "
+                            f"{fmt_steps(budget)} steps and p2t's of {fmt_steps(own_budget)}.")
                 continue
             if own_steps is not None and steps is not None:
                 ratio = f"{own_steps / steps:.2f}× the steps"
@@ -199,6 +223,13 @@ def table(bench: Bench, found: dict[str, list[dict[str, Any]]]) -> list[str]:
                         f"wall time {own_wall / wall:.2f}× the peer's.")
         rows.append("")
     return rows
+
+
+def agent_budget_differs(bench: Bench, agent: str, budget: int) -> bool:
+    """Whether ``agent``'s runs are of another budget than this harness gives it (runs of an
+    earlier harness), rather than of the smaller one it gives the agent on purpose (pixel SAC
+    on Pendulum-v1)."""
+    return budget != bench.budget_of(agent)
 
 
 def figure(bench: Bench, found: dict[str, list[dict[str, Any]]], path: Path) -> None:
