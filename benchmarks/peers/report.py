@@ -237,6 +237,7 @@ def figure(bench: Bench, found: dict[str, list[dict[str, Any]]], path: Path) -> 
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
     import numpy as np
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
@@ -250,9 +251,14 @@ def figure(bench: Bench, found: dict[str, list[dict[str, Any]]], path: Path) -> 
             (line,) = ax.plot(x, median, marker="o", ms=3, label=f"{LABELS[agent]} ({len(results)} seeds)")
             ax.fill_between(x, returns.min(axis=0), returns.max(axis=0), alpha=0.18,
                             color=line.get_color())
+    # The published agents in colours of their own, apart from the measured ones'.
+    colours = iter(("tab:red", "tab:purple", "tab:brown", "tab:pink"))
     for agent, n, grid, median in published_medians(published(bench), bench.budget):
-        axes[0].plot(grid, median, ls="--", lw=1.2, label=f"{agent}, published ({n} seeds)")
+        axes[0].plot(grid, median, ls="--", lw=1.2, color=next(colours, "tab:gray"),
+                     label=f"{agent}, published ({n} seeds)")
     axes[1].set_xscale("log")
+    # Minor labels on a log axis of less than a decade overprint each other.
+    axes[1].xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     for ax in axes:
         ax.axhline(bench.threshold, color="grey", ls="--", lw=1)
         for bar in bench.also_at:
