@@ -122,8 +122,9 @@ def return_at(result: dict[str, Any], steps: int) -> Optional[float]:
     the run stopped before ``steps``)."""
     if result["settings"]["budget"] < steps:
         return None
-    at = [e["mean_return"] for e in result["evaluations"] if e["env_steps"] <= steps]
-    return at[-1] if at else None
+    evaluations = result["evaluations"]
+    return score_at({"steps": [e["env_steps"] for e in evaluations],
+                     "scores": [e["mean_return"] for e in evaluations]}, steps)
 
 
 def median_or_none(values: list[Optional[float]]) -> Optional[float]:
@@ -207,7 +208,7 @@ def table(bench: Bench, found: dict[str, list[dict[str, Any]]]) -> list[str]:
             if agent == "p2t":
                 continue
             budget = found[agent][0]["settings"]["budget"]
-            if budget != own_budget and agent_budget_differs(bench, agent, budget):
+            if budget != own_budget and off_budget(bench, agent, budget):
                 rows.append(f"- p2t against {LABELS[agent]}: not compared, its runs are of "
                             f"{fmt_steps(budget)} steps and p2t's of {fmt_steps(own_budget)}.")
                 continue
@@ -225,10 +226,10 @@ def table(bench: Bench, found: dict[str, list[dict[str, Any]]]) -> list[str]:
     return rows
 
 
-def agent_budget_differs(bench: Bench, agent: str, budget: int) -> bool:
-    """Whether ``agent``'s runs are of another budget than this harness gives it (runs of an
-    earlier harness), rather than of the smaller one it gives the agent on purpose (pixel SAC
-    on Pendulum-v1)."""
+def off_budget(bench: Bench, agent: str, budget: int) -> bool:
+    """Whether ``agent``'s runs, of ``budget`` steps, are of another budget than this harness
+    gives it (runs of an earlier harness), rather than of the smaller one it gives the agent on
+    purpose (pixel SAC on Pendulum-v1)."""
     return budget != bench.budget_of(agent)
 
 
@@ -357,7 +358,7 @@ def settings_lines(bench: Bench, found: dict[str, list[dict[str, Any]]]) -> list
             + (f" (p2t also with {', '.join(s['p2t_overrides'])})"
                if agent == "p2t" and s["p2t_overrides"] else "")
             + (f"; **not the harness's budget of {fmt_steps(bench.budget_of(agent))}**: run "
-               "before it was set" if s["budget"] != bench.budget_of(agent) else "")
+               "before it was set" if off_budget(bench, agent, s["budget"]) else "")
         )
     if "p2t" in found:
         lines.append(provenance_line(found["p2t"], p2t_commit(), p2t_learner()))
