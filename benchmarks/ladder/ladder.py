@@ -220,18 +220,25 @@ def rank_correlation(a: np.ndarray, b: np.ndarray) -> float:
 
 def cross_entropy(total_cost: Callable, mean: np.ndarray, rng: np.random.Generator,
                   u_max: float, std: float, std_floor: float, samples: int = 128,
-                  iterations: int = 5, elite: int = 16) -> np.ndarray:
+                  iterations: int = 5, elite: int = 16, keep_best: bool = False) -> np.ndarray:
     """The plan of ``len(mean)`` torques in ``[−u_max, u_max]`` that ``total_cost`` (a
     ``samples × len(mean)`` array of plans to one cost each) ranks best, by the cross-entropy
     method from ``mean`` (the previous plan, shifted, always among the samples): ``std`` is the
-    first spread, ``std_floor`` what is added to the elite's spread each round."""
+    first spread, ``std_floor`` what is added to the elite's spread each round. The plan is
+    the last elite's mean, or with ``keep_best`` the cheapest plan any round sampled: where
+    the elite holds plans that swing either way, their mean swings neither."""
     std = np.full(len(mean), std)
+    cheapest, lowest = None, np.inf
     for _ in range(iterations):
         u = np.clip(mean + std * rng.standard_normal((samples, len(mean))), -u_max, u_max)
         u[0] = np.clip(mean, -u_max, u_max)
-        best = u[np.argsort(total_cost(u))[:elite]]
+        costs = total_cost(u)
+        order = np.argsort(costs)
+        if costs[order[0]] < lowest:
+            cheapest, lowest = u[order[0]].copy(), costs[order[0]]
+        best = u[order[:elite]]
         mean, std = best.mean(0), best.std(0) + std_floor
-    return mean
+    return cheapest if keep_best else mean
 
 
 def plan(model: Pendulum, cost: Callable, theta: float, omega: float, mean: np.ndarray,

@@ -52,3 +52,34 @@ def test_a_search_of_no_elite_or_more_elite_than_samples_is_refused():
         done = subprocess.run([sys.executable, str(HERE / "pendulum_v1.py"), "reward", *args],
                               capture_output=True, text=True, timeout=300)
         assert done.returncode == 2 and "1 <= --elite <= --samples" in done.stderr, args
+
+
+def test_the_cost_to_go_is_nothing_upright_at_rest_and_most_from_hanging():
+    to_go = pendulum_v1.value_iteration(decisions=30)
+    upright, level, hanging = (float(to_go(t, 0.0)) for t in (0.0, np.pi / 2, np.pi))
+    assert upright == pytest.approx(0.0, abs=1e-9)
+    assert 0.0 < level < hanging
+    # The grid wraps: a turn further round is the same state.
+    assert float(to_go(np.pi / 2 + 2 * np.pi, 0.0)) == pytest.approx(level)
+    # A value that sees fewer decisions ahead charges less for the same start.
+    assert float(pendulum_v1.value_iteration(decisions=5)(np.pi, 0.0)) < hanging
+
+
+def test_keeping_the_cheapest_plan_is_not_the_elites_mean_of_two_ways():
+    from ladder import cross_entropy
+
+    def two_ways(u: np.ndarray) -> np.ndarray:
+        """Cheapest at +1 and at −1 alike: a swing either way."""
+        return np.minimum((u[:, 0] - 1.0) ** 2, (u[:, 0] + 1.0) ** 2)
+
+    args = dict(u_max=2.0, std=1.6, std_floor=0.0, samples=64, iterations=1, elite=32)
+    mean = cross_entropy(two_ways, np.zeros(1), np.random.default_rng(0), **args)
+    best = cross_entropy(two_ways, np.zeros(1), np.random.default_rng(0), keep_best=True, **args)
+    assert two_ways(best[None])[0] < 0.05
+    assert two_ways(mean[None])[0] > two_ways(best[None])[0]
+
+
+def test_a_value_of_some_decisions_needs_the_value():
+    done = subprocess.run([sys.executable, str(HERE / "pendulum_v1.py"), "reward",
+                           "--value-decisions", "4"], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 2 and "--value-decisions takes N >= 1, with --value" in done.stderr
