@@ -207,6 +207,73 @@ def test_returns_row_counts_the_trials_from_one_on_at_the_bar(tmp_path: Path):
     assert "| 3 | −1 109 −300 −190 −260 −150 | 4 000 steps | 2 of 3 | −200 |" in table, table
 
 
+def _write_runs(folder: Path, runs: dict[int, list[dict]], seconds: tuple[float, float, float]) -> None:
+    """Run folders of `seed-N/summary.json` and a `trials.csv` whose every trial took
+    `seconds` of PCA, training and control."""
+    pca, train, control = seconds
+    for seed, trials in runs.items():
+        seed_dir = folder / f"seed-{seed}"
+        seed_dir.mkdir(parents=True)
+        (seed_dir / "summary.json").write_text(json.dumps({"seed": seed, "trials": trials}))
+        rows = [f"{t['trial']},{pca},{train},{control}" for t in trials]
+        (seed_dir / "trials.csv").write_text("trial,pca_seconds,train_seconds,control_seconds\n"
+                                             + "\n".join(rows) + "\n")
+
+
+def test_learners_sets_a_presets_own_defaults_beside_the_general_learner(tmp_path: Path):
+    tables = _results_tables()
+    tables.ROOT = tmp_path
+
+    def trials(*successes: bool) -> list[dict]:
+        return [{"trial": k, "score": 0.0, "success": s} for k, s in enumerate(successes, start=1)]
+
+    _write_runs(tmp_path / "own", {1: trials(False, True, True), 2: trials(True, False, True)},
+                (1.0, 1.0, 1.0))
+    _write_runs(tmp_path / "general", {1: trials(True, True, True), 2: trials(False, False, False)},
+                (1.0, 6.0, 3.0))
+    table = tables.learners(["arm=own,general"])
+    assert "| `arm` | 2, 1 | 2 of 3 | 1, – | 2 of 2 | 10 s [10–10] | 60 % / 30 % / 10 % |" in table, table
+    try:
+        tables.learners(["arm=own"])
+    except tables.TableError as err:
+        assert "name=OWN,GENERAL" in str(err)
+    else:
+        raise AssertionError("a preset without the general learner's runs was written")
+
+
+def test_study_writes_the_report_of_the_named_runs_as_the_study_does(tmp_path: Path):
+    import shutil
+
+    tables = _results_tables()
+    study = tmp_path / "study.toml"
+    study.write_text('description = "two presets"\nlearner = "general"\nseeds = "1..2"\n\n'
+                     '[[setting]]\nname = "arm"\nenv = "pendulum"\n\n'
+                     '[[setting]]\nname = "arms"\nenv = "double-pendulum"\n')
+    for name, folder in (("arm", "pendulum"), ("arms", "double-pendulum")):
+        for seed in (1, 2):
+            shutil.copytree(ROOT / "results" / folder / f"seed-{seed}", tmp_path / name / f"seed-{seed}")
+    table = tables.study_report([str(study), f"arm={tmp_path / 'arm'}", f"arms={tmp_path / 'arms'}"])
+    # results/pendulum: seeds 1 and 2 first within 10° at trials 2 and 1, 10 trials each;
+    # results/double-pendulum's runs are of 7 trials, short of the study's 10.
+    assert "| arm | 2 of 2 | 2 of 2 | 2, 1 |" in table, table
+    assert "| arms | 0 of 2 | 2 of 2 | 2, 3 |" in table, table
+    try:
+        tables.study_report([str(study), f"arm={tmp_path / 'none'}"])
+    except tables.TableError as err:
+        assert "setting=DIR" in str(err)
+    else:
+        raise AssertionError("a setting without its runs was written")
+    runs = [f"arm={tmp_path / 'arm'}", f"arms={tmp_path / 'arms'}"]
+    tables.draw_figure("study", [str(study), "figure=study.png", *runs], tmp_path / "drawn.png")
+    assert (tmp_path / "drawn.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    try:
+        tables.draw_figure("study", [str(study), "figure=nope.png", *runs], tmp_path / "nope.png")
+    except tables.TableError as err:
+        assert "drew no nope.png (it drew: study.png)" in str(err), err
+    else:
+        raise AssertionError("a figure the study did not draw was copied")
+
+
 def _docs_commands():
     """The docs-commands command as a module."""
     return _script("docs-commands")
