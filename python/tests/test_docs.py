@@ -49,24 +49,32 @@ def _numbers(text: str, *, also_plain: bool = False) -> set[str]:
     return {n.replace("−", "-") for n in found}
 
 
+GENERATED = re.compile(r"^<!-- table .*?^<!-- end table -->\n", re.S | re.M)
+"""A table that scripts/results-tables writes from results/: checked against the data instead
+(`test_the_pages_tables_are_what_the_committed_runs_give`)."""
+
+
 def _result_rows() -> list[str]:
-    """The rows of the tables under the README's `## Results`, headers and rules left out."""
+    """The typed claims under the README's `## Results`: the rows of its tables (headers and
+    rules left out) and its list items, the tables written from data left out."""
     readme = (ROOT / "README.md").read_text()
     results = readme.split("\n## Results", 1)[1].split("\n## ", 1)[0]
     rows = []
-    for block in results.split("\n\n"):
+    for block in GENERATED.sub("", results).split("\n\n"):
         table = [line for line in block.splitlines() if line.startswith("|")]
         rows.extend(line for line in table[2:] if not line.startswith("|---"))
+        items = re.split(r"^- ", block, flags=re.M)[1:] if block.lstrip().startswith("- ") else []
+        rows.extend(" ".join(item.split()) for item in items)
     return rows
 
 
 def test_every_results_row_links_to_a_section_that_holds_its_numbers() -> None:
     rows = _result_rows()
-    assert len(rows) >= 10, "the README's results tables"
+    assert len(rows) >= 10, "the README's typed results"
     pages: dict[str, dict[str, str]] = {}
     for row in rows:
         link = LINK.search(row)
-        assert link, f"a README results row links to its section: {row[:60]}"
+        assert link, f"a README result links to its section: {row[:60]}"
         page, anchor = link.groups()
         sections = pages.setdefault(page, _sections((ROOT / "docs" / page).read_text()))
         assert anchor in sections, f"docs/{page} has no section #{anchor}"
@@ -239,6 +247,32 @@ def test_learners_sets_a_presets_own_defaults_beside_the_general_learner(tmp_pat
         assert "name=OWN,GENERAL" in str(err)
     else:
         raise AssertionError("a preset without the general learner's runs was written")
+
+
+def test_headline_splits_the_tuning_seeds_from_the_test_seeds(tmp_path: Path):
+    tables = _results_tables()
+    tables.ROOT = tmp_path
+
+    def run(seed: int, *returns: float) -> dict:
+        trials = [{"trial": k, "frames": 1010 * k, "env_steps": 1000 * k, "score": r,
+                   "success": r >= -200} for k, r in enumerate(returns, start=1)]
+        return {"seed": seed, "measure": {"kind": "return", "success_at": -200.0}, "trials": trials}
+
+    for folder, runs in (("tuning", [run(1, -900, -190, -150), run(2, -900, -800, -700)]),
+                         ("test", [run(6, -180, -300, -170), run(7, -900, -190, -199)])):
+        for r in runs:
+            (tmp_path / folder / f"seed-{r['seed']}").mkdir(parents=True)
+            (tmp_path / folder / f"seed-{r['seed']}" / "summary.json").write_text(json.dumps(r))
+    table = tables.headline(["arm=tuning,test"])
+    # Experience is the environment's steps for a return; the median seed of two that succeed.
+    assert "| `arm` | 1, 2 (tuning) | 2, – | 1 of 2: 2 000 [2 000–2 000] | 1 of 1 (100 %) | −425 (−700 … −150) |" in table, table
+    assert "|  | 6, 7 (*test*) | 1, 2 | 2 of 2: 1 500 [1 000–2 000] | 2 of 3 (67 %) | −184 (−199 … −170) |" in table, table
+    try:
+        tables.headline(["arm=tuning,tuning"])
+    except tables.TableError as err:
+        assert "a seed appears in two" in str(err)
+    else:
+        raise AssertionError("a seed counted twice was written")
 
 
 def test_study_writes_the_report_of_the_named_runs_as_the_study_does(tmp_path: Path):
