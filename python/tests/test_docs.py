@@ -235,8 +235,9 @@ def test_learners_sets_a_presets_own_defaults_beside_the_general_learner(tmp_pat
     def trials(*successes: bool) -> list[dict]:
         return [{"trial": k, "score": 0.0, "success": s} for k, s in enumerate(successes, start=1)]
 
-    _write_runs(tmp_path / "own", {1: trials(False, True, True), 2: trials(True, False, True)},
-                (1.0, 1.0, 1.0))
+    # The own defaults' seed 3 (a test seed of theirs) is not the general learner's: left out.
+    _write_runs(tmp_path / "own", {1: trials(False, True, True), 2: trials(True, False, True),
+                                   3: trials(True, True, True)}, (1.0, 1.0, 1.0))
     _write_runs(tmp_path / "general", {1: trials(True, True, True), 2: trials(False, False, False)},
                 (1.0, 6.0, 3.0))
     table = tables.learners(["arm=own,general"])
