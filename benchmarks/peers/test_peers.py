@@ -226,6 +226,40 @@ def test_the_published_curves_give_their_papers_figures():
     assert "| MR.Q (published) | 10 | 42 (" in lines and "| 75 000 |" in lines
 
 
+def test_the_published_curves_are_read_from_each_source_as_its_axis_counts(tmp_path: Path):
+    import gzip
+
+    import published
+
+    tasks = published.TASKS.values()
+    dreamer = tmp_path / "dreamerv3.json.gz"
+    dreamer.write_bytes(gzip.compress(json.dumps(
+        [{"task": d, "seed": s, "xs": [8002, 160_000], "ys": [3, 7.25]}
+         for d, _, _ in tasks for s in (1, 0)]).encode()))
+    drq = tmp_path / "drqv2"
+    drq.mkdir()
+    for _, task, _ in tasks:
+        (drq / f"dmc_{task}.csv").write_text(
+            "frame,episode_reward,seed\n20000,5.04,2\n0,1.0,2\n0,2.0,10\n")
+    mrq = tmp_path / "mrq.txt"
+    mrq.write_text("".join(
+        f"{'-' * 20}\nEnv: {env}\nTimestep\tSeed 0\t\tSeed 1\n0\t\t1.5\t\t2.0\n"
+        f"80000\t\t9.0\t\t8.0\n" for _, _, env in tasks) + "-" * 20 + "\n")
+    curves = published.build(dreamer, drq, mrq)["curves"]
+    assert set(curves) == set(published.TASKS)
+    reacher = curves["dm_control/reacher-easy-v0"]
+    # DreamerV3's frames are environment steps already; the cut drops 160 000.
+    assert list(reacher["DreamerV3"]["seeds"]) == ["0", "1"]
+    assert reacher["DreamerV3"]["seeds"]["0"] == {"steps": [8002], "scores": [3.0]}
+    # DrQ-v2's rows are sorted by frame, its seeds by number, not by text.
+    assert list(reacher["DrQ-v2"]["seeds"]) == ["2", "10"]
+    assert reacher["DrQ-v2"]["seeds"]["2"] == {"steps": [0, 20000], "scores": [1.0, 5.0]}
+    assert reacher["DrQ-v2"]["source"]["path"] == "curves/dmc_reacher_easy.csv"
+    # MR.Q's timesteps are of action repeat 2: 80 000 of them are 160 000 steps, past the cut.
+    assert reacher["MR.Q"]["seeds"] == {"0": {"steps": [0], "scores": [1.5]},
+                                        "1": {"steps": [0], "scores": [2.0]}}
+
+
 def test_decisions_hold_the_action_and_sum_the_rewards():
     raw = gym.make("Pendulum-v1")
     held = peers.Decisions(gym.make("Pendulum-v1"), 4)
