@@ -25,12 +25,35 @@ PUBLISHED = Path(__file__).resolve().parent / "published.json"
 names each one's repository, commit and path)."""
 
 
+EPISODE_STEPS = 1_000
+"""Steps of a dm_control episode: a released file's scores less than one episode apart are
+episodes run side by side (DreamerV3's 8 parallel environments), one evaluation between them."""
+
+
 def published(bench: Bench, path: Path = PUBLISHED) -> dict[str, dict[str, Any]]:
     """The published curves of ``bench``'s environment, by agent (none where the file or the
-    environment is missing)."""
+    environment is missing), each seed's as its evaluations (:func:`as_evaluations`)."""
     if not path.is_file():
         return {}
-    return json.loads(path.read_text())["curves"].get(bench.env_id, {})
+    curves = json.loads(path.read_text())["curves"].get(bench.env_id, {})
+    return {agent: {**entry, "seeds": {seed: as_evaluations(curve)
+                                       for seed, curve in entry["seeds"].items()}}
+            for agent, entry in curves.items()}
+
+
+def as_evaluations(curve: dict[str, list[float]]) -> dict[str, list[float]]:
+    """A published seed's curve as evaluations: the scores of episodes that ended less than an
+    episode's steps after the one before (parallel environments' training episodes) become
+    one, their mean at the last one's steps, as a measured evaluation is the mean return of
+    its episodes. A file that evaluates apart (DrQ-v2, MR.Q) keeps its points."""
+    groups: list[list[tuple[float, float]]] = []
+    for x, s in zip(curve["steps"], curve["scores"]):
+        if groups and x - groups[-1][-1][0] < EPISODE_STEPS:
+            groups[-1].append((x, s))
+        else:
+            groups.append([(x, s)])
+    return {"steps": [g[-1][0] for g in groups],
+            "scores": [statistics.fmean(s for _, s in g) for g in groups]}
 
 
 def score_at(curve: dict[str, list[float]], steps: int) -> Optional[float]:
@@ -60,7 +83,9 @@ def published_lines(bench: Bench, curves: dict[str, dict[str, Any]]) -> list[str
     budgets = sorted({50_000, bench.budget})
     rows = [
         "Published, for context (their authors' released score files, their own evaluations "
-        "and machines; not measured here; the steps are the task's environment steps):",
+        "and machines; not measured here; the steps are the task's environment steps; "
+        "DreamerV3's score at a step is the mean of the 8 training episodes its parallel "
+        "environments ended together, as a measured score is the mean of its episodes):",
         "",
         "| agent | seeds | "
         + " | ".join(f"score at {fmt_steps(b)}, median (range)" for b in budgets)

@@ -226,6 +226,18 @@ def test_the_published_curves_give_their_papers_figures():
     assert "| MR.Q (published) | 10 | 42 (" in lines and "| 75 000 |" in lines
 
 
+def test_episodes_that_end_together_are_one_published_evaluation():
+    import report
+
+    curve = {"steps": [8002, 8004, 8016, 16018, 30000], "scores": [1.0, 3.0, 8.0, 5.0, 7.0]}
+    assert report.as_evaluations(curve) == {"steps": [8016, 16018, 30000],
+                                            "scores": [4.0, 5.0, 7.0]}
+    dreamer = report.published(peers.BENCHES["dm_control/pendulum-swingup-v0"])["DreamerV3"]
+    # Its 8 parallel environments end their episodes together: one score per 8 episodes.
+    first = next(iter(dreamer["seeds"].values()))
+    assert first["steps"][:2] == [8016, 16032]
+
+
 def test_the_published_curves_are_read_from_each_source_as_its_axis_counts(tmp_path: Path):
     import gzip
 
