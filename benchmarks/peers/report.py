@@ -31,11 +31,16 @@ episodes run side by side (DreamerV3's 8 parallel environments), one evaluation 
 
 
 def published(bench: Bench, path: Path = PUBLISHED) -> dict[str, dict[str, Any]]:
-    """The published curves of ``bench``'s environment, by agent (none where the file or the
+    """The published curves of ``bench``'s environment: :func:`published_curves`."""
+    return published_curves(bench.env_id, path)
+
+
+def published_curves(env_id: str, path: Path = PUBLISHED) -> dict[str, dict[str, Any]]:
+    """The published curves of an environment, by agent (none where the file or the
     environment is missing), each seed's as its evaluations (:func:`as_evaluations`)."""
     if not path.is_file():
         return {}
-    curves = json.loads(path.read_text())["curves"].get(bench.env_id, {})
+    curves = json.loads(path.read_text())["curves"].get(env_id, {})
     return {agent: {**entry, "seeds": {seed: as_evaluations(curve)
                                        for seed, curve in entry["seeds"].items()}}
             for agent, entry in curves.items()}

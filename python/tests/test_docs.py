@@ -203,6 +203,39 @@ def test_at_steps_scores_the_last_trial_within_the_steps_counted_whole(tmp_path:
         raise AssertionError("a table without its bar was written")
 
 
+def test_beside_published_scores_each_seed_within_the_steps_and_the_published_medians(
+        tmp_path: Path):
+    tables = _results_tables()
+    tables.ROOT = tmp_path
+
+    def trial(k: int, score: float, steps: int) -> dict:
+        return {"trial": k, "score": score, "success": False, "env_steps": steps}
+
+    for seed, trials in {6: [trial(1, 40, 5000), trial(2, 90, 15000), trial(3, 60, 20000)],
+                         7: [trial(1, 20, 5000)]}.items():
+        folder = tmp_path / "runs" / f"seed-{seed}"
+        folder.mkdir(parents=True)
+        (folder / "summary.json").write_text(json.dumps({"seed": seed, "trials": trials}))
+    peers = tmp_path / "benchmarks" / "peers"
+    peers.mkdir(parents=True)
+    # Two episodes that end together are one evaluation: seed 0's score at 15 000 is 150.
+    (peers / "published.json").write_text(json.dumps({"curves": {"dm_control/x-v0": {"A": {
+        "source": {}, "seeds": {"0": {"steps": [8002, 8004, 16000], "scores": [100, 200, 10]},
+                                "1": {"steps": [4000, 12000], "scores": [30, 50]}}}}}}))
+    table = tables.beside_published(["env=dm_control/x-v0", "at=15000,20000", "runs"])
+    assert "| p2t, seed 6 | | 90 (trial 2) | 60 (trial 3) |" in table, table
+    # Seed 7 stopped at 5 000 steps: it has no score at 15 000.
+    assert "| p2t, seed 7 | | not run | not run |" in table, table
+    assert "| **p2t**, median (range) | 6, 7 | 90 (90 … 90), 1 of 2 seeds |" in table, table
+    assert "| A (published), median (range) | 2 | 100 (50 … 150) | 30 (10 … 50) |" in table, table
+    try:
+        tables.beside_published(["env=dm_control/y-v0", "at=15000", "runs"])
+    except tables.TableError as err:
+        assert "no published curves of dm_control/y-v0" in str(err)
+    else:
+        raise AssertionError("a table without published curves was written")
+
+
 def test_returns_row_counts_the_trials_from_one_on_at_the_bar(tmp_path: Path):
     tables = _results_tables()
     tables.ROOT = tmp_path
