@@ -154,6 +154,14 @@ def test_a_table_typed_over_is_written_back_from_its_runs():
         raise AssertionError("an unknown kind was written")
 
 
+def _write_summaries(folder: Path, summaries: list[dict]) -> None:
+    """A run folder's `seed-N/summary.json`, one per summary (its `seed` names the folder)."""
+    for summary in summaries:
+        seed_dir = folder / f"seed-{summary['seed']}"
+        seed_dir.mkdir(parents=True)
+        (seed_dir / "summary.json").write_text(json.dumps(summary))
+
+
 def test_stays_judges_the_trials_after_a_first_success_on_both_sets_of_starts(tmp_path: Path):
     tables = _results_tables()
     tables.ROOT = tmp_path
@@ -166,10 +174,7 @@ def test_stays_judges_the_trials_after_a_first_success_on_both_sets_of_starts(tm
 
     runs = {1: [trial(1, False, 0), trial(2, True, 9), trial(3, False, 7), trial(4, True, 10)],
             2: [trial(1, False), trial(2, False)]}
-    for seed, trials in runs.items():
-        folder = tmp_path / "runs" / f"seed-{seed}"
-        folder.mkdir(parents=True)
-        (folder / "summary.json").write_text(json.dumps({"seed": seed, "trials": trials}))
+    _write_summaries(tmp_path / "runs", [{"seed": s, "trials": t} for s, t in runs.items()])
     table = tables.stays(["runs"])
     assert "| 1 | trial 2 | 1 of 2 | 17 of 20 |" in table, table
     assert "| 2 | – | – | – |" in table, table
@@ -186,10 +191,7 @@ def test_at_steps_scores_the_last_trial_within_the_steps_counted_whole(tmp_path:
     runs = {1: [trial(1, 10, 5000), trial(2, 520, 15000), trial(3, 480, 20000),
                 trial(4, 710, 25000), trial(5, 900, 30000)],
             2: [trial(1, 0, 5000), trial(2, 0, 15000)]}
-    for seed, trials in runs.items():
-        folder = tmp_path / "runs" / f"seed-{seed}"
-        folder.mkdir(parents=True)
-        (folder / "summary.json").write_text(json.dumps({"seed": seed, "trials": trials}))
+    _write_summaries(tmp_path / "runs", [{"seed": s, "trials": t} for s, t in runs.items()])
     table = tables.at_steps(["at=25000", "stay=500", "runs"])
     # Seed 1's trial 5 rests on 30 000 steps, past 25 000: its score there is trial 4's.
     assert "| 1 | 710 (trial 4) | trial 4 (25 000) | 2 of 3 |" in table, table
@@ -211,11 +213,9 @@ def test_beside_published_scores_each_seed_within_the_steps_and_the_published_me
     def trial(k: int, score: float, steps: int) -> dict:
         return {"trial": k, "score": score, "success": False, "env_steps": steps}
 
-    for seed, trials in {6: [trial(1, 40, 5000), trial(2, 90, 15000), trial(3, 60, 20000)],
-                         7: [trial(1, 20, 5000)]}.items():
-        folder = tmp_path / "runs" / f"seed-{seed}"
-        folder.mkdir(parents=True)
-        (folder / "summary.json").write_text(json.dumps({"seed": seed, "trials": trials}))
+    _write_summaries(tmp_path / "runs", [
+        {"seed": 6, "trials": [trial(1, 40, 5000), trial(2, 90, 15000), trial(3, 60, 20000)]},
+        {"seed": 7, "trials": [trial(1, 20, 5000)]}])
     peers = tmp_path / "benchmarks" / "peers"
     peers.mkdir(parents=True)
     # Two episodes that end together are one evaluation: seed 0's score at 15 000 is 150.
@@ -241,9 +241,7 @@ def test_returns_row_counts_the_trials_from_one_on_at_the_bar(tmp_path: Path):
     tables.ROOT = tmp_path
     trials = [{"trial": k, "score": v, "success": v >= -200, "env_steps": 1000 * (k + 1)}
               for k, v in enumerate([-1109.4, -300.0, -190.0, -260.0, -150.0], start=1)]
-    folder = tmp_path / "runs" / "seed-3"
-    folder.mkdir(parents=True)
-    (folder / "summary.json").write_text(json.dumps({"seed": 3, "trials": trials}))
+    _write_summaries(tmp_path / "runs", [{"seed": 3, "trials": trials}])
     table = tables.returns_row(["bar=-250", "from=3", "runs"])
     assert "| 3 | −1 109 −300 −190 −260 −150 | 4 000 steps | 2 of 3 | −200 |" in table, table
 
@@ -252,10 +250,9 @@ def _write_runs(folder: Path, runs: dict[int, list[dict]], seconds: tuple[float,
     """Run folders of `seed-N/summary.json` and a `trials.csv` whose every trial took
     `seconds` of PCA, training and control."""
     pca, train, control = seconds
+    _write_summaries(folder, [{"seed": seed, "trials": trials} for seed, trials in runs.items()])
     for seed, trials in runs.items():
         seed_dir = folder / f"seed-{seed}"
-        seed_dir.mkdir(parents=True)
-        (seed_dir / "summary.json").write_text(json.dumps({"seed": seed, "trials": trials}))
         rows = [f"{t['trial']},{pca},{train},{control}" for t in trials]
         (seed_dir / "trials.csv").write_text("trial,pca_seconds,train_seconds,control_seconds\n"
                                              + "\n".join(rows) + "\n")
@@ -292,11 +289,8 @@ def test_headline_splits_the_tuning_seeds_from_the_test_seeds(tmp_path: Path):
                    "success": r >= -200} for k, r in enumerate(returns, start=1)]
         return {"seed": seed, "measure": {"kind": "return", "success_at": -200.0}, "trials": trials}
 
-    for folder, runs in (("tuning", [run(1, -900, -190, -150), run(2, -900, -800, -700)]),
-                         ("test", [run(6, -180, -300, -170), run(7, -900, -190, -199)])):
-        for r in runs:
-            (tmp_path / folder / f"seed-{r['seed']}").mkdir(parents=True)
-            (tmp_path / folder / f"seed-{r['seed']}" / "summary.json").write_text(json.dumps(r))
+    _write_summaries(tmp_path / "tuning", [run(1, -900, -190, -150), run(2, -900, -800, -700)])
+    _write_summaries(tmp_path / "test", [run(6, -180, -300, -170), run(7, -900, -190, -199)])
     table = tables.headline(["arm=tuning,test"])
     # Experience is the environment's steps for a return; the median seed of two that succeed.
     assert "| `arm` | 1, 2 (tuning) | 2, – | 1 of 2: 2 000 [2 000–2 000] | 1 of 1 (100 %) | −425 (−700 … −150) |" in table, table
