@@ -123,6 +123,11 @@ pub fn run(args: Args) -> Result<()> {
             "model choice  the previous trial's model where its greedy data episode, from the \
              start the retrained model's had, fell less short of the task (better-greedy)"
         ),
+        ModelChoiceRule::PairedEpisodes => println!(
+            "model choice  the previous trial's model where its half of the trial's data \
+             episodes, in pairs from one start with the retrained model's, fell less short of \
+             the task (paired-episodes)"
+        ),
     }
     Ok(())
 }

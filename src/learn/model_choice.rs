@@ -21,6 +21,14 @@
 //!   start the retrained one faced, where `better-episodes` compares with what it did when it
 //!   was new (kept for three trials, its evidence was three trials old), and ε's random torques,
 //!   which could drop a pole either model held, judge neither.
+//! - `paired-episodes`: the trial's data episodes in pairs from one start, ε-greedy, the
+//!   retrained model driving one of each pair and the previous model the other; the model
+//!   whose episodes fell less short of the task drives the rest and the test. As in
+//!   `better-greedy` the previous model is measured afresh every trial, but on half the
+//!   episodes rather than one, and under the exploration the data are collected with. Where
+//!   starts are random, `better-episodes` sets a model's episodes from one trial's starts
+//!   against a record its rival set on other starts when it was new: a lucky record then
+//!   stands for the rest of the run (docs/results.md, "One model all run").
 
 use std::ops::Range;
 
@@ -45,6 +53,7 @@ impl ModelChoiceRule {
             ModelChoiceRule::BetterPrediction => &ByPrediction,
             ModelChoiceRule::BetterEpisodes => &ByEpisodes,
             ModelChoiceRule::BetterGreedy => &ByGreedy,
+            ModelChoiceRule::PairedEpisodes => &ByPairs,
         }
     }
 }
@@ -217,6 +226,62 @@ impl ChooseModel for ByGreedy {
         let judge = EpisodeJudge::for_plan(config, target, &retrained)?;
         let retrained_error = judge.error(&judged[..1], config.score_steps);
         let previous_error = judge.error(&judged[1..], config.score_steps);
+        let (ddm, choice) = pick(retrained, previous, retrained_error, previous_error);
+        let mut explorer = exploring_controller(config, &ddm, target)?;
+        let consulted = judged.len();
+        let fresh = trial.explore_after(judged, &ddm, &mut explorer, env, observer)?;
+        Ok(Chosen {
+            ddm,
+            explored: Some(fresh),
+            consulted,
+            choice,
+        })
+    }
+}
+
+/// `paired-episodes`: `episodes_per_trial / 2` pairs of ε-greedy data episodes, each pair
+/// from one start, the retrained model's first; then the better model's rest.
+struct ByPairs;
+
+impl ChooseModel for ByPairs {
+    fn choose(
+        &self,
+        retrained: Ddm,
+        previous: Option<Ddm>,
+        evidence: Evidence<'_>,
+    ) -> Result<Chosen> {
+        let pairs = evidence.trial.config.episodes_per_trial / 2;
+        let Some(previous) = previous.filter(|_| pairs > 0) else {
+            return UseRetrained.choose(retrained, None, evidence);
+        };
+        let Evidence {
+            trial,
+            target,
+            env,
+            observer,
+            ..
+        } = evidence;
+        let config = trial.config;
+        let mut judged = Vec::with_capacity(2 * pairs);
+        for (model, first, label) in [
+            (&retrained, 0, "ε-greedy, retrained"),
+            (&previous, pairs, "ε-greedy, previous"),
+        ] {
+            let mut explorer = exploring_controller(config, model, target)?;
+            for start in 0..pairs {
+                judged.push(trial.data_episode_from(
+                    model,
+                    &mut explorer,
+                    (first + start, start),
+                    env,
+                    observer,
+                    label,
+                )?);
+            }
+        }
+        let judge = EpisodeJudge::for_plan(config, target, &retrained)?;
+        let retrained_error = judge.error(&judged[..pairs], config.score_steps);
+        let previous_error = judge.error(&judged[pairs..], config.score_steps);
         let (ddm, choice) = pick(retrained, previous, retrained_error, previous_error);
         let mut explorer = exploring_controller(config, &ddm, target)?;
         let consulted = judged.len();

@@ -229,8 +229,23 @@ impl Trial<'_> {
         label: &str,
     ) -> Result<Episode> {
         let mut controller = greedy_controller(&self.config.nmpc, ddm, target)?;
+        self.data_episode_from(ddm, &mut controller, (e, start), env, observer, label)
+    }
+
+    /// Data episode `e` under `controller` (greedy or ε-greedy) on `ddm`, from the start of
+    /// data episode `start`: two models' episodes from one start, in `better-greedy` and
+    /// `paired-episodes` (design §7).
+    pub(crate) fn data_episode_from(
+        &self,
+        ddm: &Ddm,
+        controller: &mut NmpcController,
+        (e, start): (usize, usize),
+        env: &mut dyn Env,
+        observer: &mut dyn Observer,
+        label: &str,
+    ) -> Result<Episode> {
         let steps = self.config.episode_steps;
-        let run = self.episode_from(ddm, &mut controller, env, (e, start), steps, |step| {
+        let run = self.episode_from(ddm, controller, env, (e, start), steps, |step| {
             episode_progress(observer, label, step, steps)
         })?;
         Ok(run.episode)

@@ -46,6 +46,9 @@ pub enum ModelChoiceRule {
     /// The previous model where, from the same start, its greedy data episode fell less
     /// short of the task than the retrained model's.
     BetterGreedy,
+    /// The previous model where, in pairs of ε-greedy data episodes from one start, its
+    /// episodes fell less short of the task than the retrained model's.
+    PairedEpisodes,
 }
 
 impl ModelChoiceRule {
@@ -56,6 +59,7 @@ impl ModelChoiceRule {
             ModelChoiceRule::BetterPrediction => "better-prediction",
             ModelChoiceRule::BetterEpisodes => "better-episodes",
             ModelChoiceRule::BetterGreedy => "better-greedy",
+            ModelChoiceRule::PairedEpisodes => "paired-episodes",
         }
     }
 
@@ -63,7 +67,9 @@ impl ModelChoiceRule {
     pub fn runs_data_episodes(self) -> bool {
         matches!(
             self,
-            ModelChoiceRule::BetterEpisodes | ModelChoiceRule::BetterGreedy
+            ModelChoiceRule::BetterEpisodes
+                | ModelChoiceRule::BetterGreedy
+                | ModelChoiceRule::PairedEpisodes
         )
     }
 }
@@ -122,8 +128,10 @@ pub struct LearnConfig {
     /// (the previous trial's model where it predicts the newest episodes better) or
     /// `better-episodes` (the previous model where its data episodes ended nearer the target
     /// frame than the retrained model's, or scored better by the rewards where the plan
-    /// steers by them) or `better-greedy` (the same judgement on one greedy data episode of
-    /// each model from one start): guards against a retrained model that is worse.
+    /// steers by them), `better-greedy` (the same judgement on one greedy data episode of
+    /// each model from one start) or `paired-episodes` (the same on half the data episodes
+    /// each, ε-greedy, in pairs from one start): guards against a retrained model that is
+    /// worse.
     #[serde(default)]
     pub model_choice: ModelChoiceRule,
     /// Adam steps the model is trained on after each ε-greedy episode of a trial but its

@@ -635,6 +635,22 @@ fn final_cost(data: &p2t::data::Dataset, rows: &std::ops::Range<usize>) -> f64 {
     -steps[steps.len() - 10..].iter().sum::<f64>() / 10.0
 }
 
+/// The whole-number column `name` of `out`'s trials.csv, a value a trial.
+fn int_column(out: &Path, name: &str) -> Vec<usize> {
+    let csv = read(&out.join("trials.csv"));
+    let column = csv
+        .lines()
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|h| h == name)
+        .unwrap();
+    csv.lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(column).unwrap().parse().unwrap())
+        .collect()
+}
+
 #[test]
 fn where_the_plan_steers_by_the_reward_better_episodes_judges_by_the_final_cost() {
     let dir = tempfile::tempdir().unwrap();
@@ -672,19 +688,7 @@ fn better_greedy_judges_each_model_by_a_greedy_data_episode_from_one_start() {
     );
     // The plan steers by the reward, so the judge reads the final cost.
     let final_cost = |rows| final_cost(&data, rows);
-    let csv = read(&out.join("trials.csv"));
-    let steps_column = csv
-        .lines()
-        .next()
-        .unwrap()
-        .split(',')
-        .position(|h| h == "env_steps")
-        .unwrap();
-    let env_steps: Vec<usize> = csv
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').nth(steps_column).unwrap().parse().unwrap())
-        .collect();
+    let env_steps = int_column(&out, "env_steps");
     let rows = choice_columns(&out);
     assert_eq!(rows.len(), 3);
     assert_eq!(
@@ -720,9 +724,63 @@ fn better_greedy_judges_each_model_by_a_greedy_data_episode_from_one_start() {
 }
 
 #[test]
+fn paired_episodes_judges_both_models_afresh_on_pairs_of_data_episodes_from_one_start() {
+    let dir = tempfile::tempdir().unwrap();
+    let (out, data) = cartpole_run_under(
+        dir.path(),
+        "paired-episodes",
+        &["--set", "episodes_per_trial=5"],
+    );
+    let episodes: Vec<_> = data.episodes().collect();
+    assert_eq!(
+        episodes.len(),
+        5 * 4,
+        "5 data episodes a trial, the pairs among them"
+    );
+    let mean_cost = |rows: &[std::ops::Range<usize>]| {
+        rows.iter().map(|r| final_cost(&data, r)).sum::<f64>() / rows.len() as f64
+    };
+    let env_steps = int_column(&out, "env_steps");
+    let rows = choice_columns(&out);
+    assert_eq!(rows.len(), 3);
+    assert_eq!(
+        rows[0],
+        ["", "", ""].map(String::from),
+        "trial 1 has no previous model"
+    );
+    for (k, row) in rows.iter().enumerate().skip(1) {
+        let own = &episodes[5 * (k + 1)..5 * (k + 2)];
+        for pair in 0..2 {
+            assert_eq!(
+                data.frame(own[pair].start),
+                data.frame(own[2 + pair].start),
+                "trial {}: pair {pair} starts where its partner did",
+                k + 1
+            );
+        }
+        let [r, p]: [f64; 2] = [0, 1].map(|i| row[i].parse().unwrap());
+        assert!(
+            (r - mean_cost(&own[..2])).abs() < 1e-5,
+            "trial {}: {row:?}",
+            k + 1
+        );
+        assert!(
+            (p - mean_cost(&own[2..4])).abs() < 1e-5,
+            "trial {}: {row:?}",
+            k + 1
+        );
+        assert_eq!(row[2], (p < r).to_string(), "{row:?}");
+        // The score rests on the data trained on and the four judged episodes (15 decisions
+        // each), not on the fifth, which ran after the choice.
+        let trained_on: usize = episodes[..5 * (k + 1)].iter().map(|e| e.len() - 1).sum();
+        assert_eq!(env_steps[k], trained_on + 4 * 15, "trial {}", k + 1);
+    }
+}
+
+#[test]
 fn a_killed_run_under_a_model_choice_resumes_to_the_same_numbers() {
     let dir = tempfile::tempdir().unwrap();
-    for rule in ["better-episodes", "better-greedy"] {
+    for rule in ["better-episodes", "better-greedy", "paired-episodes"] {
         let choice = format!("model_choice={rule}");
         assert_resumes_to_the_same_numbers(dir.path(), rule, &["--set", &choice]);
     }
