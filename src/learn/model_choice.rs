@@ -204,7 +204,6 @@ impl ChooseModel for ByGreedy {
             observer,
             ..
         } = evidence;
-        let config = trial.config;
         let judged = vec![
             trial.greedy_data_episode(
                 &retrained,
@@ -223,19 +222,8 @@ impl ChooseModel for ByGreedy {
                 "greedy, previous",
             )?,
         ];
-        let judge = EpisodeJudge::for_plan(config, target, &retrained)?;
-        let retrained_error = judge.error(&judged[..1], config.score_steps);
-        let previous_error = judge.error(&judged[1..], config.score_steps);
-        let (ddm, choice) = pick(retrained, previous, retrained_error, previous_error);
-        let mut explorer = exploring_controller(config, &ddm, target)?;
-        let consulted = judged.len();
-        let fresh = trial.explore_after(judged, &ddm, &mut explorer, env, observer)?;
-        Ok(Chosen {
-            ddm,
-            explored: Some(fresh),
-            consulted,
-            choice,
-        })
+        let models = (retrained, previous);
+        choose_on_judged(models, judged, 1, trial, target, env, observer)
     }
 }
 
@@ -279,20 +267,37 @@ impl ChooseModel for ByPairs {
                 )?);
             }
         }
-        let judge = EpisodeJudge::for_plan(config, target, &retrained)?;
-        let retrained_error = judge.error(&judged[..pairs], config.score_steps);
-        let previous_error = judge.error(&judged[pairs..], config.score_steps);
-        let (ddm, choice) = pick(retrained, previous, retrained_error, previous_error);
-        let mut explorer = exploring_controller(config, &ddm, target)?;
-        let consulted = judged.len();
-        let fresh = trial.explore_after(judged, &ddm, &mut explorer, env, observer)?;
-        Ok(Chosen {
-            ddm,
-            explored: Some(fresh),
-            consulted,
-            choice,
-        })
+        let models = (retrained, previous);
+        choose_on_judged(models, judged, pairs, trial, target, env, observer)
     }
+}
+
+/// The model of `(retrained, previous)` whose `judged` data episodes (the retrained model's
+/// first `split`, the previous model's the rest) fell less short of the task, with the
+/// trial's data episodes: the judged ones, then the chosen model's ε-greedy rest.
+fn choose_on_judged(
+    (retrained, previous): (Ddm, Ddm),
+    judged: Vec<Episode>,
+    split: usize,
+    trial: &Trial<'_>,
+    target: Option<&[f32]>,
+    env: &mut dyn Env,
+    observer: &mut dyn Observer,
+) -> Result<Chosen> {
+    let config = trial.config;
+    let judge = EpisodeJudge::for_plan(config, target, &retrained)?;
+    let retrained_error = judge.error(&judged[..split], config.score_steps);
+    let previous_error = judge.error(&judged[split..], config.score_steps);
+    let (ddm, choice) = pick(retrained, previous, retrained_error, previous_error);
+    let mut explorer = exploring_controller(config, &ddm, target)?;
+    let consulted = judged.len();
+    let fresh = trial.explore_after(judged, &ddm, &mut explorer, env, observer)?;
+    Ok(Chosen {
+        ddm,
+        explored: Some(fresh),
+        consulted,
+        choice,
+    })
 }
 
 /// The ε-greedy controller of `config` on `ddm` toward `target`: a trial's data episodes'.
