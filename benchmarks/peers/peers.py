@@ -280,11 +280,14 @@ def run_one(bench: Bench, agent: str, seed: int, folder: Path, threads: int) -> 
     """One agent on one environment and seed, in this process; its result."""
     folder.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
+    # The checkout as the run starts: it may be committed to while the run takes its minutes,
+    # and the result is of the learner that began it.
+    checkout = (p2t_commit(), p2t_learner()) if agent == "p2t" else None
     if agent == "p2t":
         evaluations = run_p2t(bench, seed, folder)
     else:
         evaluations = run_sac(bench, agent, seed, threads)
-    made_by = {"p2t": provenance(folder)} if agent == "p2t" else {}
+    made_by = {"p2t": provenance(folder, *checkout)} if checkout else {}
     return {
         "env": bench.env_id,
         "agent": agent,

@@ -65,13 +65,15 @@ def p2t_learner() -> Optional[str]:
     return with_changes(head, git("diff", "HEAD", "--binary", "--", *LEARNER))
 
 
-def provenance(folder: Path) -> dict[str, Optional[str]]:
-    """What a p2t result was made by: the checkout's commit, its learner, and the SHA-256 of
-    the run's ``config.toml`` (the whole configuration p2t ran with)."""
+def provenance(folder: Path, commit: Optional[str] = None,
+               learner: Optional[str] = None) -> dict[str, Optional[str]]:
+    """What a p2t result was made by: the checkout's commit and its learner (``commit`` and
+    ``learner`` where they were read as the run began; the checkout's now otherwise), and the
+    SHA-256 of the run's ``config.toml`` (the whole configuration p2t ran with)."""
     config = folder / "run" / "config.toml"
     return {
-        "commit": p2t_commit(),
-        "learner": p2t_learner(),
+        "commit": commit or p2t_commit(),
+        "learner": learner or p2t_learner(),
         "config_sha256": hashlib.sha256(config.read_bytes()).hexdigest() if config.is_file()
         else None,
     }

@@ -127,6 +127,17 @@ def test_a_result_without_a_maker_is_stale():
         {"agent": "p2t", "p2t": {"commit": "0" * 40}}, "abc", peers.p2t_learner())
 
 
+def test_a_result_names_the_checkout_its_run_began_with(tmp_path: Path):
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "config.toml").write_text("seed = 1\n")
+    began = peers.provenance(tmp_path, "abc", "def")
+    assert (began["commit"], began["learner"]) == ("abc", "def"), \
+        "a commit made while the run went on does not stand for it"
+    now = peers.provenance(tmp_path)
+    assert (now["commit"], now["learner"]) == (peers.p2t_commit(), peers.p2t_learner())
+    assert began["config_sha256"] == now["config_sha256"] is not None
+
+
 def test_the_learner_is_its_files_and_not_the_commit(tmp_path: Path):
     repo = tmp_path / "repo"
     (repo / "src").mkdir(parents=True)
