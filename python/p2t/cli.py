@@ -21,8 +21,9 @@ environment's random starts. The run folder gets config.toml, trials.csv (with t
 environment steps of experience), summary.json, figures and checkpoints."""
 
 EPILOG = f"""\
-environments p2t knows the goal of: {", ".join(sorted(KNOWN))}; for others use the Python
-function p2t.learn(env, target=...).
+environments p2t knows the goal of: {", ".join(sorted(KNOWN))}; any other Gymnasium
+environment is learned from its reward alone (to give it a goal frame as well, use the
+Python function p2t.learn(env, target=...)).
 
 examples:
   python -m p2t learn --env Pendulum-v1 --seed 1 --trials 3 --out runs/pendulum-v1
